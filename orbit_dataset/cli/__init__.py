@@ -1,0 +1,58 @@
+"""The ``orbit`` command line.
+
+Each subcommand lives in its own module of this package and exposes
+``register(subparsers)``, which adds its parser and sets ``func``; ``func(args)``
+calls the library, prints, and returns the exit code. Heavy imports happen inside
+``func`` so that ``orbit --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .. import __version__
+from ..errors import OrbitError
+
+#: Subcommand modules, in the order ``orbit --help`` lists them.
+SUBCOMMANDS = ["view"]
+
+EPILOG = """\
+Conventions: poses are world_from_camera (OpenCV axes: x right, y down, z forward),
+metres, degrees; see `python -c "import orbit_dataset; print(orbit_dataset.CONVENTIONS)"`.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="orbit",
+        description="Rebuild, inspect, load and score the ORBIT camera-pose benchmark.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"orbit-dataset {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        importlib.import_module(f"{__name__}.{name}").register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except OrbitError as exc:
+        print(f"orbit {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"orbit {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""``orbit view``: render one perspective view of a panorama (image or video frame)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "render one perspective view of a 360° panorama image or video frame"
+
+DESCRIPTION = """\
+Render the perspective view that (yaw, pitch, roll, HFOV, size) describes, from an
+equirectangular panorama image (jpg/png) or from a 360° video frame (--time), and
+print its intrinsics K and rig_from_view rotation, so that a viewpoint can be
+checked by eye.
+
+Angles are degrees: yaw > 0 turns right, pitch > 0 looks up, roll > 0 turns the
+camera clockwise (rig_from_view = Ry(yaw) Rx(pitch) Rz(roll)).
+"""
+
+EXAMPLES = """\
+examples:
+  orbit view pano.jpg --yaw 90 --hfov 90 -o right.png
+  orbit view video.mp4 --time 2.5 --pitch -30 --size 360x640 -o look_down.png
+"""
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = text.lower().split("x")
+        w, h = int(w), int(h)
+        if w <= 0 or h <= 0:
+            raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 640x360 (WIDTHxHEIGHT); got {text!r}") from None
+    return w, h
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "view",
+        help=HELP,
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("pano", help="equirectangular image (2:1) or 360° video")
+    p.add_argument("--yaw", type=float, default=0.0, help="degrees, > 0 turns right (default 0)")
+    p.add_argument("--pitch", type=float, default=0.0, help="degrees, > 0 looks up (default 0)")
+    p.add_argument("--roll", type=float, default=0.0, help="degrees, > 0 turns the camera clockwise (default 0)")
+    p.add_argument("--hfov", type=float, default=90.0, help="horizontal field of view, degrees (default 90)")
+    p.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH", help="output size (default 640x360)")
+    p.add_argument("--time", type=float, default=None, metavar="SECONDS",
+                   help="for a video: presentation time of the frame to render (default: first frame)")
+    p.add_argument("--no-antialias", action="store_true", help="plain bilinear sampling (aliases when minifying)")
+    p.add_argument("-o", "--output", required=True, help="output image (.png or .jpg)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..view import render_view_file
+
+    result = render_view_file(
+        args.pano,
+        args.output,
+        yaw=args.yaw,
+        pitch=args.pitch,
+        roll=args.roll,
+        hfov_deg=args.hfov,
+        size=args.size,
+        time=args.time,
+        antialias=not args.no_antialias,
+    )
+    with np.printoptions(precision=6, suppress=True):
+        print(f"source: {args.pano} ({result.source_width}x{result.source_height}"
+              + (f", frame at t={result.time:.6f} s" if result.time is not None else "") + ")")
+        print(f"view:   yaw={args.yaw:g} pitch={args.pitch:g} roll={args.roll:g} deg, "
+              f"HFOV={args.hfov:g} deg, {args.size[0]}x{args.size[1]}")
+        print("K (pixel centres at integer coordinates; COLMAP adds 0.5 to cx, cy):")
+        print(result.K)
+        print("rig_from_view:")
+        print(result.rig_from_view)
+        print(f"wrote {args.output}")
+    return 0
