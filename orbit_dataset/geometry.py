@@ -51,6 +51,24 @@ def intrinsics_from_hfov(width: int, height: int, hfov_deg: float) -> np.ndarray
     return np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
+def scale_intrinsics(K: np.ndarray, factor: float) -> np.ndarray:
+    """Intrinsics of the same camera imaged at ``factor`` times the resolution.
+
+    With pixel centres at integer coordinates, a pixel coordinate maps as
+    u' = (u + 0.5) * factor - 0.5, so f' = f * factor and c' = (c + 0.5) * factor - 0.5.
+    ``factor = 0.5`` gives the chroma plane of a 4:2:0 image (centre-sited chroma);
+    ``factor = 4`` the 4x4 supersampling grid.
+    """
+    k = check_intrinsics(K).copy()
+    if not factor > 0:
+        raise InvalidInputError(f"scale factor must be > 0; got {factor!r}")
+    k[0, 0] *= factor
+    k[1, 1] *= factor
+    k[0, 2] = (k[0, 2] + 0.5) * factor - 0.5
+    k[1, 2] = (k[1, 2] + 0.5) * factor - 0.5
+    return k
+
+
 def hfov_from_intrinsics(K: np.ndarray, width: int) -> float:
     """Horizontal field of view in degrees of a K with square pixels."""
     return math.degrees(2.0 * math.atan((width / 2.0) / float(np.asarray(K)[0, 0])))

@@ -1,0 +1,387 @@
+"""Equirectangular -> perspective re-projection (the pixels of every ORBIT clip).
+
+Conventions (declared in :mod:`orbit_dataset.conventions`):
+    * the output camera has intrinsics K (pixel centres at integer coordinates)
+      and orientation ``rig_from_view`` inside the 360 rig (x right, y down, z forward);
+    * the source is an equirectangular image, W = 2H, pixel (u, v) ->
+      lon = 2 pi ((u + 0.5) / W - 0.5), lat = pi (0.5 - (v + 0.5) / H).
+
+How a view is rendered
+----------------------
+1. *Sampling maps*: for every output pixel, the source coordinate its ray hits.
+   Rays of a pinhole camera are linear in the pixel, so the maps are smooth
+   except near a pole. They are computed exactly (float64) on a coarse grid
+   every 8 (or 4) pixels and bilinearly upsampled; the upsampling error is
+   measured at every coarse cell centre against the exact value, and if it
+   exceeds :data:`MAP_TOLERANCE_PX` output pixels anywhere, or a pole lies in
+   the view, the maps are computed exactly at every pixel instead.
+2. *Seam*: longitude is unwrapped relative to the view's own optical axis, and
+   ``cv2.remap`` samples with ``BORDER_WRAP``, so a view across lon = +-180 deg
+   reads the left and right image edges as neighbours (no black or duplicated
+   column). The vertical coordinate is clamped to the first/last row centre
+   (at the poles every pixel of a row is the same point up to half a row).
+3. *Anti-aliasing*: when a view minifies the source (a 120 deg view at 640 px
+   reads about 3.3 source pixels per output pixel at its centre, 7-15 near a
+   pole) plain bilinear sampling aliases. The source gets a Gaussian mip chain
+   (``cv2.pyrDown`` with horizontal wrap, built lazily once per source frame
+   and shared by every clip), each output pixel picks its level of detail from
+   its own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels
+   per output pixel) and blends the two nearest levels (trilinear mip-mapping).
+   Magnified views (rho <= 1) use level 0 only: bilinear, as sharp as the source.
+4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
+   the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import InvalidInputError
+from .geometry import (
+    check_intrinsics,
+    intrinsics_from_hfov,
+    pinhole_pixels_to_rays,
+    pixel_grid,
+    scale_intrinsics,
+)
+from .rotations import check_rotation
+
+#: Largest error (in output pixels) allowed for coarse-grid sampling maps.
+MAP_TOLERANCE_PX = 0.02
+
+#: Level-of-detail bias: level = log2(rho) - LOD_BIAS. Tuned so that a 120 deg view
+#: matches a 4x4-supersampled reference best (see benchmarks/render.py).
+LOD_BIAS = 0.5
+
+#: Supersampling factor per axis of anti-aliased rendering.
+SUPERSAMPLE = 2
+
+#: Coarse-grid steps tried for the sampling maps, in order.
+COARSE_STEPS = (16, 8, 4)
+
+#: Smallest mip level width; coarser levels are not built.
+MIN_LEVEL_WIDTH = 16
+
+
+class EquirectSource:
+    """One equirectangular frame with its lazily built mip chain.
+
+    Build it once per decoded source frame and pass it to every clip's renderer:
+    the mip levels are computed on first use and shared.
+
+    Args:
+        image: uint8 (H, W) single plane or (H, W, C) image, W = 2 H (any size).
+    """
+
+    def __init__(self, image: np.ndarray):
+        img = np.asarray(image)
+        if img.dtype != np.uint8:
+            raise InvalidInputError(f"equirectangular image must be uint8; got {img.dtype}")
+        if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3, 4)):
+            raise InvalidInputError(f"equirectangular image must be (H, W) or (H, W, 3); got shape {img.shape}")
+        h, w = img.shape[:2]
+        if w != 2 * h:
+            raise InvalidInputError(
+                f"equirectangular image must be 2:1 (W = 2H); got {w}x{h}. A cubemap or "
+                "equi-angular cubemap (EAC) layout must be converted to equirectangular first"
+            )
+        self._levels = [np.ascontiguousarray(img)]
+
+    @property
+    def width(self) -> int:
+        return self._levels[0].shape[1]
+
+    @property
+    def height(self) -> int:
+        return self._levels[0].shape[0]
+
+    @property
+    def max_level(self) -> int:
+        """Index of the coarsest level that can be built."""
+        w, level = self.width, 0
+        while w % 2 == 0 and w // 2 >= MIN_LEVEL_WIDTH and self.height % (2 ** (level + 1)) == 0:
+            w //= 2
+            level += 1
+        return level
+
+    def level(self, index: int) -> np.ndarray:
+        """Mip level ``index`` (0 = the frame itself), W / 2**index wide.
+
+        Level pixel j sits at level-0 coordinate 2**index * j (``cv2.pyrDown``
+        keeps even samples), so level coordinates are level-0 coordinates / 2**index.
+        """
+        if not 0 <= index <= self.max_level:
+            raise InvalidInputError(f"mip level must be in [0, {self.max_level}]; got {index}")
+        while len(self._levels) <= index:
+            prev = self._levels[-1]
+            padded = cv2.copyMakeBorder(prev, 0, 0, 2, 2, cv2.BORDER_WRAP)
+            down = cv2.pyrDown(padded)
+            self._levels.append(np.ascontiguousarray(down[:, 1 : 1 + prev.shape[1] // 2]))
+        return self._levels[index]
+
+
+@dataclass
+class SampleMaps:
+    """Where each output pixel samples the level-0 source.
+
+    ``map_x``, ``map_y``: float32 (h, w) source pixel coordinates (x wrapped
+    into [-0.5, W - 0.5), sampled with wrap-around; y clamped to [0, H - 1]);
+    ``lod``: float32 (h, w) log2 of the source pixels per output pixel;
+    ``exact``: whether the maps were computed at every pixel (pole in view, or
+    the coarse grid not accurate enough).
+    """
+
+    map_x: np.ndarray
+    map_y: np.ndarray
+    lod: np.ndarray
+    exact: bool
+
+
+def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """atan2(y, x) in (-pi, pi], accurate to ~1e-7 rad (float64) / ~5e-7 rad (float32).
+
+    numpy's arctan2 is unvectorised on many builds (~30 ns per element);
+    ``cv2.phase`` is fast but only good to ~2e-4 rad, so one Newton step against
+    its own (cos, sin) corrects it: theta = theta0 + (y c - x s) / (x c + y s).
+    """
+    theta = cv2.phase(x, y).reshape(x.shape)
+    c, s = cv2.polarToCart(None, theta)
+    c, s = c.reshape(x.shape), s.reshape(x.shape)
+    theta += (y * c - x * s) / (x * c + y * s)
+    theta[theta > np.pi] -= 2.0 * np.pi
+    return theta
+
+
+def _lonlat_maps(rays: np.ndarray, yaw_c: float, src_w: int, src_h: int):
+    """Source coordinates of unit rig rays (..., 3), x unwrapped about longitude ``yaw_c``.
+
+    Returns (map_x, map_y, cos_lat), same dtype as ``rays``.
+    """
+    c, s = math.cos(yaw_c), math.sin(yaw_c)
+    x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
+    cos_lat = cv2.magnitude(x, z).reshape(x.shape)
+    lon = _atan2(c * x - s * z, s * x + c * z)
+    lat = _atan2(-y, cos_lat)
+    map_x = lon * (src_w / (2.0 * np.pi)) + (yaw_c / (2.0 * np.pi) + 0.5) * src_w - 0.5
+    map_y = lat * (-src_h / np.pi) + (0.5 * src_h - 0.5)
+    return map_x, map_y, cos_lat
+
+
+def _wrap_x(map_x: np.ndarray, src_w: int) -> np.ndarray:
+    """Bring unwrapped x into [-0.5, W - 0.5) in place, so remap rarely takes its border path."""
+    np.subtract(map_x, src_w, out=map_x, where=map_x >= src_w - 0.5)
+    np.add(map_x, src_w, out=map_x, where=map_x < -0.5)
+    return map_x
+
+
+class _Sampler:
+    """Sampling maps and mip-mapped sampling for one camera (K, width, height)."""
+
+    def __init__(self, K: np.ndarray, width: int, height: int, tolerance: float = MAP_TOLERANCE_PX):
+        self.K, self.width, self.height, self.tolerance = K, width, height, tolerance
+        self._grids = {}
+        for step in COARSE_STEPS:
+            if width % step == 0 and height % step == 0:
+                # Coarse samples at the centres of step x step blocks, one block of padding
+                # around the image, so that cv2.resize(x step) lands exactly on pixel centres.
+                gx = (np.arange(-1, width // step + 1) + 0.5) * step - 0.5
+                gy = (np.arange(-1, height // step + 1) + 0.5) * step - 0.5
+                corners = np.stack(np.meshgrid(gx, gy), axis=-1)
+                centres = corners[:-1, :-1] + step / 2.0
+                self._grids[step] = (pinhole_pixels_to_rays(corners, K), pinhole_pixels_to_rays(centres, K))
+        self._full_rays = None
+
+    def _pole_in_view(self, R: np.ndarray, margin: float) -> bool:
+        for pole in ((0.0, -1.0, 0.0), (0.0, 1.0, 0.0)):
+            p = R.T @ np.asarray(pole)
+            if p[2] <= 1e-9:
+                continue
+            u = self.K[0, 0] * p[0] / p[2] + self.K[0, 2]
+            v = self.K[1, 1] * p[1] / p[2] + self.K[1, 2]
+            if -margin <= u <= self.width - 1 + margin and -margin <= v <= self.height - 1 + margin:
+                return True
+        return False
+
+    def _rho(self, cos_theta: np.ndarray, cos_lat: np.ndarray, src_h: int) -> np.ndarray:
+        """Source pixels per output pixel (largest direction) for rays at angle theta off-axis."""
+        return (src_h / np.pi) * (cos_theta / self.K[0, 0]) / np.maximum(cos_lat, 1e-6)
+
+    def maps(self, R: np.ndarray, src_width: int, src_height: int) -> SampleMaps:
+        yaw_c = math.atan2(R[0, 2], R[2, 2])  # longitude of the optical axis
+        for step, (corners, centres) in self._grids.items():
+            if self._pole_in_view(R, margin=2.0 * step):
+                break
+            cx, cy, cos_lat = _lonlat_maps(corners @ R.T, yaw_c, src_width, src_height)
+            ex, ey, cos_lat_c = _lonlat_maps(centres @ R.T, yaw_c, src_width, src_height)
+            ix = (cx[:-1, :-1] + cx[1:, :-1] + cx[:-1, 1:] + cx[1:, 1:]) / 4.0
+            iy = (cy[:-1, :-1] + cy[1:, :-1] + cy[:-1, 1:] + cy[1:, 1:]) / 4.0
+            rho_c = self._rho(centres[..., 2], cos_lat_c, src_height)
+            if (np.hypot(ix - ex, iy - ey) / np.maximum(rho_c, 1e-9)).max() > self.tolerance:
+                continue
+            size = (cx.shape[1] * step, cx.shape[0] * step)
+            crop = np.s_[step : step + self.height, step : step + self.width]
+
+            def up(grid):
+                return np.ascontiguousarray(cv2.resize(grid.astype(np.float32), size, interpolation=cv2.INTER_LINEAR)[crop])
+
+            lod = up(np.log2(self._rho(corners[..., 2], cos_lat, src_height)))
+            # Clamping y on the grid is exact here: no pole is near the view.
+            return SampleMaps(_wrap_x(up(cx), src_width), up(np.clip(cy, 0, src_height - 1)), lod, False)
+        # A pole is in view, or the coarse grid is not accurate enough: every pixel, float32.
+        if self._full_rays is None:
+            self._full_rays = pinhole_pixels_to_rays(pixel_grid(self.width, self.height), self.K).astype(np.float32)
+        mx, my, cos_lat = _lonlat_maps(self._full_rays @ R.T.astype(np.float32), yaw_c, src_width, src_height)
+        lod = np.log2(self._rho(self._full_rays[..., 2], cos_lat, src_height))
+        np.clip(my, 0, src_height - 1, out=my)
+        return SampleMaps(_wrap_x(mx, src_width), my, lod, True)
+
+    @staticmethod
+    def sample(src: "EquirectSource", maps: SampleMaps, bias: float | None = None, shrink: int = 1) -> np.ndarray:
+        """Sample ``src`` at ``maps``.
+
+        ``bias`` None: bilinear from level 0. Otherwise trilinear mip-mapping at
+        level ``lod - bias``: each needed level is sampled bilinearly, box-filtered
+        down by ``shrink`` (the supersampling factor), and the levels are blended
+        with weights box-filtered the same way. Box filtering is linear, so this
+        equals blending first and shrinking after, up to the variation of the
+        smooth weights inside one ``shrink`` x ``shrink`` block, at a quarter of the cost.
+        """
+        if bias is None:
+            return _sample(src.level(0), maps.map_x, maps.map_y, 0)
+        lod = np.clip(maps.lod - np.float32(bias), 0.0, float(src.max_level))
+        lo, hi = int(math.floor(float(lod.min()))), int(math.ceil(float(lod.max())))
+
+        def shrunk(img):
+            if shrink == 1:
+                return img
+            h, w = img.shape[0] // shrink, img.shape[1] // shrink
+            return cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+
+        out = shrunk(_sample(src.level(lo), maps.map_x, maps.map_y, lo))
+        small_lod = shrunk(lod)
+        for level in range(lo + 1, hi + 1):
+            # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
+            w = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
+            nxt = shrunk(_sample(src.level(level), maps.map_x, maps.map_y, level))
+            out = cv2.blendLinear(out, nxt, 1.0 - w, w)
+        return out
+
+
+class Projector:
+    """Renders perspective views with fixed intrinsics from equirectangular frames.
+
+    Args:
+        K: (3, 3) intrinsics of the output view (pixel centres at integer coordinates).
+        width, height: output size in pixels.
+        antialias: when the view minifies the source, render at :data:`SUPERSAMPLE`
+            times the size with trilinear mip-mapping and box-filter down (default);
+            otherwise, and for views that magnify everywhere, plain bilinear.
+
+    The projector precomputes the view's rays once; :meth:`render` then costs one
+    sampling-map evaluation and one ``cv2.remap`` per mip level used.
+    """
+
+    def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True):
+        self.K = check_intrinsics(K)
+        if int(width) != width or int(height) != height or width < 2 or height < 2:
+            raise InvalidInputError(f"output size must be integers >= 2; got {width}x{height}")
+        self.width, self.height = int(width), int(height)
+        self.antialias = bool(antialias)
+        self._direct = _Sampler(self.K, self.width, self.height)
+        self._super = None
+        if self.antialias:
+            ss = SUPERSAMPLE
+            self._super = _Sampler(scale_intrinsics(self.K, ss), self.width * ss, self.height * ss,
+                                   tolerance=MAP_TOLERANCE_PX * ss)
+
+    @classmethod
+    def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True) -> "Projector":
+        """Projector for a square-pixel view of horizontal field of view ``hfov_deg``."""
+        return cls(intrinsics_from_hfov(width, height, hfov_deg), width, height, antialias)
+
+    def maps(self, rig_from_view: np.ndarray, src_width: int, src_height: int) -> SampleMaps:
+        """Sampling maps of the view at output resolution (``lod`` = log2 of source px per output px)."""
+        return self._direct.maps(check_rotation(rig_from_view, "rig_from_view"), src_width, src_height)
+
+    def render(self, source, rig_from_view: np.ndarray) -> np.ndarray:
+        """Render the view ``rig_from_view`` of ``source``.
+
+        Args:
+            source: :class:`EquirectSource` (preferred: shares mip levels) or uint8 array.
+            rig_from_view: (3, 3) rotation of the view inside the rig.
+
+        Returns:
+            uint8 (height, width[, C]) image, same channels as the source.
+        """
+        return self.render_many([source], rig_from_view)[0]
+
+    def render_many(self, sources, rig_from_view: np.ndarray) -> list[np.ndarray]:
+        """Render the same view of several same-size sources (e.g. the U and V planes), sharing the maps."""
+        srcs = [s if isinstance(s, EquirectSource) else EquirectSource(s) for s in sources]
+        if any(s.width != srcs[0].width for s in srcs):
+            raise InvalidInputError("render_many needs sources of one size")
+        R = check_rotation(rig_from_view, "rig_from_view")
+        w, h = srcs[0].width, srcs[0].height
+        if self._super is not None:
+            maps = self._super.maps(R, w, h)
+            if float(maps.lod.max()) + math.log2(SUPERSAMPLE) > 0.0:  # minifies somewhere
+                return [self._super.sample(s, maps, LOD_BIAS, shrink=SUPERSAMPLE) for s in srcs]
+        maps = self._direct.maps(R, w, h)
+        return [self._direct.sample(s, maps) for s in srcs]
+
+
+def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int) -> np.ndarray:
+    """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around)."""
+    if level:
+        scale = 1.0 / (1 << level)
+        map_x = cv2.multiply(map_x, scale)
+        map_y = cv2.min(cv2.multiply(map_y, scale), float(image.shape[0] - 1))
+    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+
+
+def render_perspective(
+    equirect, rig_from_view: np.ndarray, K: np.ndarray, width: int, height: int, antialias: bool = True
+) -> np.ndarray:
+    """Render one perspective view of an equirectangular image.
+
+    Args:
+        equirect: uint8 (H, W, 3) RGB (or (H, W) plane) with W = 2H, or an :class:`EquirectSource`.
+        rig_from_view: (3, 3) rotation of the view inside the rig
+            (e.g. ``rotation_from_ypr(yaw, pitch, roll)``).
+        K: (3, 3) output intrinsics, pixel centres at integer coordinates.
+        width, height: output size.
+        antialias: mip-mapped sampling against aliasing when minifying.
+
+    Returns:
+        uint8 (height, width, 3) (or (height, width)) image.
+
+    For many frames of one view size build a :class:`Projector` once instead.
+    """
+    return Projector(K, width, height, antialias).render(equirect, rig_from_view)
+
+
+class YUV420Projector:
+    """Renders 4:2:0 planes directly (no RGB conversion of the 4K source).
+
+    Chroma is treated as centre-sited: a (W/2, H/2) chroma plane is itself an
+    equirectangular image with the standard mapping, and the output chroma plane
+    is the view with intrinsics ``scale_intrinsics(K, 0.5)``. Output width and
+    height must be even.
+    """
+
+    def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True):
+        if width % 2 or height % 2:
+            raise InvalidInputError(f"4:2:0 output needs an even size; got {width}x{height}")
+        self.luma = Projector(K, width, height, antialias)
+        self.chroma = Projector(scale_intrinsics(K, 0.5), width // 2, height // 2, antialias)
+
+    def render(self, planes, rig_from_view: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Render (Y, U, V) planes (uint8 arrays or :class:`EquirectSource`) -> (Y, U, V) of the view."""
+        y, u, v = planes
+        u_out, v_out = self.chroma.render_many([u, v], rig_from_view)
+        return self.luma.render(y, rig_from_view), u_out, v_out
+
