@@ -32,3 +32,20 @@ class VideoError(OrbitError, OSError):
 
 class FrameNotFoundError(OrbitError, LookupError):
     """No decoded frame lies within the tolerance of a requested timestamp."""
+
+
+class SamplerVersionError(InvalidInputError):
+    """A clip spec names a view-trajectory sampler version that this installation
+    does not implement (install the orbit-dataset release that wrote it)."""
+
+
+class TrajectoryMismatchError(OrbitError, ValueError):
+    """A re-synthesized view trajectory does not match the hash stored with its
+    clip: the sampler or a numerical library drifted, and the clip must not be
+    rendered from it."""
+
+
+class MissingDependencyError(OrbitError, ImportError):
+    """An optional dependency is not installed; the message names the extra to
+    install (e.g. ``pip install 'orbit-dataset[plot]'``)."""
+
