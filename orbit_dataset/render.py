@@ -235,7 +235,7 @@ class _Sampler:
         if self._full_rays is None:
             self._full_rays = pinhole_pixels_to_rays(pixel_grid(self.width, self.height), self.K).astype(np.float32)
         mx, my, cos_lat = _lonlat_maps(self._full_rays @ R.T.astype(np.float32), yaw_c, src_width, src_height)
-        lod = np.log2(self._rho(self._full_rays[..., 2], cos_lat, src_height))
+        lod = np.log2(self._rho(self._full_rays[..., 2], cos_lat, src_height)).astype(np.float32)
         np.clip(my, 0, src_height - 1, out=my)
         return SampleMaps(_wrap_x(mx, src_width), my, lod, True)
 

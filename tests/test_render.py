@@ -1,0 +1,254 @@
+"""The projection core, checked against evidence this code did not produce:
+OpenCV feature matches on a real photo, a synthetic test room with objects on
+the axes and grid lines every 15 degrees, py360convert, a rolled panorama for
+the seam, and a 4x4-supersampled reference for aliasing."""
+
+import cv2
+import numpy as np
+import pytest
+
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.geometry import (
+    equirect_rays_to_pixels,
+    intrinsics_from_hfov,
+    pinhole_pixels_to_rays,
+    pixel_grid,
+    scale_intrinsics,
+)
+from orbit_dataset.images import read_image
+from orbit_dataset.render import MAP_TOLERANCE_PX, EquirectSource, Projector, YUV420Projector, render_perspective
+from orbit_dataset.rotations import random_rotations, rotation_from_ypr
+
+
+def psnr(a, b):
+    mse = np.mean((np.asarray(a, float) - np.asarray(b, float)) ** 2)
+    return 10 * np.log10(255.0**2 / max(mse, 1e-12))
+
+
+@pytest.fixture(scope="module")
+def pano(real360):
+    img = read_image(real360("pannellum_examplepano.jpg"))
+    return cv2.resize(img, (2048, 1024), interpolation=cv2.INTER_AREA)
+
+
+@pytest.fixture(scope="module")
+def room(real360):
+    return read_image(real360("gvr_testRoom1_2kMono.jpg"))
+
+
+def sift_matches(a, b):
+    sift = cv2.SIFT_create(nfeatures=4000)
+    ka, da = sift.detectAndCompute(cv2.cvtColor(a, cv2.COLOR_RGB2GRAY), None)
+    kb, db = sift.detectAndCompute(cv2.cvtColor(b, cv2.COLOR_RGB2GRAY), None)
+    pairs = cv2.BFMatcher(cv2.NORM_L2).knnMatch(da, db, k=2)
+    good = [m for m, n in pairs if m.distance < 0.75 * n.distance]
+    pa = np.float64([ka[m.queryIdx].pt for m in good])
+    pb = np.float64([kb[m.trainIdx].pt for m in good])
+    return pa, pb
+
+
+def apply_h(H, pts):
+    p = np.c_[pts, np.ones(len(pts))] @ H.T
+    return p[:, :2] / p[:, 2:]
+
+
+@pytest.mark.parametrize(
+    "view1, view2",
+    [
+        ((10, 5, 0, 90, (640, 360)), (35, -8, 6, 70, (512, 384))),
+        ((170, 0, 0, 60, (384, 512)), (-170, 12, -10, 75, (360, 640))),  # across the +-180 seam
+    ],
+)
+def test_two_views_related_by_stored_homography(pano, view1, view2):
+    """OpenCV SIFT + findHomography on two renders agrees with K2 R_2from1 K1^-1."""
+    (y1, p1, r1, f1, s1), (y2, p2, r2, f2, s2) = view1, view2
+    K1, K2 = intrinsics_from_hfov(*s1, f1), intrinsics_from_hfov(*s2, f2)
+    R1, R2 = rotation_from_ypr(y1, p1, r1), rotation_from_ypr(y2, p2, r2)
+    img1 = render_perspective(pano, R1, K1, *s1)
+    img2 = render_perspective(pano, R2, K2, *s2)
+    view2_from_view1 = R2.T @ R1
+    H_pred = K2 @ view2_from_view1 @ np.linalg.inv(K1)
+    pa, pb = sift_matches(img1, img2)
+    H_est, inliers = cv2.findHomography(pa, pb, cv2.RANSAC, 1.0)
+    inl = inliers.ravel().astype(bool)
+    assert inl.sum() > 100
+    transfer = np.linalg.norm(apply_h(H_pred, pa[inl]) - pb[inl], axis=1)
+    assert np.median(transfer) < 0.5
+    # and OpenCV's own homography agrees with the stored one over the image
+    grid = pixel_grid(*s1).reshape(-1, 2)[::53]
+    assert np.median(np.linalg.norm(apply_h(H_est, grid) - apply_h(H_pred, grid), axis=1)) < 0.5
+
+
+def blob_centroid(img, colour, tol=60):
+    d = np.abs(img.astype(int) - np.array(colour)).sum(-1)
+    ys, xs = np.nonzero(d < tol)
+    assert len(xs) > 50, f"no {colour} blob in view"
+    return xs.mean(), ys.mean()
+
+
+@pytest.mark.parametrize(
+    "yaw, pitch, colour",
+    [
+        (0, 0, (0, 0, 255)),  # blue sphere ahead
+        (90, 0, (255, 0, 0)),  # red sphere a quarter turn right
+        (0, 90, (0, 255, 0)),  # bright green above (north pole)
+    ],
+)
+def test_room_objects_on_axes(room, yaw, pitch, colour):
+    img = render_perspective(room, rotation_from_ypr(yaw, pitch, 0), intrinsics_from_hfov(640, 360, 90), 640, 360)
+    x, y = blob_centroid(img, colour)
+    assert abs(x - 319.5) < 1.0 and abs(y - 179.5) < 1.0
+
+
+def test_room_object_off_centre_and_roll_direction(room):
+    """The red sphere (centre at lon = +90 deg, angular radius a) seen from yaw = 70:
+    its silhouette spans cx + f tan(20 - a) .. cx + f tan(20 + a) on the centre row.
+    Rolled by 30 deg, the image turns counter-clockwise about the principal point."""
+    K = intrinsics_from_hfov(640, 360, 90)
+    centred = render_perspective(room, rotation_from_ypr(90, 0, 0), K, 640, 360)
+    red = lambda img: np.abs(img.astype(int) - [255, 0, 0]).sum(-1) < 200
+    cols = np.nonzero(red(centred)[180])[0]
+    alpha = np.degrees(np.arctan((cols.max() - cols.min() + 1) / 2 / 320))
+    side = render_perspective(room, rotation_from_ypr(70, 0, 0), K, 640, 360)
+    cols = np.nonzero(red(side)[180])[0]
+    assert cols.min() - 0.5 == pytest.approx(319.5 + 320 * np.tan(np.radians(20 - alpha)), abs=1.0)
+    assert cols.max() + 0.5 == pytest.approx(319.5 + 320 * np.tan(np.radians(20 + alpha)), abs=1.0)
+    x0, y0 = blob_centroid(side, (255, 0, 0))
+    x1, y1 = blob_centroid(render_perspective(room, rotation_from_ypr(70, 0, 30), K, 640, 360), (255, 0, 0))
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    dx, dy = x0 - 319.5, y0 - 179.5
+    # counter-clockwise on screen (y down): (dx, dy) -> (c dx + s dy, -s dx + c dy)
+    assert np.hypot(x1 - 319.5 - (c * dx + s * dy), y1 - 179.5 - (-s * dx + c * dy)) < 1.0
+
+
+def test_room_grid_lines_at_15_degrees(room):
+    """Meridians project to vertical lines at cx + f tan(lon - yaw) when pitch = roll = 0.
+    (The room's lines are drawn within ~0.3 source px, ~0.3 output px here, of the ideal.)"""
+    K = intrinsics_from_hfov(640, 360, 90)
+    img = render_perspective(room, rotation_from_ypr(-22.5, 0, 0), K, 640, 360).astype(float).mean(-1)
+    rows = img[40:100]  # the grey upper wall
+    for lon in (-30.0, -15.0):
+        u = 319.5 + K[0, 0] * np.tan(np.radians(lon + 22.5))
+        lo = int(round(u)) - 5
+        profile = rows[:, lo : lo + 11].mean(0)
+        weights = np.clip(profile - np.median(profile), 0, None)
+        centre = lo + (weights * np.arange(11)).sum() / weights.sum()
+        assert centre == pytest.approx(u, abs=0.5)
+
+
+def test_matches_py360convert(pano):
+    py360 = pytest.importorskip("py360convert")
+    K = intrinsics_from_hfov(320, 240, 90)
+    vfov = np.degrees(2 * np.arctan(np.tan(np.radians(45)) * 240 / 320))
+    for yaw, pitch, roll in ((30, 0, 0), (-100, 25, 10), (0, 90, 0)):
+        ours = render_perspective(pano, rotation_from_ypr(yaw, pitch, roll), K, 320, 240, antialias=False)
+        theirs = py360.e2p(pano, fov_deg=(90, vfov), u_deg=yaw, v_deg=pitch, out_hw=(240, 320), in_rot_deg=roll)
+        g1, g2 = (cv2.cvtColor(x, cv2.COLOR_RGB2GRAY).astype(np.float64) for x in (ours, theirs))
+        (dx, dy), _ = cv2.phaseCorrelate(g1, g2)
+        assert np.hypot(dx, dy) < 0.5  # py360convert's pixel grid differs from ours by a fraction of a pixel
+        assert psnr(ours, theirs) > 28
+
+
+def test_seam_matches_rolled_panorama(pano):
+    """A view straight across lon = +-180 equals the same view of the panorama rolled by half a turn."""
+    rolled = np.roll(pano, pano.shape[1] // 2, axis=1)
+    K = intrinsics_from_hfov(640, 360, 100)
+    for antialias in (False, True):
+        across = render_perspective(pano, rotation_from_ypr(180, 5, 3), K, 640, 360, antialias)
+        centred = render_perspective(rolled, rotation_from_ypr(0, 5, 3), K, 640, 360, antialias)
+        diff = np.abs(across.astype(int) - centred)
+        assert diff.max() <= 2 and diff.mean() < 0.05
+        # no black or duplicated column at the seam (the middle of the view)
+        mid = across[:, 300:340].astype(int)
+        assert mid.mean(axis=(0, 2)).min() > 10
+        assert np.abs(np.diff(mid, axis=1)).sum(axis=(0, 2)).min() > 0
+
+
+def test_pole_view_matches_exact_reference(pano):
+    """Looking straight up/down: the maps are computed per pixel and agree with float64 geometry."""
+    K = intrinsics_from_hfov(512, 384, 100)
+    for pitch in (90, -85):
+        R = rotation_from_ypr(33, pitch, 0)
+        maps = Projector(K, 512, 384, antialias=False).maps(R, 2048, 1024)
+        assert maps.exact
+        rays = pinhole_pixels_to_rays(pixel_grid(512, 384), K) @ R.T
+        ref = equirect_rays_to_pixels(rays, 2048, 1024)
+        dx = (maps.map_x - ref[..., 0] + 1024) % 2048 - 1024
+        dy = maps.map_y - np.clip(ref[..., 1], 0, 1023)
+        assert np.abs(dx).max() < 0.01 and np.abs(dy).max() < 0.01
+
+
+def test_coarse_maps_within_tolerance():
+    """Random views: the coarse-grid maps stay within MAP_TOLERANCE_PX output pixels of exact float64 maps."""
+    rng = np.random.default_rng(0)
+    for i, R in enumerate(random_rotations(12, seed=7)):
+        w, h = [(640, 360), (360, 640), (512, 384), (384, 512)][i % 4]
+        K = intrinsics_from_hfov(w, h, rng.uniform(30, 120))
+        maps = Projector(K, w, h).maps(R, 3840, 1920)
+        rays = pinhole_pixels_to_rays(pixel_grid(w, h), K) @ R.T
+        ref = equirect_rays_to_pixels(rays, 3840, 1920)
+        err = np.hypot((maps.map_x - ref[..., 0] + 1920) % 3840 - 1920, maps.map_y - np.clip(ref[..., 1], 0, 1919))
+        rho = 2.0 ** maps.lod
+        assert (err / rho).max() < MAP_TOLERANCE_PX * 1.5 + 1e-3
+
+
+def high_frequency_pattern(w=3840, h=1920):
+    noise = np.random.default_rng(0).integers(0, 256, (h, w), dtype=np.uint8)
+    return cv2.GaussianBlur(noise, (0, 0), 0.7)
+
+
+def supersampled_reference(src, R, K, w, h, factor=4):
+    """4x4 supersampling with float64 maps straight from the geometry module, box-filtered down."""
+    Ks = scale_intrinsics(K, factor)
+    rays = pinhole_pixels_to_rays(pixel_grid(w * factor, h * factor), Ks) @ R.T
+    uv = equirect_rays_to_pixels(rays, src.shape[1], src.shape[0]).astype(np.float32)
+    big = cv2.remap(src, uv[..., 0], np.clip(uv[..., 1], 0, src.shape[0] - 1), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_WRAP)
+    return cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+
+
+def test_antialiasing_against_supersampled_reference():
+    """A 120 deg view minifies a 3840 source ~3.3x: bilinear aliases, the mip path does not."""
+    src = high_frequency_pattern()
+    K = intrinsics_from_hfov(640, 360, 120)
+    R = rotation_from_ypr(40, 10, 2)
+    ref = supersampled_reference(src, R, K, 640, 360)
+    plain = render_perspective(src, R, K, 640, 360, antialias=False)
+    aa = render_perspective(src, R, K, 640, 360, antialias=True)
+    assert psnr(plain, ref) < 32
+    assert psnr(aa, ref) >= 38
+
+
+def test_magnified_view_stays_sharp(pano):
+    """When every pixel magnifies the source, anti-aliasing changes nothing (no blur)."""
+    K = intrinsics_from_hfov(640, 360, 30)  # 2048 source: 0.27 source px per output px
+    R = rotation_from_ypr(-20, 5, 0)
+    assert np.array_equal(render_perspective(pano, R, K, 640, 360, True), render_perspective(pano, R, K, 640, 360, False))
+
+
+def test_deterministic(pano):
+    K = intrinsics_from_hfov(512, 384, 110)
+    R = rotation_from_ypr(12.3, -20.1, 4.5)
+    a = render_perspective(pano, R, K, 512, 384)
+    b = Projector(K, 512, 384).render(EquirectSource(pano.copy()), R)
+    assert a.tobytes() == b.tobytes()
+
+
+def test_yuv420_path_matches_rgb_path(pano):
+    yuv = cv2.cvtColor(pano, cv2.COLOR_RGB2YUV_I420)
+    H, W = pano.shape[:2]
+    y, u, v = yuv[:H], yuv[H : H + H // 4].reshape(H // 2, W // 2), yuv[H + H // 4 :].reshape(H // 2, W // 2)
+    K = intrinsics_from_hfov(640, 360, 80)
+    R = rotation_from_ypr(-60, 15, 5)
+    yo, uo, vo = YUV420Projector(K, 640, 360).render((y, u, v), R)
+    rgb = cv2.cvtColor(np.concatenate([yo, uo.reshape(-1, 640), vo.reshape(-1, 640)]), cv2.COLOR_YUV2RGB_I420)
+    assert psnr(rgb, render_perspective(pano, R, K, 640, 360)) > 35
+
+
+def test_bad_inputs_are_named():
+    with pytest.raises(InvalidInputError, match="2:1"):
+        EquirectSource(np.zeros((100, 150, 3), np.uint8))
+    with pytest.raises(InvalidInputError, match="uint8"):
+        EquirectSource(np.zeros((100, 200, 3), np.float32))
+    with pytest.raises(ValueError, match="rig_from_view"):
+        Projector.from_hfov(64, 32, 90).render(np.zeros((32, 64, 3), np.uint8), np.eye(3) * 2)
