@@ -239,14 +239,14 @@ class VideoReader:
             yield from _prefetched(produce(), prefetch)
 
     def frames_at(self, timestamps: Iterable[float], tolerance: float | None = None,
-                  format: str = "rgb24") -> Iterator[Frame]:
+                  format: str = "rgb24", prefetch: int = 0) -> Iterator[Frame]:
         """Decode the frame nearest each target timestamp, in one streaming pass.
 
         Args:
             timestamps: non-decreasing target times in seconds (e.g. a clip's GT times).
             tolerance: largest allowed |frame time - target| in seconds (default:
                 0.5 / fps, half a frame interval).
-            format: as in :meth:`frames`.
+            format, prefetch: as in :meth:`frames`.
 
         Yields:
             One :class:`Frame` per target (``index`` = position in ``timestamps``).
@@ -256,6 +256,9 @@ class VideoReader:
         """
         targets = np.asarray(list(timestamps), dtype=np.float64)
         if targets.size == 0:
+            return
+        if prefetch > 0:
+            yield from _prefetched(self.frames_at(targets, tolerance, format), prefetch)
             return
         if np.any(np.diff(targets) < 0) or not np.all(np.isfinite(targets)):
             raise InvalidInputError("timestamps must be finite and non-decreasing")

@@ -1,0 +1,66 @@
+"""builder/pipeline.py: one decode pass renders several clips, matched by timestamp."""
+
+import cv2
+import numpy as np
+import pytest
+
+from orbit_builder.pipeline import ClipJob, render_source
+from orbit_dataset.errors import FrameNotFoundError, InvalidInputError
+from orbit_dataset.geometry import intrinsics_from_hfov
+from orbit_dataset.images import read_image
+from orbit_dataset.render import render_perspective
+from orbit_dataset.rotations import rotation_from_ypr
+from orbit_dataset.video import VideoReader, VideoWriter
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory, real360):
+    """A 1024x512 equirectangular video: the pannellum photo spinning 2 px per frame."""
+    pano = cv2.resize(read_image(real360("pannellum_examplepano.jpg")), (1024, 512), interpolation=cv2.INTER_AREA)
+    path = tmp_path_factory.mktemp("src") / "src.mp4"
+    frames = []
+    with VideoWriter(path, 1024, 512, 30, crf=12, gop=15) as w:
+        for i in range(40):
+            frames.append(np.roll(pano, 2 * i, axis=1))
+            w.write_rgb(frames[-1])
+    with VideoReader(path) as r:  # what the decoder actually hands out
+        decoded = [f.data for f in r.frames()]
+    return path, decoded
+
+
+def psnr(a, b):
+    return 10 * np.log10(255.0**2 / np.mean((a.astype(float) - b) ** 2))
+
+
+def test_two_clips_one_pass(source, tmp_path):
+    path, decoded = source
+    K = intrinsics_from_hfov(320, 180, 80)
+    t = np.arange(40) / 30
+    jobs = [
+        ClipJob(tmp_path / "a.mp4", K, 320, 180, t[5:25], rotation_from_ypr(np.linspace(0, 30, 20), 5, 0), crf=12),
+        ClipJob(tmp_path / "b.mp4", intrinsics_from_hfov(180, 320, 60), 180, 320, t[10:40],
+                rotation_from_ypr(-90, np.linspace(-10, 10, 30), 3), crf=12),
+    ]
+    stats = render_source(path, jobs)
+    assert stats.source_frames == 35 and stats.clip_frames == 50
+    assert sorted(p.name for p in stats.outputs) == ["a.mp4", "b.mp4"]
+    with VideoReader(tmp_path / "a.mp4") as r:
+        clip = [f.data for f in r.frames()]
+    assert len(clip) == 20
+    for k in (0, 10, 19):  # frame k of clip a is source frame 5 + k seen at its own rotation
+        expected = render_perspective(decoded[5 + k], jobs[0].rig_from_view[k], K, 320, 180)
+        assert psnr(clip[k], expected) > 32
+
+
+def test_missing_frames_leave_no_partial_clip(source, tmp_path):
+    path, _ = source
+    K = intrinsics_from_hfov(64, 32, 60)
+    job = ClipJob(tmp_path / "late.mp4", K, 64, 32, np.arange(30, 50) / 30, rotation_from_ypr(np.zeros(20), 0, 0))
+    with pytest.raises(FrameNotFoundError):
+        render_source(path, [job])
+    assert not any(tmp_path.iterdir())
+
+
+def test_job_validation(tmp_path):
+    with pytest.raises(InvalidInputError, match="rotations"):
+        ClipJob(tmp_path / "x.mp4", np.eye(3), 64, 32, np.arange(3) / 30, np.zeros((2, 3, 3)))
