@@ -34,6 +34,21 @@ class FrameNotFoundError(OrbitError, LookupError):
     """No decoded frame lies within the tolerance of a requested timestamp."""
 
 
+class TrajectoryFormatError(InvalidInputError):
+    """A trajectory file (TUM, KITTI, EuRoC, COLMAP images.txt, .npy/.npz) could
+    not be parsed; the message names the file, the line and the expected layout."""
+
+
+class AssociationError(InvalidInputError):
+    """No pose of an estimate lies within the time tolerance of the reference
+    timestamps (wrong time unit or offset, or a too small ``max_diff``)."""
+
+
+class DegenerateTrajectoryError(InvalidInputError):
+    """A metric is undefined for this input: too few poses, a ground truth that
+    never moves, or no usable relative motion. The message says which and why."""
+
+
 class SamplerVersionError(InvalidInputError):
     """A clip spec names a view-trajectory sampler version that this installation
     does not implement (install the orbit-dataset release that wrote it)."""

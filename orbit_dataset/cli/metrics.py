@@ -1,0 +1,140 @@
+"""``orbit metrics``: score one estimated trajectory against its ground truth, as JSON."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "score one estimated trajectory against a ground truth (ATE, RPE) and print JSON"
+
+DESCRIPTION = """\
+Associate the estimate EST with the ground truth GT by nearest timestamp (within
+--max-diff seconds, evo's rule), align it with Sim(3) Umeyama, and print as JSON:
+the paper's ATE (m, RMSE), RPE-t and RPE-r (sqrt of mean radians), evo-compatible
+APE and RPE statistics (equal to evo_ape / evo_rpe with the same alignment), the
+failure verdict (ATE > 0.4 m or RPE-r > 0.4) and, with --cross-validate, the
+supplement's GT cross-validation test.
+
+Formats: tum (timestamp tx ty tz qx qy qz qw), kitti (12 numbers a row, row i =
+frame i), euroc (ground-truth csv, ns and q_w first), colmap (images.txt or its
+folder), npy (.npy / .npz). Poses are world_from_camera, metres. KITTI files have
+no time, so a KITTI pair is matched by row index (equal lengths needed).
+"""
+
+EXAMPLES = """\
+examples:
+  orbit metrics groundtruth.txt estimate.txt
+  orbit metrics --format euroc data.csv estimate.txt --rpe-delta 10
+  orbit metrics --format kitti gt_poses.txt est_poses.txt --align se3
+"""
+
+FORMAT_CHOICES = ("tum", "kitti", "euroc", "colmap", "npy")
+ALIGN_CHOICES = ("sim3", "se3", "scale", "none")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "metrics",
+        help=HELP,
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("gt", metavar="GT", help="ground-truth trajectory file")
+    p.add_argument("est", metavar="EST", help="estimated trajectory file")
+    p.add_argument("--format", choices=FORMAT_CHOICES, default=None,
+                   help="format of GT (default: from the file name and columns)")
+    p.add_argument("--est-format", choices=FORMAT_CHOICES, default=None,
+                   help="format of EST (default: --format, except after euroc: detected)")
+    p.add_argument("--max-diff", type=float, default=0.01, metavar="SECONDS",
+                   help="largest time difference of an associated pair (default 0.01)")
+    p.add_argument("--offset", type=float, default=0.0, metavar="SECONDS",
+                   help="added to EST timestamps before association (default 0)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frames per second, turns frame indices (kitti/colmap/npy) into seconds")
+    p.add_argument("--rpe-delta", type=float, default=1, metavar="DELTA",
+                   help="evo RPE pair distance (default 1)")
+    p.add_argument("--rpe-unit", choices=("frames", "meters"), default="frames", help="unit of --rpe-delta")
+    p.add_argument("--all-pairs", action="store_true", help="evo RPE: use all pairs, not consecutive ones")
+    p.add_argument("--align", choices=ALIGN_CHOICES, default="sim3",
+                   help="alignment of the evo-compatible APE/RPE blocks: sim3 = evo -a -s (default), "
+                        "se3 = -a, scale = -s, none. The paper's ATE/RPE always use sim3")
+    p.add_argument("--ate-threshold", type=float, default=0.4, metavar="M", help="failure if ATE > M (default 0.4)")
+    p.add_argument("--rpe-r-threshold", type=float, default=0.4, help="failure if RPE-r > this (default 0.4)")
+    p.add_argument("--cross-validate", action="store_true",
+                   help="also run the supplement's GT cross-validation test")
+    p.set_defaults(func=run)
+
+
+def _read(path: str, fmt: str | None, fps: float | None):
+    from ..trajectory_io import detect_format, read_trajectory
+
+    fmt = fmt or detect_format(path)
+    return fmt, read_trajectory(path, fmt, fps=fps)
+
+
+def compute(args) -> dict:
+    """The JSON-ready report for parsed ``args`` (library calls only)."""
+    from ..errors import InvalidInputError
+    from ..evaluation import FailureThresholds, cross_validate, failure
+    from ..metrics import ape, rpe_evo, trajectory_metrics
+    from ..trajectory_io import Trajectory, associate
+
+    gt_fmt, gt = _read(args.gt, args.format, args.fps)
+    est_fmt = args.est_format or (args.format if args.format not in (None, "euroc") else None)
+    est_fmt, est = _read(args.est, est_fmt, args.fps)
+    if "kitti" in (gt_fmt, est_fmt):
+        if len(gt) != len(est):
+            raise InvalidInputError(
+                f"KITTI poses are matched by row, but GT has {len(gt)} rows and EST {len(est)}; "
+                "give both files one row per frame, or use a format with timestamps"
+            )
+        gt_m, est_m = gt, Trajectory(gt.timestamps, est.poses, est.name)
+        association = "row index"
+    else:
+        gt_m, est_m = associate(gt, est, max_diff=args.max_diff, offset=args.offset)
+        association = f"nearest timestamp, max_diff {args.max_diff:g} s, offset {args.offset:g} s"
+
+    paper = trajectory_metrics(gt_m, est_m)
+    sim = paper.alignment
+    thresholds = FailureThresholds(ate=args.ate_threshold, rpe_r=args.rpe_r_threshold)
+    failed, reasons = failure(paper.ate, paper.rpe_r, paper.rpe_t, thresholds=thresholds, degenerate=sim.degenerate)
+    delta = int(args.rpe_delta) if args.rpe_unit == "frames" and float(args.rpe_delta).is_integer() else args.rpe_delta
+    rpe_kw = dict(delta=delta, unit=args.rpe_unit, all_pairs=args.all_pairs, align=args.align)
+    report = {
+        "gt": {"path": args.gt, "format": gt_fmt, "n_poses": len(gt)},
+        "est": {"path": args.est, "format": est_fmt, "n_poses": len(est)},
+        "association": association,
+        "n_matched": len(gt_m),
+        "alignment": {
+            "type": "sim3", "scale": sim.scale, "rotation": sim.rotation.tolist(),
+            "translation": sim.translation.tolist(), "degenerate": sim.degenerate,
+        },
+        "ate": paper.ate,
+        "rpe_t": paper.rpe_t,
+        "rpe_r": paper.rpe_r,
+        "failure": {"failed": failed, "reasons": list(reasons),
+                    "thresholds": {"ate": thresholds.ate, "rpe_r": thresholds.rpe_r}},
+        "evo": {
+            "align": args.align,
+            "ape_translation_part": ape(gt_m, est_m, align=args.align).stats(),
+            "rpe": {
+                "delta": delta, "unit": args.rpe_unit, "all_pairs": args.all_pairs,
+                "translation_part": rpe_evo(gt_m, est_m, pose_relation="translation_part", **rpe_kw).stats(),
+                "rotation_angle_rad": rpe_evo(gt_m, est_m, pose_relation="rotation_angle_rad", **rpe_kw).stats(),
+            },
+        },
+        "units": {"ate": "m", "rpe_t": "dimensionless", "rpe_r": "sqrt(rad)",
+                  "ape_translation_part": "m", "translation_part": "m", "rotation_angle_rad": "rad"},
+    }
+    if args.cross_validate:
+        cv = cross_validate(gt_m, est_m)
+        report["cross_validation"] = {"passed": cv.passed, "ate": cv.ate, "tau": cv.tau, "rpe_r": cv.rpe_r,
+                                      "rpe_t": cv.rpe_t, "checks": cv.checks, "thresholds": cv.thresholds}
+    return report
+
+
+def run(args) -> int:
+    import json
+
+    print(json.dumps(compute(args), indent=2))
+    return 0

@@ -1,0 +1,581 @@
+"""Trajectory metrics of the ORBIT paper (ATE, RPE-t, RPE-r) and evo-compatible
+variants (APE, RPE). Pure numpy/scipy, vectorised over poses. The failure rule,
+the supplement's GT cross-validation and the tables are in
+:mod:`orbit_dataset.evaluation`.
+
+Conventions (:mod:`orbit_dataset.conventions`): poses are ``world_from_camera``
+(N, 4, 4), metres; angles inside metrics are radians. ``gt`` and ``est`` are in
+correspondence (pose i of one goes with pose i of the other): use
+:func:`orbit_dataset.trajectory_io.associate` (evo's rule) or
+:func:`orbit_dataset.trajectory_io.match_to_frames` (the paper's fill rule) first.
+
+Choices the paper leaves open (see ``docs/metrics.md``):
+
+* **Means, not sums.** Eqs. (1)-(3) are written as square roots of *sums*; a sum
+  grows with clip length, so a fixed threshold (0.4, 0.2, 1.0) would mean
+  different things on 150- and 1000-frame clips. Here every sum is a mean:
+  ATE is the RMSE (evo's ``rmse``), RPE-t = sqrt(mean |.|), RPE-r = sqrt(mean angle).
+* **Alignment.** The estimate is Sim(3)-aligned to the GT with Umeyama over all
+  poses (evo ``-a -s``) before ATE and RPE-t; RPE-r is invariant to it.
+* **RPE-t guard.** Steps whose GT length is <= ``min_step`` (default 1e-6 m) are
+  left out of RPE-t (eq. 2 divides by the GT step).
+* **RPE-r.** acos argument clamped to [-1, 1]; radians.
+* **Degenerate estimates.** A constant estimate (all centres equal) has no
+  Umeyama solution; the least-squares limit is scale 0 (every aligned centre at
+  the GT centroid), which is what is returned, with ``degenerate =
+  'constant_estimate'``. A collinear estimate is aligned normally (its residual is
+  well defined). A GT that never moves, or fewer than 2 poses, raises
+  :class:`~orbit_dataset.errors.DegenerateTrajectoryError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .errors import DegenerateTrajectoryError, InvalidInputError
+from .rotations import check_pose, rotation_angle
+from .trajectory_io import Trajectory
+
+#: Alignment modes: 'sim3' = evo ``-a -s``, 'se3' = ``-a``, 'scale' = ``-s``, 'none'.
+ALIGNMENTS = ("sim3", "se3", "scale", "none")
+
+#: evo PoseRelation values that :func:`rpe_evo` supports (:func:`ape` is translation_part).
+POSE_RELATIONS = ("translation_part", "rotation_angle_rad", "rotation_angle_deg", "rotation_part",
+                  "full_transformation", "point_distance", "point_distance_error_ratio")
+
+#: GT steps at most this long (metres) are left out of RPE-t (eq. 2 divides by them).
+MIN_GT_STEP = 1e-6
+
+# Spread (RMS distance to the centroid, relative to the coordinates' magnitude)
+# below which a point set counts as a single point.
+_CONSTANT_RTOL = 1e-12
+
+
+# --------------------------------------------------------------------------- #
+# Alignment
+# --------------------------------------------------------------------------- #
+
+
+@dataclass(frozen=True, eq=False)
+class Similarity:
+    """A similarity ``x -> scale * rotation @ x + translation`` (dst_from_src).
+
+    Attributes:
+        rotation: (3, 3) proper rotation.
+        translation: (3,) metres.
+        scale: >= 0 (0 only for the constant-estimate limit).
+        degenerate: None, or ``'constant_estimate'`` when the source points were
+            all equal and the alignment is the least-squares limit.
+    """
+
+    rotation: np.ndarray
+    translation: np.ndarray
+    scale: float = 1.0
+    degenerate: str | None = None
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(4, 4) ``[s R | t; 0 1]``."""
+        m = np.eye(4)
+        m[:3, :3] = self.scale * self.rotation
+        m[:3, 3] = self.translation
+        return m
+
+    def apply_points(self, points: np.ndarray) -> np.ndarray:
+        """(..., 3) points -> (..., 3) ``s R p + t``."""
+        return self.scale * (np.asarray(points, dtype=np.float64) @ self.rotation.T) + self.translation
+
+    def apply_poses(self, poses: np.ndarray) -> np.ndarray:
+        """(N, 4, 4) world_from_camera -> aligned poses: rotation ``R @ R_i``, centre
+        ``s R c_i + t`` (scale acts on translations only, as in evo, so the result
+        stays rigid)."""
+        p = np.asarray(poses, dtype=np.float64)
+        out = np.empty_like(p)
+        out[:, :3, :3] = self.rotation @ p[:, :3, :3]
+        out[:, :3, 3] = self.apply_points(p[:, :3, 3])
+        out[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
+        return out
+
+
+def _spread(points: np.ndarray, mean: np.ndarray) -> float:
+    return float(np.mean(np.sum((points - mean) ** 2, axis=1)))
+
+
+def _is_constant(points: np.ndarray, var: float) -> bool:
+    magnitude = max(1.0, float(np.abs(points).max(initial=0.0)))
+    return math.sqrt(var) <= _CONSTANT_RTOL * magnitude
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True) -> Similarity:
+    """Least-squares similarity mapping ``src`` onto ``dst`` (Umeyama 1991).
+
+    Minimises ``sum_i ||dst_i - (s R src_i + t)||^2`` with R a proper rotation
+    (the reflection fix of eq. 43). Same formulas as evo's
+    ``geometry.umeyama_alignment`` (population covariance, scale =
+    trace(D S) / var(src)), but points are rows here and collinear inputs are
+    accepted (the residual is unique even though R is not).
+
+    Args:
+        src: (N, 3) points to move (estimate camera centres).
+        dst: (N, 3) target points (GT camera centres).
+        with_scale: estimate s (Sim(3)); else s = 1 (SE(3)).
+
+    Returns:
+        :class:`Similarity` dst_from_src. If all ``src`` points coincide the
+        problem has no unique solution; the returned similarity is the
+        least-squares limit (scale 0 for Sim(3), identity rotation for SE(3)),
+        mapping every source point to the centroid of ``dst``, flagged
+        ``degenerate='constant_estimate'``.
+
+    Raises:
+        InvalidInputError: shapes differ, N < 1, or non-finite values.
+        DegenerateTrajectoryError: all ``dst`` points coincide (a GT that does
+            not move defines no alignment) while ``src`` does not.
+    """
+    x = np.asarray(src, dtype=np.float64)
+    y = np.asarray(dst, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != 3 or x.shape != y.shape or len(x) == 0:
+        raise InvalidInputError(f"umeyama needs two (N, 3) arrays with N >= 1; got {x.shape} and {y.shape}")
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        raise InvalidInputError("umeyama: points contain NaN or inf")
+    mx, my = x.mean(axis=0), y.mean(axis=0)
+    var_x = _spread(x, mx)
+    if _is_constant(x, var_x):
+        scale = 0.0 if with_scale else 1.0
+        return Similarity(np.eye(3), my - scale * mx, scale, "constant_estimate")
+    if _is_constant(y, _spread(y, my)):
+        raise DegenerateTrajectoryError(
+            "the target (ground-truth) camera centres all coincide, so no alignment is defined; "
+            "ATE and RPE-t need a ground truth that moves"
+        )
+    cov = (y - my).T @ (x - mx) / len(x)
+    u, d, vt = np.linalg.svd(cov)
+    s = np.ones(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0.0:
+        s[2] = -1.0
+    r = (u * s) @ vt
+    scale = float(np.dot(d, s) / var_x) if with_scale else 1.0
+    return Similarity(r, my - scale * (r @ mx), scale)
+
+
+def _as_poses(x, name: str) -> np.ndarray:
+    if isinstance(x, Trajectory):
+        return x.poses
+    return check_pose(np.asarray(x, dtype=np.float64), name=name)
+
+
+def _pair(gt, est, min_poses: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    g, e = _as_poses(gt, "gt"), _as_poses(est, "est")
+    if g.ndim != 3 or e.shape != g.shape:
+        raise InvalidInputError(
+            f"gt and est must be (N, 4, 4) stacks in correspondence; got {g.shape} and {e.shape} "
+            "(associate them first: trajectory_io.associate or match_to_frames)"
+        )
+    if len(g) < min_poses:
+        raise DegenerateTrajectoryError(
+            f"need at least {min_poses} poses in correspondence; got {len(g)} "
+            "(one pose carries no trajectory shape and no relative motion)"
+        )
+    return g, e
+
+
+def fit_alignment(gt, est, align: str = "sim3") -> Similarity:
+    """The similarity that aligns ``est`` to ``gt`` (Umeyama over all camera centres).
+
+    Args:
+        gt, est: (N, 4, 4) poses or :class:`Trajectory`, in correspondence.
+        align: ``'sim3'`` (evo ``-a -s``), ``'se3'`` (``-a``), ``'scale'``
+            (``-s``: Umeyama's scale only, rotation I and translation 0) or
+            ``'none'`` (identity).
+    """
+    g, e = _pair(gt, est, 1)
+    return _fit(g[:, :3, 3], e[:, :3, 3], align)
+
+
+def _fit(g_pos: np.ndarray, e_pos: np.ndarray, align: str) -> Similarity:
+    if align == "none":
+        return Similarity(np.eye(3), np.zeros(3), 1.0)
+    if align not in ALIGNMENTS:
+        raise InvalidInputError(f"align must be one of {ALIGNMENTS}; got {align!r}")
+    sim = umeyama(e_pos, g_pos, with_scale=align in ("sim3", "scale"))
+    if align == "scale":
+        return Similarity(np.eye(3), np.zeros(3), sim.scale, sim.degenerate)
+    return sim
+
+
+# --------------------------------------------------------------------------- #
+# Error statistics (evo's StatisticsType)
+# --------------------------------------------------------------------------- #
+
+
+@dataclass(frozen=True, eq=False)
+class ErrorStats:
+    """Per-pose (APE) or per-pair (RPE) errors and evo's statistics of them.
+
+    Attributes:
+        errors: (K,) errors (unit given by ``unit``).
+        unit: ``'m'``, ``'rad'``, ``'deg'``, ``'%'`` or ``''``.
+        pairs: (K, 2) index pairs (RPE) or None (APE).
+        alignment: the similarity applied to the estimate first.
+    """
+
+    errors: np.ndarray
+    unit: str
+    pairs: np.ndarray | None = None
+    alignment: Similarity | None = None
+
+    @property
+    def rmse(self) -> float:
+        return math.sqrt(float(np.mean(self.errors**2)))
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.errors))
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.errors))
+
+    @property
+    def std(self) -> float:
+        """Population standard deviation (ddof = 0), as evo."""
+        return float(np.std(self.errors))
+
+    @property
+    def min(self) -> float:
+        return float(np.min(self.errors))
+
+    @property
+    def max(self) -> float:
+        return float(np.max(self.errors))
+
+    @property
+    def sse(self) -> float:
+        return float(np.sum(self.errors**2))
+
+    def stats(self) -> dict[str, float]:
+        """``{'rmse', 'mean', 'median', 'std', 'min', 'max', 'sse'}`` like evo's
+        ``get_all_statistics``."""
+        return {k: getattr(self, k) for k in ("rmse", "mean", "median", "std", "min", "max", "sse")}
+
+
+# --------------------------------------------------------------------------- #
+# ATE / APE
+# --------------------------------------------------------------------------- #
+
+
+def ape(gt, est, *, align: str = "sim3") -> ErrorStats:
+    """Absolute position error per pose after aligning ``est`` to ``gt``.
+
+    ``errors[i] = ||g_i - (s R e_i + t)||`` (metres), the camera-centre distance;
+    this is evo's APE with ``pose_relation=translation_part``.
+
+    Args:
+        gt, est: (N, 4, 4) world_from_camera poses or :class:`Trajectory`, N >= 2,
+            in correspondence.
+        align: see :func:`fit_alignment`; ``'sim3'`` reproduces ``evo_ape -a -s``.
+
+    Returns:
+        :class:`ErrorStats` (unit ``'m'``) with the alignment used.
+    """
+    g, e = _pair(gt, est)
+    sim = _fit(g[:, :3, 3], e[:, :3, 3], align)
+    err = np.linalg.norm(g[:, :3, 3] - sim.apply_points(e[:, :3, 3]), axis=1)
+    return ErrorStats(err, "m", None, sim)
+
+
+def ate(gt, est, *, align: str = "sim3") -> float:
+    """Absolute trajectory error, paper eq. (1) as an RMSE (metres).
+
+    ``ATE = sqrt(mean_i ||g_i - (s R e_i + t)||^2)`` with (s, R, t) the Umeyama
+    Sim(3) alignment of the estimated camera centres e to the GT centres g.
+    The paper writes a sum; the mean (RMSE) keeps the value independent of the
+    clip length and equals evo's ``evo_ape ... -a -s`` rmse.
+
+    Args:
+        gt, est: (N, 4, 4) world_from_camera poses or :class:`Trajectory`, N >= 2.
+        align: ``'sim3'`` (default, the paper), or another :data:`ALIGNMENTS` mode.
+
+    Returns:
+        ATE in metres. Two poses give 0 (a similarity fits two points exactly).
+        A constant estimate gives the RMS distance of the GT centres to their
+        centroid (see module docstring).
+    """
+    return ape(gt, est, align=align).rmse
+
+
+# --------------------------------------------------------------------------- #
+# The paper's RPE
+# --------------------------------------------------------------------------- #
+
+
+def _rpe_t_positions(g_pos, e_pos, delta: int, normalized: bool, min_step: float) -> tuple[float, int]:
+    dg = np.sum((g_pos[delta:] - g_pos[:-delta]) ** 2, axis=1)
+    de = np.sum((e_pos[delta:] - e_pos[:-delta]) ** 2, axis=1)
+    if not normalized:
+        return math.sqrt(float(np.mean(np.abs(dg - de)))), len(dg)
+    use = dg > min_step**2
+    n = int(use.sum())
+    if n == 0:
+        raise DegenerateTrajectoryError(
+            f"no GT step of {delta} frame(s) is longer than min_step={min_step} m, so the normalised "
+            "RPE-t (paper eq. 2) is undefined; the ground truth does not move"
+        )
+    return math.sqrt(float(np.mean(np.abs(dg[use] - de[use]) / dg[use]))), n
+
+
+def _rotation_errors(g_rot: np.ndarray, e_rot: np.ndarray, delta: int) -> np.ndarray:
+    """(N - d, 3, 3) matrices conjugate to ``(G_i^T G_{i+d})^T (E_i^T E_{i+d})``.
+
+    With ``M_i = G_i E_i^T``, ``G_{i+d} [(G_i^T G_{i+d})^T (E_i^T E_{i+d})] G_{i+d}^T
+    = M_i M_{i+d}^T``: same rotation angle and trace, two batched products
+    instead of four. Any global rotation of the estimate cancels in ``M_i M_{i+d}^T``.
+    """
+    m = g_rot @ np.swapaxes(e_rot, 1, 2)
+    return m[:-delta] @ np.swapaxes(m[delta:], 1, 2)
+
+
+def _angle_atan2(r: np.ndarray) -> np.ndarray:
+    """Rotation angle of (K, 3, 3) rotations, accurate at 0 and pi (atan2 of the
+    antisymmetric part and the trace), as the norm of scipy's rotation vector."""
+    sin2 = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
+    cos2 = np.trace(r, axis1=1, axis2=2) - 1.0
+    return np.arctan2(np.linalg.norm(sin2, axis=1), cos2)
+
+
+def _check_delta(delta, n: int) -> int:
+    if int(delta) != delta or delta < 1:
+        raise InvalidInputError(f"delta must be a positive integer number of frames; got {delta!r}")
+    if delta >= n:
+        raise DegenerateTrajectoryError(f"delta={delta} frames leaves no pair among {n} poses")
+    return int(delta)
+
+
+def rpe_t_paper(gt, est, *, delta: int = 1, align: str = "sim3", normalized: bool = True,
+                min_step: float = MIN_GT_STEP) -> float:
+    """Relative translation error, paper eq. (2), as a mean.
+
+    ``RPE-t = sqrt( mean_i | (||g_i - g_{i+d}||^2 - ||e_i - e_{i+d}||^2) / ||g_i - g_{i+d}||^2 | )``
+    over the steps with ``||g_i - g_{i+d}|| > min_step``; ``e`` are the camera
+    centres of the estimate after ``align`` (Sim(3) by default: only its scale
+    matters). Dimensionless; 0 when every step has the right length, 1 for a
+    constant estimate. This normalised form is also the supplement's RPE*-t.
+
+    Args:
+        gt, est: (N, 4, 4) poses or :class:`Trajectory`, N >= 2, in correspondence.
+        delta: frame step d (the paper: 1).
+        align: see :func:`fit_alignment`.
+        normalized: False drops the division: ``sqrt(mean | ||dg||^2 - ||de||^2 |)``
+            in metres (no step is left out).
+        min_step: GT steps at most this long (m) are skipped when normalised.
+
+    Raises:
+        DegenerateTrajectoryError: N < 2, or no GT step longer than ``min_step``.
+    """
+    g, e = _pair(gt, est)
+    d = _check_delta(delta, len(g))
+    sim = _fit(g[:, :3, 3], e[:, :3, 3], align)
+    return _rpe_t_positions(g[:, :3, 3], sim.apply_points(e[:, :3, 3]), d, normalized, min_step)[0]
+
+
+def rpe_r_paper(gt, est, *, delta: int = 1) -> float:
+    """Relative rotation error, paper eq. (3), as a mean.
+
+    ``RPE-r = sqrt( mean_i acos( clip((tr((G_i^T G_{i+d})^T (E_i^T E_{i+d})) - 1) / 2, -1, 1) ) )``
+    with G, E the world_from_camera rotations; the angle is in radians, so the
+    value is the square root of the mean per-step angle error in radians (a
+    threshold of 0.4 is a mean angle of 0.16 rad = 9.2 deg). Any global rotation
+    of the estimate cancels, so no alignment is needed.
+
+    Args:
+        gt, est: (N, 4, 4) poses or :class:`Trajectory`, N >= 2, in correspondence.
+        delta: frame step d (the paper: 1).
+    """
+    g, e = _pair(gt, est)
+    d = _check_delta(delta, len(g))
+    return math.sqrt(float(np.mean(rotation_angle(_rotation_errors(g[:, :3, :3], e[:, :3, :3], d)))))
+
+
+# --------------------------------------------------------------------------- #
+# evo-compatible RPE
+# --------------------------------------------------------------------------- #
+
+
+def _pairs_by_index(n: int, delta: int, all_pairs: bool) -> np.ndarray:
+    if all_pairs:
+        i = np.arange(0, max(n - delta, 0))
+        return np.stack([i, i + delta], axis=1)
+    ids = np.arange(0, n, delta)
+    return np.stack([ids[:-1], ids[1:]], axis=1)
+
+
+def _pairs_by_path(pos: np.ndarray, delta: float, tol: float, all_pairs: bool) -> np.ndarray:
+    steps = np.linalg.norm(pos[1:] - pos[:-1], axis=1)
+    if all_pairs:
+        dist = np.concatenate([[0.0], np.cumsum(steps)])
+        pairs = []
+        for i in range(len(dist) - 1):
+            ahead = dist[i + 1:] - dist[i]
+            k = int(np.argmin(np.abs(ahead - delta)))
+            if abs(ahead[k] - delta) <= tol:
+                pairs.append((i, k + i + 1))
+        return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    ids, path = [0], 0.0
+    for i, step in enumerate(steps.tolist(), start=1):  # evo's sequential reset rule
+        path += step
+        if path >= delta:
+            ids.append(i)
+            path = 0.0
+    ids = np.array(ids)
+    return np.stack([ids[:-1], ids[1:]], axis=1)
+
+
+def rpe_evo(gt, est, *, delta: float = 1, unit: str = "frames", pose_relation: str = "translation_part",
+            all_pairs: bool = False, pairs_from_reference: bool = False, rel_delta_tol: float = 0.1,
+            align: str = "none") -> ErrorStats:
+    """Relative pose error exactly as evo's ``metrics.RPE`` (``evo_rpe``).
+
+    For each pair (i, j): ``E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`` with Q the GT and P
+    the (aligned) estimate; ``translation_part`` -> ||t(E)|| (m),
+    ``rotation_angle_rad`` -> |log R(E)| (rad), ``rotation_angle_deg``,
+    ``rotation_part`` -> ||R(E) - I||_F, ``full_transformation`` -> ||E - I||_F,
+    ``point_distance`` -> | ||q_i - q_j|| - ||p_i - p_j|| | (m),
+    ``point_distance_error_ratio`` -> that / ||q_i - q_j|| * 100 (%, zero GT
+    distances skipped).
+
+    Pairs (evo's ``id_pairs_from_delta``): ``unit='frames'``: (0, d), (d, 2d), ...
+    or, with ``all_pairs``, (i, i + d) for every i; ``unit='meters'``: pairs
+    ``delta`` metres of travelled path apart (tolerance ``delta * rel_delta_tol``
+    with ``all_pairs``), found on the estimate unless ``pairs_from_reference``.
+
+    Args:
+        gt, est: (N, 4, 4) poses or :class:`Trajectory`, in correspondence.
+        align: applied to ``est`` first: ``'none'`` (evo_rpe default), ``'se3'``
+            (``-a``), ``'sim3'`` (``-a -s``), ``'scale'`` (``-s``).
+
+    Returns:
+        :class:`ErrorStats`; ``.rmse``, ``.mean``, ... equal evo's statistics.
+    """
+    g, e = _pair(gt, est)
+    if pose_relation not in POSE_RELATIONS:
+        raise InvalidInputError(f"pose_relation must be one of {POSE_RELATIONS}; got {pose_relation!r}")
+    sim = _fit(g[:, :3, 3], e[:, :3, 3], align)
+    e = sim.apply_poses(e)
+    if unit == "frames":
+        if int(delta) != delta or delta < 1:
+            raise InvalidInputError(f"delta must be a positive integer for unit='frames'; got {delta!r}")
+        pairs = _pairs_by_index(len(g), int(delta), all_pairs)
+    elif unit in ("meters", "m"):
+        if not delta > 0:
+            raise InvalidInputError(f"delta must be positive metres; got {delta!r}")
+        pairs = _pairs_by_path((g if pairs_from_reference else e)[:, :3, 3], float(delta),
+                               float(delta) * rel_delta_tol, all_pairs)
+    else:
+        raise InvalidInputError(f"unit must be 'frames' or 'meters'; got {unit!r}")
+    if len(pairs) == 0:
+        raise DegenerateTrajectoryError(
+            f"delta = {delta} ({unit}) gives no pose pair among {len(g)} poses; use a smaller delta"
+        )
+    i, j = pairs[:, 0], pairs[:, 1]
+    if pose_relation in ("point_distance", "point_distance_error_ratio"):
+        dq = np.linalg.norm(g[i, :3, 3] - g[j, :3, 3], axis=1)
+        dp = np.linalg.norm(e[i, :3, 3] - e[j, :3, 3], axis=1)
+        err = np.abs(dq - dp)
+        if pose_relation == "point_distance":
+            return ErrorStats(err, "m", pairs, sim)
+        nz = dq != 0
+        return ErrorStats(err[nz] / dq[nz] * 100.0, "%", pairs[nz], sim)
+    err_pose = _relative_error_poses(g, e, i, j)
+    if pose_relation == "translation_part":
+        return ErrorStats(np.linalg.norm(err_pose[:, :3, 3], axis=1), "m", pairs, sim)
+    if pose_relation in ("rotation_angle_rad", "rotation_angle_deg"):
+        ang = Rotation.from_matrix(err_pose[:, :3, :3]).magnitude()
+        if pose_relation == "rotation_angle_deg":
+            return ErrorStats(np.rad2deg(ang), "deg", pairs, sim)
+        return ErrorStats(ang, "rad", pairs, sim)
+    if pose_relation == "rotation_part":
+        return ErrorStats(np.linalg.norm(err_pose[:, :3, :3] - np.eye(3), axis=(1, 2)), "", pairs, sim)
+    return ErrorStats(np.linalg.norm(err_pose - np.eye(4), axis=(1, 2)), "", pairs, sim)
+
+
+def _relative_error_poses(g: np.ndarray, e: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(K, 4, 4) ``E_k = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j)`` for pose stacks Q = g, P = e."""
+
+    def rel(p):
+        ri_t = np.swapaxes(p[i, :3, :3], 1, 2)
+        r = ri_t @ p[j, :3, :3]
+        t = (ri_t @ (p[j, :3, 3] - p[i, :3, 3])[:, :, None])[:, :, 0]
+        return r, t
+
+    rq, tq = rel(g)
+    rp, tp = rel(e)
+    rq_t = np.swapaxes(rq, 1, 2)
+    out = np.zeros((len(i), 4, 4))
+    out[:, :3, :3] = rq_t @ rp
+    out[:, :3, 3] = (rq_t @ (tp - tq)[:, :, None])[:, :, 0]
+    out[:, 3, 3] = 1.0
+    return out
+
+
+# --------------------------------------------------------------------------- #
+# Everything at once (one alignment, shared products)
+# --------------------------------------------------------------------------- #
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryMetrics:
+    """The paper's metrics and evo's delta-1 RPE for one trajectory pair.
+
+    Attributes:
+        ate: :func:`ate` (m). rpe_t: :func:`rpe_t_paper` (normalised).
+        rpe_r: :func:`rpe_r_paper`. rpe_t_evo: ``rpe_evo(..., align='sim3').rmse``
+        (m). rpe_r_evo: ``rpe_evo(..., pose_relation='rotation_angle_rad',
+        align='sim3').rmse`` (rad; None unless ``evo_variants``).
+        alignment: the Sim(3) applied to the estimate.
+        n_rpe_t_steps: steps used by RPE-t (longer than ``min_step``).
+    """
+
+    ate: float
+    rpe_t: float
+    rpe_r: float
+    rpe_t_evo: float | None
+    rpe_r_evo: float | None
+    alignment: Similarity
+    n_rpe_t_steps: int
+
+
+def trajectory_metrics(gt, est, *, min_step: float = MIN_GT_STEP, evo_variants: bool = True) -> TrajectoryMetrics:
+    """ATE, RPE-t, RPE-r (paper, delta 1) and evo's delta-1 RPE rmse, sharing one
+    Sim(3) alignment; the same numbers as the separate functions, faster.
+
+    Args:
+        gt, est: (N, 4, 4) world_from_camera poses or :class:`Trajectory`, N >= 2,
+            in correspondence.
+    """
+    g, e = _pair(gt, est)
+    g_pos, e_raw = g[:, :3, 3], e[:, :3, 3]
+    sim = _fit(g_pos, e_raw, "sim3")
+    e_pos = sim.apply_points(e_raw)
+    ate_v = math.sqrt(float(np.mean(np.sum((g_pos - e_pos) ** 2, axis=1))))
+    rpe_t, n_steps = _rpe_t_positions(g_pos, e_pos, 1, True, min_step)
+    rot_err = _rotation_errors(g[:, :3, :3], e[:, :3, :3], 1)
+    rpe_r = math.sqrt(float(np.mean(rotation_angle(rot_err))))
+    rpe_t_evo = rpe_r_evo = None
+    if evo_variants:
+        # t(E) = R(Q_rel)^T (t(P_rel) - t(Q_rel)); its norm is ||t(P_rel) - t(Q_rel)||, with
+        # t(P_rel) = (R_a E_i)^T (s R_a (e_{i+1} - e_i)) = s E_i^T (e_{i+1} - e_i).
+        tq = np.sum(g[:-1, :3, :3] * np.diff(g_pos, axis=0)[:, :, None], axis=1)
+        tp = sim.scale * np.sum(e[:-1, :3, :3] * np.diff(e_raw, axis=0)[:, :, None], axis=1)
+        rpe_t_evo = math.sqrt(float(np.mean(np.sum((tp - tq) ** 2, axis=1))))
+        rpe_r_evo = math.sqrt(float(np.mean(_angle_atan2(rot_err) ** 2)))
+    return TrajectoryMetrics(ate_v, rpe_t, rpe_r, rpe_t_evo, rpe_r_evo, sim, n_steps)
+
+
+__all__ = [
+    "ALIGNMENTS", "ErrorStats", "MIN_GT_STEP", "POSE_RELATIONS", "Similarity", "TrajectoryMetrics", "ape", "ate",
+    "fit_alignment", "rpe_evo", "rpe_r_paper", "rpe_t_paper", "trajectory_metrics", "umeyama",
+]
