@@ -50,18 +50,19 @@ from .geometry import (
 )
 from .rotations import check_rotation
 
-#: Largest error (in output pixels) allowed for coarse-grid sampling maps.
-MAP_TOLERANCE_PX = 0.02
+#: Largest error (in output pixels) allowed for coarse-grid sampling maps: below what
+#: feature detectors resolve (~0.1 px) and close to cv2.remap's own 1/32-pixel weights.
+MAP_TOLERANCE_PX = 0.05
 
 #: Level-of-detail bias: level = log2(rho) - LOD_BIAS. Tuned so that a 120 deg view
 #: matches a 4x4-supersampled reference best (see benchmarks/render.py).
-LOD_BIAS = 0.5
+LOD_BIAS = 0.75
 
 #: Supersampling factor per axis of anti-aliased rendering.
 SUPERSAMPLE = 2
 
 #: Coarse-grid steps tried for the sampling maps, in order.
-COARSE_STEPS = (16, 8, 4)
+COARSE_STEPS = (8, 4)
 
 #: Smallest mip level width; coarser levels are not built.
 MIN_LEVEL_WIDTH = 16
@@ -137,8 +138,17 @@ class SampleMaps:
 
     map_x: np.ndarray
     map_y: np.ndarray
-    lod: np.ndarray
+    lod_min: float
+    lod_max: float
     exact: bool
+    _lod: object = None  # array, or a function computing it on first use
+    coarse: tuple | None = None  # (step, x, y, lod) on the coarse grid, when the maps came from one
+
+    @property
+    def lod(self) -> np.ndarray:
+        if callable(self._lod):
+            self._lod = self._lod()
+        return self._lod
 
 
 def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -176,6 +186,34 @@ def _wrap_x(map_x: np.ndarray, src_w: int) -> np.ndarray:
     np.subtract(map_x, src_w, out=map_x, where=map_x >= src_w - 0.5)
     np.add(map_x, src_w, out=map_x, where=map_x < -0.5)
     return map_x
+
+
+def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height) -> SampleMaps:
+    """Maps at every pixel from the coarse grid (samples every ``step`` px, one block of padding)."""
+    size = (cx.shape[1] * step, cx.shape[0] * step)
+    crop = np.s_[step : step + height, step : step + width]
+
+    def up(grid):  # a row-strided view: cv2 reads it without a copy
+        return cv2.resize(grid.astype(np.float32), size, interpolation=cv2.INTER_LINEAR)[crop]
+
+    # Clamping y on the grid is exact here: no pole is near the view.
+    maps = SampleMaps(_wrap_x(up(cx), src_width), up(np.clip(cy, 0, src_height - 1)),
+                      float(lod_grid.min()), float(lod_grid.max()), False, lambda: up(lod_grid))
+    maps.coarse = (step, cx, cy, lod_grid)
+    return maps
+
+
+def half_resolution_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int):
+    """Maps of the 4:2:0 chroma planes derived from the luma maps' coarse grid, or None.
+
+    Chroma pixel j sits at luma coordinate 2j + 0.5 (output and source alike), so the
+    chroma view's coarse grid at step s/2 is the luma grid at step s, and its source
+    coordinates are (luma - 0.5) / 2: the same interpolation, no new trigonometry.
+    """
+    if maps.coarse is None or maps.coarse[0] % 2:
+        return None
+    step, cx, cy, lod_grid = maps.coarse
+    return _upsample(step // 2, (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid, width, height, src_width, src_height)
 
 
 class _Sampler:
@@ -222,22 +260,15 @@ class _Sampler:
             rho_c = self._rho(centres[..., 2], cos_lat_c, src_height)
             if (np.hypot(ix - ex, iy - ey) / np.maximum(rho_c, 1e-9)).max() > self.tolerance:
                 continue
-            size = (cx.shape[1] * step, cx.shape[0] * step)
-            crop = np.s_[step : step + self.height, step : step + self.width]
-
-            def up(grid):
-                return np.ascontiguousarray(cv2.resize(grid.astype(np.float32), size, interpolation=cv2.INTER_LINEAR)[crop])
-
-            lod = up(np.log2(self._rho(corners[..., 2], cos_lat, src_height)))
-            # Clamping y on the grid is exact here: no pole is near the view.
-            return SampleMaps(_wrap_x(up(cx), src_width), up(np.clip(cy, 0, src_height - 1)), lod, False)
+            lod_grid = np.log2(self._rho(corners[..., 2], cos_lat, src_height))
+            return _upsample(step, cx, cy, lod_grid, self.width, self.height, src_width, src_height)
         # A pole is in view, or the coarse grid is not accurate enough: every pixel, float32.
         if self._full_rays is None:
             self._full_rays = pinhole_pixels_to_rays(pixel_grid(self.width, self.height), self.K).astype(np.float32)
         mx, my, cos_lat = _lonlat_maps(self._full_rays @ R.T.astype(np.float32), yaw_c, src_width, src_height)
         lod = np.log2(self._rho(self._full_rays[..., 2], cos_lat, src_height)).astype(np.float32)
         np.clip(my, 0, src_height - 1, out=my)
-        return SampleMaps(_wrap_x(mx, src_width), my, lod, True)
+        return SampleMaps(_wrap_x(mx, src_width), my, float(lod.min()), float(lod.max()), True, lod)
 
     @staticmethod
     def sample(src: "EquirectSource", maps: SampleMaps, bias: float | None = None, shrink: int = 1) -> np.ndarray:
@@ -252,8 +283,9 @@ class _Sampler:
         """
         if bias is None:
             return _sample(src.level(0), maps.map_x, maps.map_y, 0)
-        lod = np.clip(maps.lod - np.float32(bias), 0.0, float(src.max_level))
-        lo, hi = int(math.floor(float(lod.min()))), int(math.ceil(float(lod.max())))
+        top = float(src.max_level)
+        lo = int(math.floor(min(max(maps.lod_min - bias, 0.0), top)))
+        hi = int(math.ceil(min(max(maps.lod_max - bias, 0.0), top)))
 
         def shrunk(img):
             if shrink == 1:
@@ -262,7 +294,9 @@ class _Sampler:
             return cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
 
         out = shrunk(_sample(src.level(lo), maps.map_x, maps.map_y, lo))
-        small_lod = shrunk(lod)
+        if hi == lo:
+            return out
+        small_lod = shrunk(np.clip(maps.lod - np.float32(bias), 0.0, top))
         for level in range(lo + 1, hi + 1):
             # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
             w = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
@@ -324,14 +358,22 @@ class Projector:
         srcs = [s if isinstance(s, EquirectSource) else EquirectSource(s) for s in sources]
         if any(s.width != srcs[0].width for s in srcs):
             raise InvalidInputError("render_many needs sources of one size")
-        R = check_rotation(rig_from_view, "rig_from_view")
-        w, h = srcs[0].width, srcs[0].height
+        plan = self.plan(check_rotation(rig_from_view, "rig_from_view"), srcs[0].width, srcs[0].height)
+        return [self.execute(plan, s) for s in srcs]
+
+    def plan(self, R: np.ndarray, src_width: int, src_height: int) -> tuple[bool, SampleMaps]:
+        """(supersampled?, maps) for rendering view R from a source of the given size."""
         if self._super is not None:
-            maps = self._super.maps(R, w, h)
-            if float(maps.lod.max()) + math.log2(SUPERSAMPLE) > 0.0:  # minifies somewhere
-                return [self._super.sample(s, maps, LOD_BIAS, shrink=SUPERSAMPLE) for s in srcs]
-        maps = self._direct.maps(R, w, h)
-        return [self._direct.sample(s, maps) for s in srcs]
+            maps = self._super.maps(R, src_width, src_height)
+            if maps.lod_max + math.log2(SUPERSAMPLE) > 0.0:  # minifies somewhere
+                return True, maps
+        return False, self._direct.maps(R, src_width, src_height)
+
+    def execute(self, plan: tuple[bool, SampleMaps], source: "EquirectSource") -> np.ndarray:
+        supersampled, maps = plan
+        if supersampled:
+            return self._super.sample(source, maps, LOD_BIAS, shrink=SUPERSAMPLE)
+        return self._direct.sample(source, maps)
 
 
 def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int) -> np.ndarray:
@@ -381,7 +423,13 @@ class YUV420Projector:
 
     def render(self, planes, rig_from_view: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Render (Y, U, V) planes (uint8 arrays or :class:`EquirectSource`) -> (Y, U, V) of the view."""
-        y, u, v = planes
-        u_out, v_out = self.chroma.render_many([u, v], rig_from_view)
-        return self.luma.render(y, rig_from_view), u_out, v_out
+        y, u, v = (p if isinstance(p, EquirectSource) else EquirectSource(p) for p in planes)
+        R = check_rotation(rig_from_view, "rig_from_view")
+        supersampled, maps = self.luma.plan(R, y.width, y.height)
+        # The chroma view uses the luma grid when both take the same path (the usual case).
+        chroma = self.chroma
+        sampler = chroma._super if supersampled else chroma._direct
+        half = None if sampler is None else half_resolution_maps(maps, sampler.width, sampler.height, u.width, u.height)
+        plan = (supersampled, half) if half is not None else chroma.plan(R, u.width, u.height)
+        return self.luma.execute((supersampled, maps), y), chroma.execute(plan, u), chroma.execute(plan, v)
 

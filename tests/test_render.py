@@ -16,7 +16,14 @@ from orbit_dataset.geometry import (
     scale_intrinsics,
 )
 from orbit_dataset.images import read_image
-from orbit_dataset.render import MAP_TOLERANCE_PX, EquirectSource, Projector, YUV420Projector, render_perspective
+from orbit_dataset.render import (
+    MAP_TOLERANCE_PX,
+    EquirectSource,
+    Projector,
+    YUV420Projector,
+    half_resolution_maps,
+    render_perspective,
+)
 from orbit_dataset.rotations import random_rotations, rotation_from_ypr
 
 
@@ -190,6 +197,16 @@ def test_coarse_maps_within_tolerance():
         err = np.hypot((maps.map_x - ref[..., 0] + 1920) % 3840 - 1920, maps.map_y - np.clip(ref[..., 1], 0, 1919))
         rho = 2.0 ** maps.lod
         assert (err / rho).max() < MAP_TOLERANCE_PX * 1.5 + 1e-3
+
+
+def test_chroma_maps_from_luma_grid_match_direct_chroma_maps():
+    K = intrinsics_from_hfov(640, 360, 100)
+    R = rotation_from_ypr(-150, 20, 8)
+    luma = Projector(K, 640, 360, antialias=False).maps(R, 3840, 1920)
+    derived = half_resolution_maps(luma, 320, 180, 1920, 960)
+    direct = Projector(scale_intrinsics(K, 0.5), 320, 180, antialias=False).maps(R, 1920, 960)
+    dx = (derived.map_x - direct.map_x + 960) % 1920 - 960
+    assert np.abs(dx).max() < 0.05 and np.abs(derived.map_y - direct.map_y).max() < 0.05
 
 
 def high_frequency_pattern(w=3840, h=1920):

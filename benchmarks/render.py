@@ -1,0 +1,159 @@
+"""Render benchmark: every figure and ratio below is measured in this one run.
+
+1. Projection: frames/s of 640x360 views from a 3840x1920 RGB frame, angles
+   changing every frame, for this renderer (plain bilinear and anti-aliased)
+   and for py360convert.e2p (what a user would pick instead); their ratio.
+2. Anti-aliasing quality: PSNR of a 120 deg view of a high-frequency pattern
+   against a 4x4-supersampled reference, plain bilinear vs anti-aliased.
+3. Pipeline: decode-only frames/s of a 3840x1920 H.264 source (the physical
+   limit) next to decode + render + encode of one 640x360 clip through
+   builder/pipeline.py (anti-aliasing off and on); their ratio.
+
+Usage: python benchmarks/render.py [--frames 150] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from orbit_builder.pipeline import ClipJob, render_source
+from orbit_dataset.geometry import equirect_rays_to_pixels, intrinsics_from_hfov, pinhole_pixels_to_rays, pixel_grid, scale_intrinsics
+from orbit_dataset.render import EquirectSource, Projector
+from orbit_dataset.rotations import rotation_from_ypr
+from orbit_dataset.video import VideoReader, VideoWriter
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "real360"
+W, H = 3840, 1920
+
+
+def source_frame() -> np.ndarray:
+    """A 3840x1920 RGB panorama: the pannellum photo if ../shared is present, else noise."""
+    path = SHARED / "pannellum_examplepano.jpg"
+    if path.exists():
+        img = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
+        return cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
+    return np.random.default_rng(0).integers(0, 256, (H, W, 3), dtype=np.uint8)
+
+
+def angles(n: int, hfov: float):
+    rng = np.random.default_rng(1)
+    return [(float(y), float(p), float(r), hfov) for y, p, r in
+            zip(rng.uniform(-180, 180, n), rng.uniform(-30, 30, n), rng.uniform(-10, 10, n))]
+
+
+def bench_projection(frame: np.ndarray, n: int) -> dict:
+    out = {}
+    src = EquirectSource(frame)
+    for hfov in (90.0, 120.0):
+        views = angles(n, hfov)
+        for aa in (False, True):
+            proj = Projector.from_hfov(640, 360, hfov, antialias=aa)
+            proj.render(src, rotation_from_ypr(0, 0, 0))  # builds the shared mip levels once
+            t0 = time.perf_counter()
+            for y, p, r, _ in views:
+                proj.render(src, rotation_from_ypr(y, p, r))
+            out[("ours", hfov, aa)] = n / (time.perf_counter() - t0)
+        try:
+            import py360convert
+        except ImportError:
+            continue
+        vfov = float(np.degrees(2 * np.arctan(np.tan(np.radians(hfov / 2)) * 360 / 640)))
+        m = max(5, n // 5)
+        t0 = time.perf_counter()
+        for y, p, r, _ in views[:m]:
+            py360convert.e2p(frame, fov_deg=(hfov, vfov), u_deg=y, v_deg=p, in_rot_deg=r, out_hw=(360, 640))
+        out[("py360convert", hfov, False)] = m / (time.perf_counter() - t0)
+    return out
+
+
+def psnr(a, b) -> float:
+    return float(10 * np.log10(255.0**2 / np.mean((a.astype(np.float64) - b) ** 2)))
+
+
+def bench_aliasing() -> dict:
+    noise = np.random.default_rng(0).integers(0, 256, (H, W), dtype=np.uint8)
+    pattern = cv2.GaussianBlur(noise, (0, 0), 0.7)
+    K = intrinsics_from_hfov(640, 360, 120)
+    R = rotation_from_ypr(40, 10, 2)
+    Ks = scale_intrinsics(K, 4)
+    uv = equirect_rays_to_pixels(pinhole_pixels_to_rays(pixel_grid(2560, 1440), Ks) @ R.T, W, H).astype(np.float32)
+    big = cv2.remap(pattern, uv[..., 0], np.clip(uv[..., 1], 0, H - 1), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+    ref = cv2.resize(big, (640, 360), interpolation=cv2.INTER_AREA)
+    return {aa: psnr(Projector(K, 640, 360, antialias=aa).render(pattern, R), ref) for aa in (False, True)}
+
+
+def make_source(path: Path, frame: np.ndarray, n: int) -> None:
+    """A 4K H.264 source like a real 360 video: the panorama drifting, with fine grain (x264 veryfast, GOP 30)."""
+    rng = np.random.default_rng(2)
+    with VideoWriter(path, W, H, 30, crf=20, preset="veryfast", gop=30) as w:
+        for i in range(n):
+            img = np.roll(frame, 3 * i, axis=1)
+            grain = rng.integers(0, 8, (H // 4, W // 4, 1), dtype=np.uint8)
+            w.write_rgb(cv2.add(img, cv2.resize(grain, (W, H), interpolation=cv2.INTER_NEAREST)[..., None].repeat(3, 2)))
+
+
+def bench_pipeline(path: Path, n: int, tmp: Path) -> dict:
+    out = {}
+    with VideoReader(path) as r:
+        t0 = time.perf_counter()
+        count = sum(1 for _ in r.frames(format="yuv420p"))
+        out["decode"] = count / (time.perf_counter() - t0)
+    times = np.arange(count) / 30.0
+    rot = rotation_from_ypr(np.linspace(-60, 60, count), np.linspace(-10, 10, count), 0.0)
+    for aa in (False, True):
+        job = ClipJob(tmp / f"clip_{aa}.mp4", intrinsics_from_hfov(640, 360, 90), 640, 360, times, rot,
+                      antialias=aa, crf=18)
+        t0 = time.perf_counter()
+        stats = render_source(path, [job])
+        out[("pipeline", aa)] = stats.source_frames / (time.perf_counter() - t0)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=150, help="frames of the 4K source video (default 150)")
+    ap.add_argument("--views", type=int, default=60, help="views per projection measurement (default 60)")
+    args = ap.parse_args()
+
+    frame = source_frame()
+    print(f"source frame {W}x{H}; output 640x360; OpenCV threads {cv2.getNumThreads()}")
+    proj = bench_projection(frame, args.views)
+    print("\n1. Projection, frames/s (angles change every frame)")
+    for hfov in (90.0, 120.0):
+        base = proj.get(("py360convert", hfov, False))
+        for aa in (False, True):
+            fps = proj[("ours", hfov, aa)]
+            ratio = f"  {fps / base:5.1f}x py360convert" if base else ""
+            print(f"   ours {'anti-aliased' if aa else 'bilinear    '} HFOV {hfov:3.0f}: {fps:7.1f}{ratio}")
+        if base:
+            print(f"   py360convert.e2p       HFOV {hfov:3.0f}: {base:7.1f}")
+
+    aa = bench_aliasing()
+    print("\n2. 120 deg view of a high-frequency pattern vs a 4x4-supersampled reference")
+    print(f"   bilinear     PSNR {aa[False]:5.1f} dB")
+    print(f"   anti-aliased PSNR {aa[True]:5.1f} dB")
+
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        src = tmp / "src4k.mp4"
+        t0 = time.perf_counter()
+        make_source(src, frame, args.frames)
+        print(f"\n3. Pipeline on a {args.frames}-frame 3840x1920 H.264 source "
+              f"({src.stat().st_size * 8 / (args.frames / 30) / 1e6:.0f} Mb/s, made in {time.perf_counter() - t0:.0f} s)")
+        pipe = bench_pipeline(src, args.frames, tmp)
+    dec = pipe["decode"]
+    print(f"   decode only (YUV planes)          {dec:6.1f} source frames/s")
+    for flag in (False, True):
+        fps = pipe[("pipeline", flag)]
+        label = "anti-aliased" if flag else "bilinear    "
+        print(f"   decode+render+encode, {label} {fps:6.1f} source frames/s  = {fps / dec:.2f}x decode-only")
+
+
+if __name__ == "__main__":
+    main()
