@@ -33,7 +33,7 @@ class ClipJob:
         source_times: (N,) source timestamps in seconds, one per clip frame, non-decreasing.
         rig_from_view: (N, 3, 3) view rotation of each clip frame.
         fps: output frame rate.
-        antialias, crf, gop, lossless: render and encode settings.
+        antialias, crf, preset, gop, lossless: render and encode settings.
     """
 
     output: Path
@@ -45,6 +45,7 @@ class ClipJob:
     fps: float = 30.0
     antialias: bool = True
     crf: int = 18
+    preset: str = "veryfast"
     gop: int = 30
     lossless: bool = False
     _projector: YUV420Projector | None = field(default=None, repr=False)
@@ -112,7 +113,7 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
                     job = jobs[k]
                     if k not in writers:
                         writers[k] = VideoWriter(job.output, job.width, job.height, job.fps, crf=job.crf,
-                                                 gop=job.gop, lossless=job.lossless, rgb_input=False,
+                                                 preset=job.preset, gop=job.gop, lossless=job.lossless, rgb_input=False,
                                                  color=reader.info.color)
                     writers[k].write_yuv420(*job._projector.render(planes, job.rig_from_view[i]))
                     stats.clip_frames += 1

@@ -93,7 +93,6 @@ def test_kitti_pair_by_row(tmp_path, capsys):
 
 
 def test_errors_go_through_main(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "SUBCOMMANDS", [*cli.SUBCOMMANDS, "metrics"])
     gt = helix()
     write_tum(tmp_path / "gt.txt", gt)
     write_tum(tmp_path / "late.txt", Trajectory(gt.timestamps + 100.0, gt.poses))
