@@ -64,3 +64,7 @@ class MissingDependencyError(OrbitError, ImportError):
     """An optional dependency is not installed; the message names the extra to
     install (e.g. ``pip install 'orbit-dataset[plot]'``)."""
 
+
+class SyntheticURLError(InvalidInputError):
+    """A ``synthetic://`` source URL or a synthetic-world spec is malformed or out
+    of range; the message names the key or value and the accepted form."""
