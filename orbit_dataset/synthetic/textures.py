@@ -165,6 +165,13 @@ def value_noise(stream: Stream, size: int, cell: int, channels: int = 1) -> np.n
     """
     n = max(1, size // cell)
     cell = size // n
+    if cell > 32 and n > 1:
+        # Coarse octaves: bicubic at 32 texels per cell, then a wrapped linear upsampling (cheap).
+        f = cell // 32
+        small = value_noise(stream, size // f, 32, channels)
+        pad = ((1, 1), (1, 1)) + (((0, 0),) if channels > 1 else ())
+        up = cv2.resize(np.pad(small, pad, mode="wrap"), ((size // f + 2) * f,) * 2, interpolation=cv2.INTER_LINEAR)
+        return np.ascontiguousarray(up[f : f + size, f : f + size])
     grid = stream.uniform(0.0, 1.0, (n, n, channels)).astype(np.float32)
     if n == 1:
         return np.broadcast_to(grid[0, 0], (size, size, channels)).squeeze().astype(np.float32).copy()

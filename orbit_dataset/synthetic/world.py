@@ -156,9 +156,14 @@ def _spec(spec) -> SyntheticWorldSpec:
     return spec
 
 
-def render_frame(spec: SyntheticWorldSpec | str, i: int) -> np.ndarray:
-    """Frame ``i`` of ``spec`` (or of a ``synthetic://`` URL): (H, W, 3) RGB uint8, equirectangular."""
-    return get_world(_spec(spec)).render(i)
+def render_frame(spec: SyntheticWorldSpec | str, i: int, return_hits: bool = False):
+    """Frame ``i`` of ``spec`` (or of a ``synthetic://`` URL): (H, W, 3) RGB uint8, equirectangular.
+
+    With ``return_hits``, also the ray caster's per-pixel buffers
+    (:class:`~orbit_dataset.synthetic.raycast.FrameHits`: distances, primitive ids, world ray
+    directions; ``.points()`` gives the (H, W, 3) world hit points in metres).
+    """
+    return get_world(_spec(spec)).render(i, return_hits=return_hits)
 
 
 def iter_frames(spec: SyntheticWorldSpec | str, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
