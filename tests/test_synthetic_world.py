@@ -61,6 +61,20 @@ def test_regenerated_world_is_byte_identical():
     assert _digest(iter_frames(other)) != first
 
 
+def test_bytes_do_not_depend_on_the_opencv_thread_count():
+    spec = SyntheticWorldSpec(name="threads", seed=8, width=512, height=256, n_frames=4, tags=("fluid", "crowd"))
+    world = get_world(spec)
+    threads = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(1)
+        one = world.render(2)
+        cv2.setNumThreads(4)
+        four = world.render(2)
+    finally:
+        cv2.setNumThreads(threads)
+    np.testing.assert_array_equal(one, four)
+
+
 def test_render_video_encodes_every_frame(tmp_path):
     av = pytest.importorskip("av")
     spec = SyntheticWorldSpec(name="vid", seed=8, width=256, height=128, n_frames=8, fps=24)
