@@ -33,7 +33,8 @@ class ClipJob:
         source_times: (N,) source timestamps in seconds, one per clip frame, non-decreasing.
         rig_from_view: (N, 3, 3) view rotation of each clip frame.
         fps: output frame rate.
-        antialias, crf, preset, gop, lossless: render and encode settings.
+        antialias, crf, preset, gop, lossless, encoder_threads: render and encode settings
+            (one x264 thread per clip: decoding is the bottleneck and owns the cores).
     """
 
     output: Path
@@ -48,6 +49,7 @@ class ClipJob:
     preset: str = "veryfast"
     gop: int = 30
     lossless: bool = False
+    encoder_threads: int = 1
     _projector: YUV420Projector | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -73,7 +75,7 @@ class RenderStats:
 
 
 def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None, prefetch: int = 4,
-                  on_frame: Callable[[int], None] | None = None) -> RenderStats:
+                  decoder_threads: int = 0, on_frame: Callable[[int], None] | None = None) -> RenderStats:
     """Render every clip in ``jobs`` from one decode pass over the video ``source``.
 
     Args:
@@ -81,6 +83,7 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
         jobs: the clips to render (their frames may overlap in time).
         tolerance: timestamp matching tolerance in seconds (default half a source frame).
         prefetch: decoded frames held ahead of the renderer.
+        decoder_threads: FFmpeg decoder threads (0 = FFmpeg's choice).
         on_frame: called with the number of clip frames written after each source frame
             (for progress bars).
 
@@ -102,7 +105,7 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
     try:
         for job in jobs:
             job._projector = YUV420Projector(job.K, job.width, job.height, antialias=job.antialias)
-        with VideoReader(source) as reader:
+        with VideoReader(source, threads=decoder_threads) as reader:
             for frame, members in zip(
                 reader.frames_at(unique_times, tolerance=tolerance, format="yuv420p", prefetch=prefetch), groups
             ):
@@ -114,7 +117,7 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
                     if k not in writers:
                         writers[k] = VideoWriter(job.output, job.width, job.height, job.fps, crf=job.crf,
                                                  preset=job.preset, gop=job.gop, lossless=job.lossless, rgb_input=False,
-                                                 color=reader.info.color)
+                                                 color=reader.info.color, threads=job.encoder_threads)
                     writers[k].write_yuv420(*job._projector.render(planes, job.rig_from_view[i]))
                     stats.clip_frames += 1
                     if writers[k].frames_written == len(job.source_times):

@@ -181,10 +181,18 @@ def _lonlat_maps(rays: np.ndarray, yaw_c: float, src_w: int, src_h: int):
     return map_x, map_y, cos_lat
 
 
-def _wrap_x(map_x: np.ndarray, src_w: int) -> np.ndarray:
-    """Bring unwrapped x into [-0.5, W - 0.5) in place, so remap rarely takes its border path."""
-    np.subtract(map_x, src_w, out=map_x, where=map_x >= src_w - 0.5)
-    np.add(map_x, src_w, out=map_x, where=map_x < -0.5)
+def _wrap_x(map_x: np.ndarray, src_w: int, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    """Bring unwrapped x into [-0.5, W - 0.5) in place, so remap rarely takes its border path.
+
+    ``lo``/``hi`` bound the values when known (from the coarse grid): a view that
+    does not reach the seam is left untouched.
+    """
+    lo = float(map_x.min()) if lo is None else lo
+    hi = float(map_x.max()) if hi is None else hi
+    if hi >= src_w - 0.5:
+        np.subtract(map_x, src_w, out=map_x, where=map_x >= src_w - 0.5)
+    if lo < -0.5:
+        np.add(map_x, src_w, out=map_x, where=map_x < -0.5)
     return map_x
 
 
@@ -197,7 +205,9 @@ def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height) -> S
         return cv2.resize(grid.astype(np.float32), size, interpolation=cv2.INTER_LINEAR)[crop]
 
     # Clamping y on the grid is exact here: no pole is near the view.
-    maps = SampleMaps(_wrap_x(up(cx), src_width), up(np.clip(cy, 0, src_height - 1)),
+    # Linear interpolation stays within the grid's range, so the grid bounds the map.
+    map_x = _wrap_x(up(cx), src_width, float(cx.min()), float(cx.max()))
+    maps = SampleMaps(map_x, up(np.clip(cy, 0, src_height - 1)),
                       float(lod_grid.min()), float(lod_grid.max()), False, lambda: up(lod_grid))
     maps.coarse = (step, cx, cy, lod_grid)
     return maps
