@@ -25,10 +25,17 @@ class ViewResult:
 
 
 def load_panorama(path, time: float | None = None) -> tuple[np.ndarray, float | None]:
-    """An equirectangular RGB frame from an image file, or from a video at ``time`` seconds.
+    """An equirectangular RGB frame from an image file, a video at ``time`` seconds,
+    or a ``synthetic://`` world URL (the frame nearest ``time``, default the first).
 
-    Returns (uint8 (H, W, 3), the decoded frame's time or None for images).
+    Returns (uint8 (H, W, 3), the frame's time, or None for images).
     """
+    if str(path).startswith("synthetic://"):
+        from .synthetic import parse_synthetic_url, render_frame
+
+        spec = parse_synthetic_url(str(path))
+        index = min(max(int(round((time or 0.0) * spec.fps)), 0), spec.n_frames - 1)
+        return render_frame(spec, index), index / spec.fps
     p = Path(path)
     if p.suffix.lower() in IMAGE_SUFFIXES:
         return read_image(p), None

@@ -46,6 +46,14 @@ def test_view_from_video_frame(tmp_path, capsys, real360):
     assert read_image(out).shape == (640, 360, 3)
 
 
+def test_view_of_the_synthetic_world(tmp_path, capsys):
+    out = tmp_path / "s.png"
+    url = "synthetic://street?seed=3&w=256&h=128&fps=30&frames=10"
+    assert main(["view", url, "--time", "0.2", "--hfov", "90", "--size", "64x48", "-o", str(out)]) == 0
+    assert "t=0.200000" in capsys.readouterr().out
+    assert read_image(out).shape == (48, 64, 3)
+
+
 def test_view_errors_are_clear(tmp_path, capsys):
     assert main(["view", str(tmp_path / "missing.jpg"), "-o", str(tmp_path / "o.png")]) == 1
     assert "not found" in capsys.readouterr().err

@@ -8,7 +8,8 @@ HELP = "render one perspective view of a 360° panorama image or video frame"
 
 DESCRIPTION = """\
 Render the perspective view that (yaw, pitch, roll, HFOV, size) describes, from an
-equirectangular panorama image (jpg/png) or from a 360° video frame (--time), and
+equirectangular panorama image (jpg/png), a 360° video frame (--time), or a frame
+of the built-in synthetic 360° world (a synthetic:// URL), and
 print its intrinsics K and rig_from_view rotation, so that a viewpoint can be
 checked by eye.
 
@@ -20,6 +21,7 @@ EXAMPLES = """\
 examples:
   orbit view pano.jpg --yaw 90 --hfov 90 -o right.png
   orbit view video.mp4 --time 2.5 --pitch -30 --size 360x640 -o look_down.png
+  orbit view "synthetic://street?seed=7&w=1024&h=512&fps=30&frames=1&tags=crowd" --yaw 30 -o street.png
 """
 
 
@@ -42,7 +44,7 @@ def register(subparsers) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("pano", help="equirectangular image (2:1) or 360° video")
+    p.add_argument("pano", help="equirectangular image (2:1), 360° video, or synthetic:// URL")
     p.add_argument("--yaw", type=float, default=0.0, help="degrees, > 0 turns right (default 0)")
     p.add_argument("--pitch", type=float, default=0.0, help="degrees, > 0 looks up (default 0)")
     p.add_argument("--roll", type=float, default=0.0, help="degrees, > 0 turns the camera clockwise (default 0)")
