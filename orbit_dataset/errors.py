@@ -68,3 +68,34 @@ class MissingDependencyError(OrbitError, ImportError):
 class SyntheticURLError(InvalidInputError):
     """A ``synthetic://`` source URL or a synthetic-world spec is malformed or out
     of range; the message names the key or value and the accepted form."""
+
+class UnsupportedSourceError(InvalidInputError):
+    """A release names a source whose URL scheme this installation cannot fetch
+    yet (network sources: https://, YouTube, hf://); the message says how to
+    provide the file locally instead."""
+
+
+class SourceMismatchError(OrbitError, ValueError):
+    """A fetched source video does not match its release metadata (SHA-256, size
+    or frame fingerprints): it is another video or another encoding of it."""
+
+
+class ClipVerificationError(OrbitError, ValueError):
+    """A rendered clip does not match its release (frame count, timestamps or
+    frame fingerprints); the message names the clip and the first bad frame."""
+
+
+class BuildLockedError(OrbitError, RuntimeError):
+    """Another ``orbit build`` holds the lock of the dataset folder; the message
+    names the folder and the process holding it."""
+
+
+class BuildError(OrbitError, RuntimeError):
+    """A build finished with clips that could not be rendered or verified; the
+    message lists them with their causes."""
+
+
+class NotABuildError(OrbitFileNotFoundError):
+    """A folder is not an ORBIT dataset folder built by ``orbit build`` (no
+    ``.orbit/manifest.json``), or does not hold the release or clip asked for."""
+

@@ -1,0 +1,630 @@
+"""``orbit build``: render the selected clips of a release into a local Hugging Face dataset folder.
+
+1. select clips (challenge / id / split filters apply to metadata: nothing is decoded
+   for a clip that is not selected); skip those already complete and verified;
+2. group the rest by source; per source (``workers`` sources at once, in threads):
+   fetch and check it (:mod:`orbit_builder.sources`), render all its clips in one decode
+   pass (:func:`orbit_builder.pipeline.render_source`, frames matched by timestamp,
+   each clip file appears atomically), decode each new clip back and check its frame
+   count, timestamps and frame fingerprints, then record it in the manifest;
+3. write the rows of every verified clip as parquet shards (``datasets`` features in
+   the schema) into a folder named by the render fingerprint, then the dataset card.
+
+Resumable and safe: see :mod:`orbit_builder.state` (lock, manifest, switch by card).
+Library code: never prints; progress goes to a callback (:class:`BuildEvent`) or, with
+``progress=True``, to tqdm bars on stderr.
+
+Conventions: :mod:`orbit_dataset.conventions` (poses world_from_camera, K pixel
+centres at integer coordinates).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from orbit_dataset import __version__
+from orbit_dataset.errors import (BuildError, ClipVerificationError, InvalidInputError, NotABuildError,
+                                  OrbitError)
+from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERSION, VIDEO_DIR, clip_row,
+                                   rows_table)
+
+from .card import CARD_COLUMNS, ConfigCard, release_info, render_card
+from .state import FolderLock, Manifest, atomic_write_bytes, atomic_write_text, clean_partials, file_stat, state_dir
+
+#: Bump when the render of identical metadata changes on purpose (re-renders every clip).
+RENDER_KEY_VERSION = 1
+#: A clip passes when at least this fraction of its frames match their fingerprints.
+MIN_MATCH_FRACTION = 0.9
+#: Clips per parquet shard.
+ROWS_PER_SHARD = 100
+FORMATS = ("video", "frames")
+CARD_NAME = "README.md"
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Encoder/renderer settings (part of each clip's key: changing one re-renders).
+    None = the pipeline's default (:class:`orbit_builder.pipeline.ClipJob`)."""
+
+    crf: int | None = None
+    preset: str | None = None
+    gop: int | None = None
+    antialias: bool | None = None
+
+    def job_kwargs(self) -> dict:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    def effective(self) -> dict:
+        from .pipeline import ClipJob
+
+        defaults = {f.name: f.default for f in dataclasses.fields(ClipJob) if f.name in ("crf", "preset", "gop",
+                                                                                         "antialias")}
+        return {**defaults, **self.job_kwargs()}
+
+
+@dataclass
+class BuildEvent:
+    """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
+    "source" (a source starts: total = source frames to decode), "frames" (done = frames
+    decoded so far), "clip" (a clip finished: status rendered/failed/frames), "source_done",
+    "write" (shards and card)."""
+
+    kind: str
+    source_id: str | None = None
+    clip_id: str | None = None
+    total: int | None = None
+    done: int | None = None
+    status: str | None = None
+    message: str | None = None
+
+
+@dataclass
+class ClipResult:
+    """What the build did with one selected clip: status "skipped" (complete and verified
+    before), "rendered", "frames" (only its image folder was added) or "failed" (``error``)."""
+
+    clip_id: str
+    status: str
+    error: str | None = None
+    seconds: float = 0.0
+    match_fraction: float | None = None
+
+
+@dataclass
+class BuildReport:
+    """Summary of :func:`build`. ``render_fingerprint`` is the config's (in the card)."""
+
+    out: Path
+    config: str
+    results: list[ClipResult] = field(default_factory=list)
+    render_fingerprint: str = ""
+    source_frames: int = 0
+    clip_frames: int = 0
+    seconds: float = 0.0
+    rows: int = 0
+
+    def _with(self, status):
+        return [r for r in self.results if r.status == status]
+
+    @property
+    def rendered(self) -> list[ClipResult]:
+        return self._with("rendered")
+
+    @property
+    def skipped(self) -> list[ClipResult]:
+        return self._with("skipped")
+
+    @property
+    def failed(self) -> list[ClipResult]:
+        return self._with("failed")
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    def summary(self) -> str:
+        lines = [f"{self.config} -> {self.out}: {len(self.rendered)} rendered, {len(self.skipped)} already built, "
+                 f"{len(self._with('frames'))} image folders added, {len(self.failed)} failed; {self.rows} rows; "
+                 f"{self.source_frames} source frames decoded, {self.clip_frames} clip frames written in "
+                 f"{self.seconds:.1f} s; render fingerprint {self.render_fingerprint[:16]}"]
+        lines += [f"  FAILED {r.clip_id}: {r.error}" for r in self.failed]
+        return "\n".join(lines)
+
+    def raise_for_failures(self) -> None:
+        if self.failed:
+            raise BuildError(self.summary())
+
+
+# --------------------------------------------------------------------------- release and keys
+
+
+def resolve_release(release):
+    """A release object as is, or ``orbit_dataset.release.load_release(name_or_path)``."""
+    if hasattr(release, "clips") and hasattr(release, "sources"):
+        return release
+    from orbit_dataset.release import load_release
+
+    return load_release(release)
+
+
+def _digest(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=_json_default).encode()).hexdigest()
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return hashlib.sha256(np.ascontiguousarray(o, dtype="<f8").tobytes()).hexdigest()
+    if isinstance(o, (np.integer, np.floating)):
+        return o.item()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(f"not JSON-able: {type(o).__name__}")
+
+
+def clip_key(release, clip, settings: RenderSettings) -> str:
+    """Hash of everything that decides a clip's pixels: source identity, source times, view
+    trajectory, output frame rate, expected fingerprints, render settings."""
+    s = release.sources[clip.source_id]
+    return _digest({
+        "v": RENDER_KEY_VERSION,
+        "source": [s.id, s.url, s.sha256, s.width, s.height, s.fps],
+        "clip": [clip.id, np.asarray(clip.source_times, dtype=np.float64), clip.rotation, clip.trajectory_hash,
+                 float(clip.fps), list(clip.frame_fingerprints)],
+        "settings": settings.effective(),
+    })
+
+
+def _video_rel(config: str, clip_id: str) -> str:
+    return f"{VIDEO_DIR}/{config}/{clip_id}.mp4"
+
+
+def _frames_rel(config: str, clip_id: str) -> str:
+    return f"{FRAMES_DIR}/{config}/{clip_id}"
+
+
+def entry_is_complete(root: Path, entry: dict | None, key: str, want_frames: bool = False) -> bool:
+    """Whether a manifest entry still describes a complete clip on disk (key, size, mtime;
+    with ``want_frames`` also its image folder)."""
+    if not entry or entry.get("key") != key:
+        return False
+    video = Path(root) / entry["video"]
+    try:
+        if file_stat(video) != (entry["video_size"], entry["video_mtime_ns"]):
+            return False
+    except FileNotFoundError:
+        return False
+    if want_frames:
+        fd = entry.get("frames_dir")
+        if not fd or not (Path(root) / fd / FRAME_NAME.format(entry["n_frames"] - 1)).is_file():
+            return False
+    return True
+
+
+def missing_clips(root, release, clips, format: str = "video", settings: RenderSettings | None = None) -> list[str]:
+    """Ids of ``clips`` that a build of ``root`` would still have to render (read-only, no lock)."""
+    release = resolve_release(release)
+    settings = settings or RenderSettings()
+    root = Path(root)
+    try:
+        manifest = Manifest.load(root)
+    except NotABuildError:
+        return [c.id for c in clips]
+    cfg = manifest.data["configs"].get(release.name, {})
+    entries = cfg.get("clips", {})
+    missing = [c.id for c in clips
+               if not entry_is_complete(root, entries.get(c.id), clip_key(release, c, settings), format == "frames")]
+    if not missing and cfg.get("release_fingerprint") != release.fingerprint():
+        return [c.id for c in clips]  # same clips, other metadata: the rows must be rewritten
+    return missing
+
+
+# --------------------------------------------------------------------------- verification
+
+
+@dataclass
+class ClipCheck:
+    """Result of decoding a clip back: frame count, timestamps and fingerprints."""
+
+    clip_id: str
+    n_frames: int
+    expected_frames: int
+    match_fraction: float
+    max_distance: int
+    problem: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.problem is None
+
+
+def check_clip_video(path: Path, clip, frames_dir: Path | None = None, threads: int = 0) -> ClipCheck:
+    """Decode ``path`` (a rendered clip) and compare it with ``clip``: one frame at each
+    ``clip.timestamps[i]`` (half a frame tolerance), fingerprints matching on at least
+    ``MIN_MATCH_FRACTION`` of the frames. With ``frames_dir``, also writes frame i as
+    ``FRAME_NAME`` PNGs there (the caller makes the folder visible atomically)."""
+    import cv2
+
+    from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, fingerprint_distances, frame_fingerprint
+    from orbit_dataset.video import VideoReader
+
+    expected_t = np.asarray(clip.timestamps, dtype=np.float64)
+    tol = 0.5 / float(clip.fps)
+    times, prints = [], []
+    with VideoReader(path, threads=threads) as reader:
+        for frame in reader.frames(format="rgb24"):
+            k = len(times)
+            times.append(frame.time)
+            prints.append(frame_fingerprint(frame.data))
+            if frames_dir is not None and k < len(expected_t):
+                ok, buf = cv2.imencode(".png", cv2.cvtColor(frame.data, cv2.COLOR_RGB2BGR),
+                                       [cv2.IMWRITE_PNG_COMPRESSION, 1])
+                (frames_dir / FRAME_NAME.format(k)).write_bytes(buf.tobytes())
+    n, want = len(times), len(expected_t)
+    if n != want:
+        return ClipCheck(clip.id, n, want, 0.0, 64, f"decoded {n} frames, the release has {want}")
+    bad_t = np.flatnonzero(np.abs(np.asarray(times) - expected_t) > tol)
+    if bad_t.size:
+        i = int(bad_t[0])
+        return ClipCheck(clip.id, n, want, 0.0, 64, f"frame {i} is at {times[i]:.6f} s, expected {expected_t[i]:.6f} s")
+    expected_fp = list(clip.frame_fingerprints)
+    if not expected_fp:
+        return ClipCheck(clip.id, n, want, 1.0, 0)
+    d = fingerprint_distances(expected_fp, prints)
+    frac = float(np.mean(d <= FINGERPRINT_MATCH_BITS))
+    check = ClipCheck(clip.id, n, want, frac, int(d.max()))
+    if frac < MIN_MATCH_FRACTION:
+        i = int(np.argmax(d > FINGERPRINT_MATCH_BITS))
+        check.problem = (f"only {frac:.0%} of frames match their fingerprints (need {MIN_MATCH_FRACTION:.0%}); "
+                         f"first mismatch frame {i}: {prints[i]} vs {expected_fp[i]} ({int(d[i])} bits)")
+    return check
+
+
+# --------------------------------------------------------------------------- progress
+
+
+class TqdmProgress:
+    """Progress bars on stderr: one per source (frames decoded) and one for the clips."""
+
+    def __init__(self):
+        from tqdm.auto import tqdm
+
+        self._tqdm = tqdm
+        self._clips = None
+        self._sources: dict[str, object] = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, ev: BuildEvent) -> None:
+        with self._lock:
+            if ev.kind == "plan":
+                self._clips = self._tqdm(total=ev.total, desc="clips", unit="clip", position=0)
+            elif ev.kind == "source":
+                self._sources[ev.source_id] = self._tqdm(total=ev.total, desc=f"source {ev.source_id}",
+                                                         unit="frame", leave=False)
+            elif ev.kind == "frames" and ev.source_id in self._sources:
+                bar = self._sources[ev.source_id]
+                bar.update(ev.done - bar.n)
+            elif ev.kind == "clip" and self._clips is not None:
+                self._clips.set_postfix_str(f"{ev.clip_id}: {ev.status}")
+                self._clips.update(1)
+            elif ev.kind == "source_done" and ev.source_id in self._sources:
+                self._sources.pop(ev.source_id).close()
+            elif ev.kind == "write" and self._clips is not None:
+                self._clips.close()
+
+
+def _reporter(progress) -> Callable[[BuildEvent], None]:
+    if progress is True:
+        return TqdmProgress()
+    if callable(progress):
+        return progress
+    return lambda ev: None
+
+
+# --------------------------------------------------------------------------- build
+
+
+class _Context:
+    def __init__(self, root, release, settings, manifest, emit, cache_dir, local_dir, decoder_threads):
+        self.root, self.release, self.settings, self.manifest = root, release, settings, manifest
+        self.emit, self.cache_dir, self.local_dir, self.decoder_threads = emit, cache_dir, local_dir, decoder_threads
+        self.lock = threading.Lock()
+        self.source_frames = 0
+        self.clip_frames = 0
+
+    def record(self, clip, check: ClipCheck, frames_rel: str | None) -> None:
+        video = self.root / _video_rel(self.release.name, clip.id)
+        size, mtime = file_stat(video)
+        from .sources import sha256_file
+
+        entry = {"key": clip_key(self.release, clip, self.settings), "video": _video_rel(self.release.name, clip.id),
+                 "video_size": size, "video_mtime_ns": mtime, "video_sha256": sha256_file(video),
+                 "n_frames": check.n_frames, "frames_dir": frames_rel, "match_fraction": check.match_fraction,
+                 "max_distance": check.max_distance}
+        with self.lock:
+            self.manifest.config(self.release.name)["clips"][clip.id] = entry
+            self.manifest.save()
+
+
+def _publish_frames(ctx: _Context, clip, video: Path, check_only: bool = False) -> tuple[ClipCheck, str | None]:
+    """Decode-verify ``video``; with frames wanted, write its image folder atomically."""
+    if check_only:
+        return check_clip_video(video, clip), None
+    rel = _frames_rel(ctx.release.name, clip.id)
+    final = ctx.root / rel
+    tmp = final.with_name(f".{final.name}.{os.getpid()}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        check = check_clip_video(video, clip, frames_dir=tmp)
+        if check.ok:
+            shutil.rmtree(final, ignore_errors=True)
+            os.replace(tmp, final)
+            return check, rel
+        return check, None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _reject(ctx: _Context, clip, video: Path) -> None:
+    dest = state_dir(ctx.root) / "rejected" / ctx.release.name / video.name
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    if video.exists():
+        os.replace(video, dest)
+
+
+def _render_group(ctx: _Context, source_id: str, todo: list, frames_only: list, want_frames: bool) -> list[ClipResult]:
+    from .pipeline import ClipJob, render_source
+    from .sources import fetch_source
+
+    t0 = time.perf_counter()
+    results: list[ClipResult] = []
+    source = ctx.release.sources[source_id]
+    try:
+        path = fetch_source(source, ctx.cache_dir, local_dir=ctx.local_dir)
+    except OrbitError as exc:
+        return [ClipResult(c.id, "failed", f"source {source_id}: {exc}") for c in todo + frames_only]
+    jobs, clips = [], []
+    for clip in todo:
+        try:
+            jobs.append(ClipJob(ctx.root / _video_rel(ctx.release.name, clip.id), clip.K, clip.width, clip.height,
+                                clip.source_times, clip.rig_from_view(), fps=clip.fps, **ctx.settings.job_kwargs()))
+            clips.append(clip)
+        except OrbitError as exc:
+            results.append(ClipResult(clip.id, "failed", str(exc)))
+    if jobs:
+        n_unique = len(np.unique(np.concatenate([j.source_times for j in jobs])))
+        ctx.emit(BuildEvent("source", source_id=source_id, total=n_unique))
+        decoded = [0]
+
+        def on_frame(_written):
+            decoded[0] += 1
+            if decoded[0] % 10 == 0 or decoded[0] == n_unique:
+                ctx.emit(BuildEvent("frames", source_id=source_id, done=decoded[0]))
+
+        try:
+            stats = render_source(path, jobs, decoder_threads=ctx.decoder_threads, on_frame=on_frame)
+            with ctx.lock:
+                ctx.source_frames += stats.source_frames
+                ctx.clip_frames += stats.clip_frames
+        except OrbitError as exc:
+            ctx.emit(BuildEvent("source_done", source_id=source_id))
+            return results + [ClipResult(c.id, "failed", f"rendering from source {source_id}: {exc}")
+                              for c in clips + frames_only]
+        ctx.emit(BuildEvent("source_done", source_id=source_id))
+    for clip, status in [(c, "rendered") for c in clips] + [(c, "frames") for c in frames_only]:
+        video = ctx.root / _video_rel(ctx.release.name, clip.id)
+        try:
+            check, rel = _publish_frames(ctx, clip, video, check_only=not want_frames)
+        except OrbitError as exc:
+            check, rel = None, None
+            error = str(exc)
+        if check is not None and check.ok:
+            ctx.record(clip, check, rel)
+            results.append(ClipResult(clip.id, status, seconds=time.perf_counter() - t0,
+                                      match_fraction=check.match_fraction))
+        else:
+            error = check.problem if check is not None else error
+            _reject(ctx, clip, video)
+            results.append(ClipResult(clip.id, "failed", str(ClipVerificationError(f"clip {clip.id}: {error}"))))
+        ctx.emit(BuildEvent("clip", clip_id=clip.id, status=results[-1].status))
+    return results
+
+
+def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str] | None = None,
+          clip_ids: Iterable[str] | None = None, split: str | None = None, workers: int = 1,
+          format: str = "video", cache_dir=None, local_dir=None, settings: RenderSettings | None = None,
+          wait: bool = False, prune: bool = False, progress=None, decoder_threads: int = 0) -> BuildReport:
+    """Render the selected clips of ``release`` into the dataset folder ``out`` and (re)write its rows and card.
+
+    Args:
+        release: a release object or ``load_release`` argument (``"mini"``, a release folder).
+        out: the dataset folder (created; default ``./orbit``).
+        challenges: keep clips with any of these tags; clip_ids: only these; split: only this split.
+        workers: sources rendered at once (threads; each source's decoder also uses threads).
+        format: ``"video"``, or ``"frames"`` to also write a PNG folder per clip.
+        cache_dir: source cache (default ``out/.orbit/sources``); local_dir: folder of
+            ``<source_id>.mp4`` files to use instead of the URLs.
+        settings: encoder settings (part of each clip's key).
+        wait: wait for another build's lock instead of raising ``BuildLockedError``.
+        prune: drop the clips of this release that are not selected (rows and files).
+        progress: None, True (tqdm bars on stderr) or a callable taking :class:`BuildEvent`.
+
+    Returns:
+        :class:`BuildReport`; failed clips are listed there (``raise_for_failures()``), the
+        others are built and in the rows.
+    """
+    t0 = time.perf_counter()
+    release = resolve_release(release)
+    if format not in FORMATS:
+        raise InvalidInputError(f"format must be one of {FORMATS}; got {format!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidInputError(f"workers must be an integer >= 1; got {workers!r}")
+    challenges = [challenges] if isinstance(challenges, str) else (None if challenges is None else list(challenges))
+    selected = release.select(challenges=challenges, clip_ids=clip_ids, split=split)
+    if not selected:
+        raise InvalidInputError(f"no clip of release {release.name!r} matches challenges={challenges!r}, "
+                                f"clip_ids={clip_ids!r}, split={split!r}")
+    root = Path(out)
+    settings = settings or RenderSettings()
+    emit = _reporter(progress)
+    cache_dir = Path(cache_dir) if cache_dir is not None else state_dir(root) / "sources"
+    report = BuildReport(out=root, config=release.name)
+    with FolderLock(root, wait=wait):
+        clean_partials(root, release.name)
+        manifest = Manifest.load(root)
+        cfg = manifest.config(release.name)
+        entries = cfg["clips"]
+        want_frames = format == "frames"
+        todo: dict[str, list] = {}
+        frames_only: dict[str, list] = {}
+        for clip in selected:
+            key = clip_key(release, clip, settings)
+            entry = entries.get(clip.id)
+            if entry_is_complete(root, entry, key, want_frames):
+                report.results.append(ClipResult(clip.id, "skipped"))
+            elif want_frames and entry_is_complete(root, entry, key):
+                frames_only.setdefault(clip.source_id, []).append(clip)
+            else:
+                entries.pop(clip.id, None)
+                todo.setdefault(clip.source_id, []).append(clip)
+        n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
+        emit(BuildEvent("plan", total=n_work, done=len(report.results)))
+        ctx = _Context(root, release, settings, manifest, emit, cache_dir, local_dir, decoder_threads)
+        groups = sorted(set(todo) | set(frames_only))
+        run = lambda sid: _render_group(ctx, sid, todo.get(sid, []), frames_only.get(sid, []), want_frames)  # noqa: E731
+        if workers == 1 or len(groups) <= 1:
+            for sid in groups:
+                report.results.extend(run(sid))
+        else:
+            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="orbit-build") as pool:
+                for res in pool.map(run, groups):
+                    report.results.extend(res)
+        if prune:
+            keep = {c.id for c in selected}
+            for cid in [c for c in entries if c not in keep]:
+                _remove_clip_files(root, entries.pop(cid))
+        emit(BuildEvent("write"))
+        report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
+    report.source_frames, report.clip_frames = ctx.source_frames, ctx.clip_frames
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def _remove_clip_files(root: Path, entry: dict) -> None:
+    (root / entry["video"]).unlink(missing_ok=True)
+    if entry.get("frames_dir"):
+        shutil.rmtree(root / entry["frames_dir"], ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- rows, shards, card
+
+
+def _card_row(row: dict, vocab) -> dict:
+    out = {k: row[k] for k in CARD_COLUMNS}
+    out["tags"] = [vocab[i] for i in row["tags"]]
+    return out
+
+
+def write_dataset(root: Path, release, manifest: Manifest, settings: RenderSettings) -> tuple[str, int]:
+    """Write the rows of ``release``'s verified clips (shards under a fingerprint-named folder) and
+    the card; call with the lock held. Returns (render fingerprint, number of rows)."""
+    cfg = manifest.config(release.name)
+    entries = cfg["clips"]
+    rows, sig = [], []
+    ids = {c.id for c in release.clips}
+    for cid in sorted(entries):
+        entry = entries[cid]
+        clip = release.clip(cid) if cid in ids else None
+        if clip is None or entry.get("key") != clip_key(release, clip, settings):
+            continue  # built from other metadata: not served (re-rendered when selected again)
+        rows.append(clip_row(release, clip, entry["video"], entry.get("frames_dir")))
+        sig.append([cid, entry["key"], entry["video_sha256"], entry.get("frames_dir")])
+    fp = _digest({"layout": LAYOUT_VERSION, "release": release.fingerprint(), "clips": sig})
+    data_rel = f"{DATA_DIR}/{release.name}/{fp[:16]}"
+    splits = sorted({r["split"] for r in rows})
+    vocab = list(release.tag_vocabulary)
+    if cfg.get("render_fingerprint") != fp or not (root / data_rel).is_dir() or not (root / CARD_NAME).is_file():
+        final = root / data_rel
+        tmp = final.with_name(f".{final.name}.{os.getpid()}.partial")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        for split in splits:
+            part = sorted((r for r in rows if r["split"] == split), key=lambda r: r["clip_id"])
+            n = max(1, -(-len(part) // ROWS_PER_SHARD))
+            for k in range(n):
+                _write_parquet(tmp / f"{split}-{k:05d}-of-{n:05d}.parquet",
+                               rows_table(part[k * ROWS_PER_SHARD:(k + 1) * ROWS_PER_SHARD], vocab))
+        shutil.rmtree(final, ignore_errors=True)
+        os.replace(tmp, final)
+        cfg.update({"render_fingerprint": fp, "data_dir": data_rel if rows else None,
+                    "release_fingerprint": release.fingerprint(), "release_version": str(release.version),
+                    "info": release_info(release), "card_rows": [_card_row(r, vocab) for r in rows],
+                    "splits": splits, "package_version": __version__})
+        _store_release(root, release)
+        manifest.save()
+        write_card(root, manifest)
+        _remove_unreferenced_data(root, manifest)
+    return fp, len(rows)
+
+
+def _write_parquet(path: Path, table) -> None:
+    import pyarrow.parquet as pq
+
+    pq.write_table(table, path, compression="zstd")
+
+
+def write_card(root: Path, manifest: Manifest) -> Path:
+    """(Re)write ``README.md`` for every config in the manifest that has rows."""
+    cards = []
+    for name, cfg in sorted(manifest.data["configs"].items()):
+        if not cfg.get("data_dir") or "info" not in cfg:
+            continue
+        files = {s: f"{cfg['data_dir']}/{s}-*.parquet" for s in cfg["splits"]}
+        cards.append(ConfigCard(cfg["info"], cfg["render_fingerprint"], files, cfg["card_rows"]))
+    root = Path(root)
+    return atomic_write_text(root / CARD_NAME, render_card(root.resolve().name, cards, __version__))
+
+
+def _remove_unreferenced_data(root: Path, manifest: Manifest) -> None:
+    keep = {cfg.get("data_dir") for cfg in manifest.data["configs"].values()}
+    base = root / DATA_DIR
+    if not base.is_dir():
+        return
+    for cfg_dir in base.iterdir():
+        for d in cfg_dir.iterdir() if cfg_dir.is_dir() else []:
+            if f"{DATA_DIR}/{cfg_dir.name}/{d.name}" not in keep:
+                shutil.rmtree(d, ignore_errors=True)
+
+
+def _store_release(root: Path, release) -> None:
+    """Keep a copy of the release metadata (``orbit verify`` checks against it)."""
+    try:
+        from orbit_dataset.release import write_release
+    except ImportError:
+        return
+    write_release(release, state_dir(root) / "releases" / release.name, overwrite=True)
+
+
+def stored_release(root: Path, name: str):
+    """The release copy a build of ``root`` stored for config ``name``."""
+    folder = state_dir(root) / "releases" / name
+    if not folder.is_dir():
+        raise NotABuildError(f"{root} holds no copy of release {name!r} ({folder}); rebuild it with `orbit build`")
+    from orbit_dataset.release import load_release
+
+    return load_release(folder)
+
+
+_ = atomic_write_bytes  # re-exported for callers writing other state files

@@ -1,0 +1,166 @@
+"""On-disk state of a dataset folder: the lock, the manifest of verified clips, atomic writes.
+
+Layout of a folder ``DIR`` (paths in rows are relative to it)::
+
+    DIR/README.md                              dataset card (YAML configs -> parquet globs)
+    DIR/data/<config>/<fp16>/<split>-00000-of-00001.parquet
+    DIR/videos/<config>/<clip_id>.mp4
+    DIR/frames/<config>/<clip_id>/000000.png   (--format frames)
+    DIR/.lock                                  fcntl.flock of a running build (holds its pid)
+    DIR/.orbit/manifest.json                   verified clips (the build's memory)
+    DIR/.orbit/releases/<config>/              copy of the release metadata the build used
+    DIR/.orbit/sources/                        default source cache
+
+The card is the single switch point: shards are written into a new folder named
+by the render fingerprint, then the card is replaced (``os.replace``), then
+the folders it no longer names are deleted. A build killed at any moment leaves
+either the old card with its shards or the new one with its shards.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+from orbit_dataset.errors import BuildLockedError, NotABuildError
+from orbit_dataset.loading import LAYOUT_VERSION, MANIFEST_NAME, STATE_DIR
+
+LOCK_NAME = ".lock"
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file, fsync, then ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+class FolderLock:
+    """Exclusive ``fcntl.flock`` on ``DIR/.lock``; the holder's pid is written into the file.
+
+    ``wait=False`` raises :class:`BuildLockedError` at once when another build holds it;
+    ``wait=True`` blocks until it is released (``timeout`` seconds at most, None = forever).
+    The kernel drops the lock when the holder dies, even by ``kill -9``.
+    """
+
+    def __init__(self, root: Path, wait: bool = False, timeout: float | None = None):
+        self.root = Path(root)
+        self.path = self.root / LOCK_NAME
+        self.wait, self.timeout = wait, timeout
+        self._fh = None
+
+    def __enter__(self) -> "FolderLock":
+        self.root.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        deadline = None if self.timeout is None else time.monotonic() + self.timeout
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError as exc:
+                if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                    fh.close()
+                    raise
+                if not self.wait or (deadline is not None and time.monotonic() > deadline):
+                    fh.seek(0)
+                    holder = fh.read().strip() or "unknown"
+                    fh.close()
+                    raise BuildLockedError(
+                        f"{self.root} is locked by another orbit build (pid {holder}); wait for it to finish, "
+                        "or pass wait=True (`orbit build --wait`). The lock goes away when that process ends"
+                    ) from None
+                time.sleep(0.1)
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self._fh = fh
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._fh is not None:
+            self._fh.seek(0)
+            self._fh.truncate()
+            fcntl.flock(self._fh, fcntl.LOCK_UN)
+            self._fh.close()
+            self._fh = None
+
+
+def state_dir(root: Path) -> Path:
+    return Path(root) / STATE_DIR
+
+
+class Manifest:
+    """``DIR/.orbit/manifest.json``: for each config, the clips that are complete and verified.
+
+    ``data = {"layout": 1, "configs": {name: {"release_fingerprint", "release_version",
+    "render_fingerprint", "data_dir", "clips": {clip_id: entry}}}}``; an entry holds the
+    clip's render ``key``, ``video`` (relative path), ``video_size``, ``video_mtime_ns``,
+    ``video_sha256``, ``n_frames``, ``frames_dir`` and the verification result. Saved atomically.
+    """
+
+    def __init__(self, root: Path, data: dict | None = None):
+        self.root = Path(root)
+        self.path = state_dir(root) / MANIFEST_NAME
+        self.data = data or {"layout": LAYOUT_VERSION, "configs": {}}
+
+    @classmethod
+    def load(cls, root: Path, must_exist: bool = False) -> "Manifest":
+        path = state_dir(root) / MANIFEST_NAME
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            if must_exist:
+                raise NotABuildError(f"{root} is not an ORBIT dataset folder built by `orbit build` "
+                                     f"(no {STATE_DIR}/{MANIFEST_NAME}); build one with `orbit build mini --out {root}`"
+                                     ) from None
+            data = None
+        except ValueError as exc:
+            raise NotABuildError(f"{path} is corrupt ({exc}); delete it and rebuild (videos are re-verified)") from None
+        return cls(root, data)
+
+    def config(self, name: str) -> dict:
+        return self.data["configs"].setdefault(name, {"clips": {}})
+
+    def save(self) -> None:
+        atomic_write_text(self.path, json.dumps(self.data, indent=1, sort_keys=True))
+
+
+def clean_partials(root: Path, config: str) -> int:
+    """Delete what a killed build left half-written for ``config`` (hidden ``.partial`` files and
+    folders). Call with the lock held. Returns how many entries were removed."""
+    removed = 0
+    for sub in ("videos", "frames", "data"):
+        folder = Path(root) / sub / config
+        if not folder.is_dir():
+            continue
+        for entry in sorted(folder.rglob("*"), key=lambda e: len(e.parts)):
+            if not os.path.lexists(entry):
+                continue
+            if ".partial" in entry.name and entry.name.startswith("."):
+                if entry.is_dir():
+                    shutil.rmtree(entry, ignore_errors=True)
+                else:
+                    entry.unlink(missing_ok=True)
+                removed += 1
+    return removed
+
+
+def file_stat(path: Path) -> tuple[int, int]:
+    st = Path(path).stat()
+    return st.st_size, st.st_mtime_ns

@@ -1,0 +1,228 @@
+"""orbit_builder.build end to end: build a tiny release, load it with `datasets`, resume, lock, staleness."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orbit_builder.build import build, check_clip_video, missing_clips
+from orbit_builder.state import FolderLock
+from orbit_dataset.errors import BuildLockedError, InvalidInputError, UnknownTagError
+from orbit_dataset.loading import FRAME_NAME
+from orbit_dataset.release import write_release
+from orbit_dataset.video import VideoReader
+from tiny_release import tiny
+
+datasets = pytest.importorskip("datasets")
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def rel():
+    return tiny()[0]
+
+
+@pytest.fixture(scope="module")
+def cache():
+    return tiny()[1] / "cache"
+
+
+@pytest.fixture(scope="module")
+def built(rel, cache, tmp_path_factory):
+    out = tmp_path_factory.mktemp("built") / "orbit"
+    report = build(rel, out, cache_dir=cache)
+    return out, report
+
+
+def load(path, config="tiny", **kw):
+    kw.setdefault("cache_dir", str(Path(path).parent / "hf-cache"))
+    return datasets.load_dataset(str(path), config, **kw)
+
+
+def sha(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def test_build_writes_videos_rows_and_card(built, rel):
+    out, report = built
+    assert report.ok and len(report.rendered) == 4 and report.rows == 4
+    # two sources, each decoded once: 22 + 12 distinct source frames for 48 clip frames
+    assert report.source_frames == 30 + 12 and report.clip_frames == 48
+    for clip in rel.clips:
+        assert (out / "videos" / "tiny" / f"{clip.id}.mp4").is_file()
+    card = (out / "README.md").read_text()
+    assert "config_name: tiny" in card and f"render fingerprint {report.render_fingerprint}" in card
+    assert "CC-BY-4.0" in card and "ORBIT++" in card and "street-a" in card
+    shards = list((out / "data" / "tiny").glob("*/test-*.parquet"))
+    assert len(shards) == 1 and shards[0].parent.name == report.render_fingerprint[:16]
+
+
+def test_every_feature_type_and_shape(built, rel):
+    out, _ = built
+    ds = load(out, split="test")
+    f = ds.features
+    assert type(f["world_from_camera"]).__name__ == "Array3D" and f["world_from_camera"].shape == (None, 4, 4)
+    assert type(f["K"]).__name__ == "Array2D" and f["K"].shape == (3, 3)
+    assert f["tags"].feature.names == list(rel.tag_vocabulary)
+    assert {f[f"tag_{t}"].dtype for t in rel.tag_vocabulary} == {"bool"}
+    for row in ds:
+        clip = rel.clip(row["clip_id"])
+        n = clip.n_frames
+        poses = np.asarray(row["world_from_camera"])
+        assert poses.shape == (n, 4, 4)
+        np.testing.assert_array_equal(poses, clip.world_from_camera())  # float64, exact
+        np.testing.assert_array_equal(np.asarray(row["K"]), clip.K)
+        np.testing.assert_allclose(row["timestamps"], np.arange(n) / clip.fps)
+        np.testing.assert_allclose(row["source_times"], clip.source_times)
+        assert (row["width"], row["height"], row["n_frames"]) == (clip.width, clip.height, n)
+        assert row["hfov_deg"] == pytest.approx(clip.hfov_deg)
+        assert [rel.tag_vocabulary[t] for t in row["tags"]] == list(clip.tags)
+        assert all(row[f"tag_{t}"] == (t in clip.tags) for t in rel.tag_vocabulary)
+        assert row["rotation_mode"] == clip.mode and row["noise_level"] == clip.noise
+        assert row["split"] == "test" and row["source_id"] == clip.source_id
+        assert row["license"] == "CC-BY-4.0" and row["attribution"].startswith("orbit-dataset synthetic")
+        assert not os.path.isabs(row["video"]) and (out / row["video"]).is_file() and row["frames_dir"] is None
+
+
+def test_load_by_folder_name_from_cwd_filters_and_streaming(built, monkeypatch):
+    out, _ = built
+    monkeypatch.chdir(out.parent)
+    cache = str(out.parent / "hf-cache")
+    ds = datasets.load_dataset("orbit", "tiny", split="test", cache_dir=cache)
+    assert sorted(ds["clip_id"]) == ["a-crowd", "a-light", "a-plain", "b-fluid"]
+    crowd = datasets.load_dataset("orbit", "tiny", split="test", cache_dir=cache, filters=[("tag_crowd", "==", True)])
+    assert sorted(crowd["clip_id"]) == ["a-crowd", "b-fluid"]
+    stream = datasets.load_dataset("orbit", "tiny", split="test", streaming=True)
+    assert sorted(r["clip_id"] for r in stream) == sorted(ds["clip_id"])
+
+
+def test_resume_skips_verified_clips(built, rel, cache):
+    out, first = built
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and ".lock" not in p.name}
+    report = build(rel, out, cache_dir=cache)
+    assert len(report.skipped) == 4 and report.source_frames == 0
+    assert report.render_fingerprint == first.render_fingerprint
+    after = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and ".lock" not in p.name}
+    assert after == before  # nothing rewritten
+    assert missing_clips(out, rel, rel.clips) == []
+
+
+def test_filter_by_challenge_before_decoding(rel, cache, tmp_path):
+    report = build(rel, tmp_path / "orbit", challenges=["fluid"], cache_dir=cache)
+    assert [r.clip_id for r in report.results] == ["b-fluid"]
+    assert report.source_frames == 12  # only b-fluid's frames of source canal-b were decoded
+    assert sorted(p.name for p in (tmp_path / "orbit" / "videos" / "tiny").iterdir()) == ["b-fluid.mp4"]
+    assert load(tmp_path / "orbit", split="test")["clip_id"] == ["b-fluid"]
+    with pytest.raises(UnknownTagError):
+        build(rel, tmp_path / "orbit", challenges=["rain"], cache_dir=cache)
+    with pytest.raises(InvalidInputError, match="no clip"):
+        build(rel, tmp_path / "orbit", split="train", cache_dir=cache)
+
+
+def test_stale_cache_rebuild_with_other_clips(rel, cache, tmp_path):
+    out = tmp_path / "orbit"
+    build(rel, out, clip_ids=["a-crowd"], cache_dir=cache)
+    assert load(out, split="test")["clip_id"] == ["a-crowd"]
+    build(rel, out, clip_ids=["a-plain"], cache_dir=cache, prune=True)
+    assert load(out, split="test")["clip_id"] == ["a-plain"]  # not the cached a-crowd row
+    assert not (out / "videos" / "tiny" / "a-crowd.mp4").exists()
+    build(rel, out, clip_ids=["a-crowd"], cache_dir=cache)  # without prune, built clips accumulate
+    assert sorted(load(out, split="test")["clip_id"]) == ["a-crowd", "a-plain"]
+    assert len(list((out / "data" / "tiny").iterdir())) == 1  # old shard folders are gone
+
+
+def test_rerender_is_bit_identical(built, rel, cache, tmp_path):
+    out, _ = built
+    build(rel, tmp_path / "again", cache_dir=cache, workers=2)
+    for clip in rel.clips:
+        rel_path = Path("videos") / "tiny" / f"{clip.id}.mp4"
+        assert sha(out / rel_path) == sha(tmp_path / "again" / rel_path)
+
+
+def test_format_frames_adds_image_folders(built, rel, cache, tmp_path):
+    out = tmp_path / "orbit"
+    build(rel, out, clip_ids=["a-light"], cache_dir=cache)
+    report = build(rel, out, clip_ids=["a-light"], cache_dir=cache, format="frames")
+    assert [r.status for r in report.results] == ["frames"] and report.source_frames == 0
+    row = load(out, split="test")[0]
+    folder = out / row["frames_dir"]
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == [FRAME_NAME.format(i) for i in range(12)]
+    import cv2
+
+    with VideoReader(out / row["video"]) as r:
+        first = next(r.frames()).data
+    np.testing.assert_array_equal(cv2.cvtColor(cv2.imread(str(folder / names[0])), cv2.COLOR_BGR2RGB), first)
+
+
+def test_tampered_clip_fails_verification(built, rel):
+    out, _ = built
+    good = check_clip_video(out / "videos" / "tiny" / "a-crowd.mp4", rel.clip("a-crowd"))
+    assert good.ok and good.match_fraction >= 0.9
+    # b-fluid's video has the frame count of a-crowd but other pixels
+    bad = check_clip_video(out / "videos" / "tiny" / "b-fluid.mp4", rel.clip("a-crowd"))
+    assert not bad.ok and "fingerprints" in bad.problem
+
+
+def test_lock_refuses_a_concurrent_build(rel, cache, tmp_path):
+    out = tmp_path / "orbit"
+    with FolderLock(out):
+        with pytest.raises(BuildLockedError, match=str(os.getpid())):
+            build(rel, out, clip_ids=["a-crowd"], cache_dir=cache)
+    # wait=True blocks until the holder releases it
+    holder = FolderLock(out).__enter__()
+    threading.Timer(0.5, holder.__exit__, args=(None, None, None)).start()
+    t0 = time.monotonic()
+    report = build(rel, out, clip_ids=["a-crowd"], cache_dir=cache, wait=True)
+    assert report.ok and time.monotonic() - t0 >= 0.4
+
+
+KILL_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from orbit_builder.build import build
+    from orbit_dataset.release import load_release
+    release, out, cache, marker = sys.argv[1:5]
+    def slow(ev):
+        if ev.kind == "frames":
+            Path(marker).touch()
+            time.sleep(0.5)
+    build(load_release(release), out, cache_dir=cache, progress=slow)
+""")
+
+
+def test_kill_9_mid_clip_then_resume(rel, cache, tmp_path):
+    folder = write_release(rel, tmp_path / "release")
+    out, marker = tmp_path / "orbit", tmp_path / "started"
+    script = tmp_path / "kill_me.py"
+    script.write_text(KILL_SCRIPT)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, str(script), str(folder), str(out), str(cache), str(marker)], env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert marker.exists(), "the build never started rendering"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    videos = out / "videos" / "tiny"
+    visible = [p for p in videos.iterdir() if not p.name.startswith(".")] if videos.exists() else []
+    assert visible == []  # the first source's clips were mid-render: none is visible
+    assert not (out / "README.md").exists()
+    report = build(rel, out, cache_dir=cache)
+    assert report.ok and len(report.rendered) == 4
+    assert not [p for p in videos.iterdir() if p.name.startswith(".")]  # partial files cleaned
+    assert sorted(load(out, split="test")["clip_id"]) == [c.id for c in sorted(rel.clips, key=lambda c: c.id)]
