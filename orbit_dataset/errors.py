@@ -69,6 +69,7 @@ class SyntheticURLError(InvalidInputError):
     """A ``synthetic://`` source URL or a synthetic-world spec is malformed or out
     of range; the message names the key or value and the accepted form."""
 
+
 class UnsupportedSourceError(InvalidInputError):
     """A release names a source whose URL scheme this installation cannot fetch
     yet (network sources: https://, YouTube, hf://); the message says how to
@@ -99,3 +100,89 @@ class NotABuildError(OrbitFileNotFoundError):
     """A folder is not an ORBIT dataset folder built by ``orbit build`` (no
     ``.orbit/manifest.json``), or does not hold the release or clip asked for."""
 
+
+class ReleaseError(OrbitError, ValueError):
+    """A release (the metadata the package distributes instead of videos) is invalid.
+
+    Every validation rule has its own subclass. Attributes say where the problem is:
+    ``where`` (e.g. ``"clip 'mini-003'"``), ``field`` (the field or column), ``value``
+    (the offending value, shortened) and ``fix`` (what to do); the message names all four.
+    """
+
+    def __init__(self, message: str, *, where: str | None = None, field: str | None = None,
+                 value: object = None, fix: str | None = None):
+        super().__init__(message)
+        self.where, self.field, self.value, self.fix = where, field, value, fix
+
+
+class ReleaseNotFoundError(ReleaseError, FileNotFoundError):
+    """No release of that name is embedded in the package and no release folder exists at that path."""
+
+
+class ReleaseFormatError(ReleaseError):
+    """A release file is missing, unreadable, or lacks a column / key, or has one of the wrong type."""
+
+
+class SchemaVersionError(ReleaseError):
+    """The release was written with a schema version this installation does not read."""
+
+
+class UnsafeIdError(ReleaseError):
+    """A release, source or clip id (or a split name) is not safe as a file name."""
+
+
+class DuplicateIdError(ReleaseError):
+    """Two sources or two clips share an id."""
+
+
+class NonFiniteValueError(ReleaseError):
+    """A number of the release (time, pose, frame rate, scale) is NaN or infinite."""
+
+
+class NotOrthonormalError(ReleaseError):
+    """A ground-truth pose's rotation block is not a proper rotation, or its last row is not (0, 0, 0, 1)."""
+
+
+class TimestampError(ReleaseError):
+    """Timestamps are not strictly increasing, lie outside the source, or disagree with the clip's start/end."""
+
+
+class FrameCountError(ReleaseError):
+    """A clip's per-frame fields (times, poses, fingerprints, rotation spec) disagree on the number of frames."""
+
+
+class UnknownTagError(ReleaseError):
+    """A challenge tag is not in the release's tag vocabulary (or the vocabulary itself is malformed)."""
+
+
+class UnknownSourceError(ReleaseError):
+    """A clip names a source id that the release does not define."""
+
+
+class SourceURLError(ReleaseError):
+    """A source URL has an unsupported scheme or is malformed."""
+
+
+class FingerprintFormatError(ReleaseError):
+    """A frame fingerprint is not 16 hex digits, or a source's fingerprints and fingerprint times differ in number."""
+
+
+class RotationSpecError(ReleaseError):
+    """A clip's rotation spec cannot be read, names an unsupported sampler version, or disagrees with the
+    clip's other columns (mode, noise, HFOV, format, fps, trajectory hash format)."""
+
+
+class FieldValueError(ReleaseError):
+    """A field has a value outside its allowed set or range (projection, size, fps, duration, scale, split)."""
+
+
+class ReleaseIntegrityError(ReleaseError):
+    """The release's content no longer matches the content fingerprint recorded in its release.json."""
+
+
+class ReleaseLookupError(OrbitError, LookupError):
+    """A clip id (or source id) asked for is not in the release."""
+
+
+class ReleaseExistsError(OrbitError, FileExistsError):
+    """The output folder of a release already exists (pass overwrite=True to replace it)."""
