@@ -7,9 +7,10 @@
    against a 4x4-supersampled reference, plain bilinear vs anti-aliased.
 3. Pipeline: decode-only frames/s of a 3840x1920 H.264 source (the physical
    limit) next to decode + render + encode of one 640x360 clip through
-   builder/pipeline.py (anti-aliasing off and on); their ratio.
+   builder/pipeline.py (anti-aliasing off and on), and of four clips sharing
+   one decode; their ratio.
 
-Usage: python benchmarks/render.py [--frames 150] [--quick]
+Usage: python benchmarks/render.py [--frames 150] [--views 60] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -98,27 +99,38 @@ def make_source(path: Path, frame: np.ndarray, n: int) -> None:
             w.write_rgb(cv2.add(img, cv2.resize(grain, (W, H), interpolation=cv2.INTER_NEAREST)[..., None].repeat(3, 2)))
 
 
-def bench_pipeline(path: Path, n: int, tmp: Path) -> dict:
-    out = {}
-    with VideoReader(path) as r:
-        t0 = time.perf_counter()
-        count = sum(1 for _ in r.frames(format="yuv420p"))
-        out["decode"] = count / (time.perf_counter() - t0)
-    times = np.arange(count) / 30.0
-    rot = rotation_from_ypr(np.linspace(-60, 60, count), np.linspace(-10, 10, count), 0.0)
-    for aa in (False, True):
-        job = ClipJob(tmp / f"clip_{aa}.mp4", intrinsics_from_hfov(640, 360, 90), 640, 360, times, rot,
-                      antialias=aa, crf=18)
-        t0 = time.perf_counter()
-        stats = render_source(path, [job])
-        out[("pipeline", aa)] = stats.source_frames / (time.perf_counter() - t0)
-    return out
+def bench_pipeline(path: Path, n: int, tmp: Path, rounds: int) -> dict:
+    """Decode-only and decode+render+encode, alternated for ``rounds`` rounds; best of each.
+
+    Alternating and keeping the best run of each keeps a burst of other load on
+    the machine from landing on one side of the ratio only.
+    """
+    best: dict = {}
+    times = np.arange(n) / 30.0
+    rot = rotation_from_ypr(np.linspace(-60, 60, n), np.linspace(-10, 10, n), 0.0)
+    K = intrinsics_from_hfov(640, 360, 90)
+    for _ in range(rounds):
+        with VideoReader(path) as r:
+            t0 = time.perf_counter()
+            count = sum(1 for _ in r.frames(format="yuv420p"))
+            best["decode"] = max(best.get("decode", 0.0), count / (time.perf_counter() - t0))
+        for aa in (False, True):
+            for n_clips in (1, 4):
+                jobs = [ClipJob(tmp / f"clip_{aa}_{k}.mp4", K, 640, 360, times,
+                                rot @ rotation_from_ypr(90.0 * k, 0.0, 0.0), antialias=aa)
+                        for k in range(n_clips)]
+                t0 = time.perf_counter()
+                stats = render_source(path, jobs)
+                fps = stats.source_frames / (time.perf_counter() - t0)
+                best[(aa, n_clips)] = max(best.get((aa, n_clips), 0.0), fps)
+    return best
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=150, help="frames of the 4K source video (default 150)")
     ap.add_argument("--views", type=int, default=60, help="views per projection measurement (default 60)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating pipeline rounds, best kept (default 3)")
     args = ap.parse_args()
 
     frame = source_frame()
@@ -146,13 +158,16 @@ def main() -> None:
         make_source(src, frame, args.frames)
         print(f"\n3. Pipeline on a {args.frames}-frame 3840x1920 H.264 source "
               f"({src.stat().st_size * 8 / (args.frames / 30) / 1e6:.0f} Mb/s, made in {time.perf_counter() - t0:.0f} s)")
-        pipe = bench_pipeline(src, args.frames, tmp)
+        pipe = bench_pipeline(src, args.frames, tmp, args.rounds)
     dec = pipe["decode"]
-    print(f"   decode only (YUV planes)          {dec:6.1f} source frames/s")
+    print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, x264 superfast crf 20)")
+    print(f"   decode only (YUV planes)                  {dec:6.1f} source frames/s")
     for flag in (False, True):
-        fps = pipe[("pipeline", flag)]
-        label = "anti-aliased" if flag else "bilinear    "
-        print(f"   decode+render+encode, {label} {fps:6.1f} source frames/s  = {fps / dec:.2f}x decode-only")
+        for n_clips in (1, 4):
+            fps = pipe[(flag, n_clips)]
+            label = "anti-aliased" if flag else "bilinear    "
+            print(f"   decode+render+encode, {n_clips} clip{'s' if n_clips > 1 else ' '}, {label} {fps:6.1f} "
+                  f"source frames/s = {fps / dec:.2f}x decode-only ({fps * n_clips:5.1f} clip frames/s)")
 
 
 if __name__ == "__main__":

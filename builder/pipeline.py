@@ -45,8 +45,8 @@ class ClipJob:
     rig_from_view: np.ndarray
     fps: float = 30.0
     antialias: bool = True
-    crf: int = 18
-    preset: str = "veryfast"
+    crf: int = 20
+    preset: str = "superfast"
     gop: int = 30
     lossless: bool = False
     encoder_threads: int = 1

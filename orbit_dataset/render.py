@@ -12,9 +12,9 @@ How a view is rendered
    Rays of a pinhole camera are linear in the pixel, so the maps are smooth
    except near a pole. They are computed exactly (float64) on a coarse grid
    every 8 (or 4) pixels and bilinearly upsampled; the upsampling error is
-   measured at every coarse cell centre against the exact value, and if it
-   exceeds :data:`MAP_TOLERANCE_PX` output pixels anywhere, or a pole lies in
-   the view, the maps are computed exactly at every pixel instead.
+   measured at every coarse cell centre against the exact value, and the cells
+   where it exceeds :data:`MAP_TOLERANCE_PX` output pixels, or that touch a
+   pole's image, are computed exactly at every pixel instead.
 2. *Seam*: longitude is unwrapped relative to the view's own optical axis, and
    ``cv2.remap`` samples with ``BORDER_WRAP``, so a view across lon = +-180 deg
    reads the left and right image edges as neighbours (no black or duplicated
@@ -54,9 +54,11 @@ from .rotations import check_rotation
 #: feature detectors resolve (~0.1 px) and close to cv2.remap's own 1/32-pixel weights.
 MAP_TOLERANCE_PX = 0.05
 
-#: Level-of-detail bias: level = log2(rho) - LOD_BIAS. Tuned so that a 120 deg view
-#: matches a 4x4-supersampled reference best (see benchmarks/render.py).
-LOD_BIAS = 0.75
+#: Level-of-detail bias: level = log2(rho) - LOD_BIAS, rho in source pixels per
+#: (super)sample. Chosen so that 120 deg views of noise, zone-plate and photo
+#: panoramas match a 4x4-supersampled reference best (42-51 dB; see
+#: benchmarks/render.py); it also keeps most views on one mip level.
+LOD_BIAS = 1.0
 
 #: Supersampling factor per axis of anti-aliased rendering.
 SUPERSAMPLE = 2
@@ -132,8 +134,8 @@ class SampleMaps:
     ``map_x``, ``map_y``: float32 (h, w) source pixel coordinates (x wrapped
     into [-0.5, W - 0.5), sampled with wrap-around; y clamped to [0, H - 1]);
     ``lod``: float32 (h, w) log2 of the source pixels per output pixel;
-    ``exact``: whether the maps were computed at every pixel (pole in view, or
-    the coarse grid not accurate enough).
+    ``exact``: whether every pixel was computed exactly; ``n_exact``: how many
+    pixels were (those of coarse cells near a pole or not accurate enough).
     """
 
     map_x: np.ndarray
@@ -142,7 +144,8 @@ class SampleMaps:
     lod_max: float
     exact: bool
     _lod: object = None  # array, or a function computing it on first use
-    coarse: tuple | None = None  # (step, x, y, lod) on the coarse grid, when the maps came from one
+    coarse: tuple | None = None  # (step, x, y, lod) on the coarse grid, when the maps came only from it
+    n_exact: int = 0  # pixels computed exactly (near a pole or where the grid is too coarse)
 
     @property
     def lod(self) -> np.ndarray:
@@ -213,17 +216,20 @@ def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height) -> S
     return maps
 
 
-def half_resolution_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int):
-    """Maps of the 4:2:0 chroma planes derived from the luma maps' coarse grid, or None.
+def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int, factor: int = 2):
+    """Maps of a 4:2:0 chroma view derived from luma maps' coarse grid, or None.
 
-    Chroma pixel j sits at luma coordinate 2j + 0.5 (output and source alike), so the
-    chroma view's coarse grid at step s/2 is the luma grid at step s, and its source
-    coordinates are (luma - 0.5) / 2: the same interpolation, no new trigonometry.
+    Chroma pixel j sits at luma coordinate 2j + 0.5 (output and source alike). The
+    chroma view at 1/``factor`` of the luma grid's resolution (2: the same
+    supersampling; 4: luma supersampled 2x, chroma not) then has its coarse grid
+    at step s / factor on exactly the luma grid's points, with source coordinates
+    (luma - 0.5) / 2: the same interpolation, no new trigonometry.
     """
-    if maps.coarse is None or maps.coarse[0] % 2:
+    if maps.coarse is None or maps.coarse[0] % factor:
         return None
     step, cx, cy, lod_grid = maps.coarse
-    return _upsample(step // 2, (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid, width, height, src_width, src_height)
+    return _upsample(step // factor, (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid + math.log2(factor / 2),
+                     width, height, src_width, src_height)
 
 
 class _Sampler:
@@ -239,8 +245,16 @@ class _Sampler:
                 gx = (np.arange(-1, width // step + 1) + 0.5) * step - 0.5
                 gy = (np.arange(-1, height // step + 1) + 0.5) * step - 0.5
                 corners = np.stack(np.meshgrid(gx, gy), axis=-1)
-                centres = corners[:-1, :-1] + step / 2.0
-                self._grids[step] = (pinhole_pixels_to_rays(corners, K), pinhole_pixels_to_rays(centres, K))
+                # Check points: cell centres and edge midpoints. Bilinear interpolation is
+                # exact for 1, x, y, xy; its error comes from f_xx (seen at horizontal edge
+                # midpoints) and f_yy (vertical ones). Centres alone would miss harmonic
+                # maps such as the longitude around a pole, where f_xx = -f_yy.
+                checks = [corners[:-1, :-1] + step / 2.0, corners[:, :-1] + [step / 2.0, 0.0],
+                          corners[:-1, :] + [0.0, step / 2.0]]
+                shapes = [corners.shape[:2]] + [c.shape[:2] for c in checks]
+                # All points in one flat array: one trigonometry pass per view.
+                rays = np.concatenate([pinhole_pixels_to_rays(g, K).reshape(-1, 3) for g in [corners, *checks]])
+                self._grids[step] = (rays, shapes)
         self._full_rays = None
 
     def _pole_in_view(self, R: np.ndarray, margin: float) -> bool:
@@ -258,27 +272,73 @@ class _Sampler:
         """Source pixels per output pixel (largest direction) for rays at angle theta off-axis."""
         return (src_h / np.pi) * (cos_theta / self.K[0, 0]) / np.maximum(cos_lat, 1e-6)
 
+    def _pole_cells(self, R: np.ndarray, step: int, shape) -> list[tuple[int, int]]:
+        """Coarse cells (row, col) next to a pole's image, which interpolation cannot represent."""
+        cells = []
+        for pole in ((0.0, -1.0, 0.0), (0.0, 1.0, 0.0)):
+            p = R.T @ np.asarray(pole)
+            if p[2] <= 1e-9:
+                continue
+            u = self.K[0, 0] * p[0] / p[2] + self.K[0, 2]
+            v = self.K[1, 1] * p[1] / p[2] + self.K[1, 2]
+            j, i = math.floor(u / step + 0.5), math.floor(v / step + 0.5)
+            if -2 <= j <= shape[1] + 1 and -2 <= i <= shape[0] + 1:
+                cells.append((i, j))
+        return cells
+
     def maps(self, R: np.ndarray, src_width: int, src_height: int) -> SampleMaps:
         yaw_c = math.atan2(R[0, 2], R[2, 2])  # longitude of the optical axis
-        for step, (corners, centres) in self._grids.items():
-            if self._pole_in_view(R, margin=2.0 * step):
-                break
-            cx, cy, cos_lat = _lonlat_maps(corners @ R.T, yaw_c, src_width, src_height)
-            ex, ey, cos_lat_c = _lonlat_maps(centres @ R.T, yaw_c, src_width, src_height)
-            ix = (cx[:-1, :-1] + cx[1:, :-1] + cx[:-1, 1:] + cx[1:, 1:]) / 4.0
-            iy = (cy[:-1, :-1] + cy[1:, :-1] + cy[:-1, 1:] + cy[1:, 1:]) / 4.0
-            rho_c = self._rho(centres[..., 2], cos_lat_c, src_height)
-            if (np.hypot(ix - ex, iy - ey) / np.maximum(rho_c, 1e-9)).max() > self.tolerance:
-                continue
-            lod_grid = np.log2(self._rho(corners[..., 2], cos_lat, src_height))
-            return _upsample(step, cx, cy, lod_grid, self.width, self.height, src_width, src_height)
-        # A pole is in view, or the coarse grid is not accurate enough: every pixel, float32.
+        if not self._grids:
+            return self._exact(R, yaw_c, src_width, src_height, None)
+        step, (rays, shapes) = next(iter(self._grids.items()))
+        x, y, cos_lat = _lonlat_maps(rays @ R.T, yaw_c, src_width, src_height)
+        rho = self._rho(rays[:, 2], cos_lat, src_height)
+        ends = np.cumsum([0] + [a * b for a, b in shapes])
+        parts = [(x[a:b].reshape(sh), y[a:b].reshape(sh), rho[a:b].reshape(sh))
+                 for a, b, sh in zip(ends[:-1], ends[1:], shapes)]
+        (cx, cy, crho), centre, hmid, vmid = parts
+        interpolated = [
+            ((cx[:-1, :-1] + cx[1:, :-1] + cx[:-1, 1:] + cx[1:, 1:]) / 4.0,
+             (cy[:-1, :-1] + cy[1:, :-1] + cy[:-1, 1:] + cy[1:, 1:]) / 4.0),
+            ((cx[:, :-1] + cx[:, 1:]) / 2.0, (cy[:, :-1] + cy[:, 1:]) / 2.0),
+            ((cx[:-1, :] + cx[1:, :]) / 2.0, (cy[:-1, :] + cy[1:, :]) / 2.0),
+        ]
+        err = [np.hypot(ix - ex, iy - ey) / np.maximum(er, 1e-9) > self.tolerance
+               for (ix, iy), (ex, ey, er) in zip(interpolated, (centre, hmid, vmid))]
+        bad = err[0] | err[1][:-1, :] | err[1][1:, :] | err[2][:, :-1] | err[2][:, 1:]
+        centre_shape = bad.shape
+        for i, j in self._pole_cells(R, step, centre_shape):
+            bad[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2] = True
+        maps = _upsample(step, cx, cy, np.log2(crho), self.width, self.height, src_width, src_height)
+        if bad.any():
+            # Cells where bilinear upsampling is not accurate enough (near a pole, or
+            # across the longitude branch cut behind a pole): exact at each of their pixels.
+            # Cell k covers pixels [(k - 0.5) step, (k + 0.5) step) of its axis.
+            ci, cj = np.nonzero(bad)
+            offsets = np.arange(step) - step // 2
+            rows = np.clip(ci[:, None, None] * step + offsets[None, :, None], 0, self.height - 1)
+            cols = np.clip(cj[:, None, None] * step + offsets[None, None, :], 0, self.width - 1)
+            rows, cols = np.broadcast_arrays(rows, cols)
+            self._exact(R, yaw_c, src_width, src_height, (rows.ravel(), cols.ravel()), maps)
+        return maps
+
+    def _exact(self, R, yaw_c, src_width, src_height, mask, maps: SampleMaps | None = None) -> SampleMaps:
+        """Exact float32 maps at the pixels ``mask`` ((rows, cols) index arrays; all pixels if
+        None), patched into ``maps``."""
         if self._full_rays is None:
             self._full_rays = pinhole_pixels_to_rays(pixel_grid(self.width, self.height), self.K).astype(np.float32)
-        mx, my, cos_lat = _lonlat_maps(self._full_rays @ R.T.astype(np.float32), yaw_c, src_width, src_height)
-        lod = np.log2(self._rho(self._full_rays[..., 2], cos_lat, src_height)).astype(np.float32)
+        rays = self._full_rays if mask is None else self._full_rays[mask]
+        mx, my, cos_lat = _lonlat_maps(rays @ R.T.astype(np.float32), yaw_c, src_width, src_height)
+        lod = np.log2(self._rho(rays[..., 2], cos_lat, src_height)).astype(np.float32)
         np.clip(my, 0, src_height - 1, out=my)
-        return SampleMaps(_wrap_x(mx, src_width), my, float(lod.min()), float(lod.max()), True, lod)
+        _wrap_x(mx, src_width)
+        if maps is None:
+            return SampleMaps(mx, my, float(lod.min()), float(lod.max()), True, lod, n_exact=mx.size)
+        full_lod = maps.lod
+        maps.map_x[mask], maps.map_y[mask], full_lod[mask] = mx, my, lod
+        maps.lod_min, maps.lod_max = min(maps.lod_min, float(lod.min())), max(maps.lod_max, float(lod.max()))
+        maps.coarse, maps.n_exact = None, int(mx.size)
+        return maps
 
     @staticmethod
     def sample(src: "EquirectSource", maps: SampleMaps, bias: float | None = None, shrink: int = 1) -> np.ndarray:
@@ -421,7 +481,9 @@ class YUV420Projector:
 
     Chroma is treated as centre-sited: a (W/2, H/2) chroma plane is itself an
     equirectangular image with the standard mapping, and the output chroma plane
-    is the view with intrinsics ``scale_intrinsics(K, 0.5)``. Output width and
+    is the view with intrinsics ``scale_intrinsics(K, 0.5)``. With anti-aliasing
+    the luma is supersampled and the chroma mip-mapped at its own size (chroma
+    aliasing is far less visible, and this halves the cost). Output width and
     height must be even.
     """
 
@@ -436,10 +498,12 @@ class YUV420Projector:
         y, u, v = (p if isinstance(p, EquirectSource) else EquirectSource(p) for p in planes)
         R = check_rotation(rig_from_view, "rig_from_view")
         supersampled, maps = self.luma.plan(R, y.width, y.height)
-        # The chroma view uses the luma grid when both take the same path (the usual case).
-        chroma = self.chroma
-        sampler = chroma._super if supersampled else chroma._direct
-        half = None if sampler is None else half_resolution_maps(maps, sampler.width, sampler.height, u.width, u.height)
-        plan = (supersampled, half) if half is not None else chroma.plan(R, u.width, u.height)
-        return self.luma.execute((supersampled, maps), y), chroma.execute(plan, u), chroma.execute(plan, v)
+        # Chroma is never supersampled (trilinear mip-mapping at its own size when the
+        # luma is); its maps come from the luma grid when possible (the usual case).
+        chroma = self.chroma._direct
+        half = chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 4 if supersampled else 2)
+        if half is None:
+            half = chroma.maps(R, u.width, u.height)
+        bias = LOD_BIAS if supersampled else None
+        return self.luma.execute((supersampled, maps), y), chroma.sample(u, half, bias), chroma.sample(v, half, bias)
 

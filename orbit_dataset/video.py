@@ -346,7 +346,8 @@ class VideoWriter:
         width, height: frame size (even, for 4:2:0).
         fps: frame rate (int, float or Fraction, e.g. Fraction(30000, 1001)).
         crf: x264 constant rate factor (quality; lower = better, 18 is visually lossless).
-        preset: x264 preset (speed/size trade-off).
+        preset: x264 preset (speed/size trade-off). "superfast" at crf 18 costs half the
+            CPU of "veryfast" for ~20 % more bytes, still visually lossless.
         gop: keyframe interval in frames (short GOP = fast random access).
         lossless: FFV1 instead of H.264 (bit-exact; needs a .mkv path); planar RGB
             (bgr0) for :meth:`write_rgb`, yuv420p for :meth:`write_yuv420`.
@@ -357,7 +358,7 @@ class VideoWriter:
     The file appears under ``path`` only when :meth:`close` succeeds.
     """
 
-    def __init__(self, path, width: int, height: int, fps, *, crf: int = 18, preset: str = "veryfast",
+    def __init__(self, path, width: int, height: int, fps, *, crf: int = 18, preset: str = "superfast",
                  gop: int = 30, lossless: bool = False, color: ColorTags | None = None,
                  threads: int = 2, rgb_input: bool | None = None):
         self.path = Path(path)

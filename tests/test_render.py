@@ -21,7 +21,7 @@ from orbit_dataset.render import (
     EquirectSource,
     Projector,
     YUV420Projector,
-    half_resolution_maps,
+    chroma_maps,
     render_perspective,
 )
 from orbit_dataset.rotations import random_rotations, rotation_from_ypr
@@ -172,17 +172,19 @@ def test_seam_matches_rolled_panorama(pano):
 
 
 def test_pole_view_matches_exact_reference(pano):
-    """Looking straight up/down: the maps are computed per pixel and agree with float64 geometry."""
+    """Looking straight up/down: cells near the pole are computed per pixel, and every
+    pixel agrees with float64 geometry within the map tolerance."""
     K = intrinsics_from_hfov(512, 384, 100)
-    for pitch in (90, -85):
+    for pitch in (90, -85, 60):
         R = rotation_from_ypr(33, pitch, 0)
         maps = Projector(K, 512, 384, antialias=False).maps(R, 2048, 1024)
-        assert maps.exact
+        assert maps.n_exact > 0
         rays = pinhole_pixels_to_rays(pixel_grid(512, 384), K) @ R.T
         ref = equirect_rays_to_pixels(rays, 2048, 1024)
         dx = (maps.map_x - ref[..., 0] + 1024) % 2048 - 1024
         dy = maps.map_y - np.clip(ref[..., 1], 0, 1023)
-        assert np.abs(dx).max() < 0.01 and np.abs(dy).max() < 0.01
+        assert (np.hypot(dx, dy) / 2.0**maps.lod).max() < MAP_TOLERANCE_PX * 1.5
+        assert maps.map_x.min() >= -0.5 and maps.map_x.max() < 2048 - 0.5
 
 
 def test_coarse_maps_within_tolerance():
@@ -203,10 +205,16 @@ def test_chroma_maps_from_luma_grid_match_direct_chroma_maps():
     K = intrinsics_from_hfov(640, 360, 100)
     R = rotation_from_ypr(-150, 20, 8)
     luma = Projector(K, 640, 360, antialias=False).maps(R, 3840, 1920)
-    derived = half_resolution_maps(luma, 320, 180, 1920, 960)
+    derived = chroma_maps(luma, 320, 180, 1920, 960)
     direct = Projector(scale_intrinsics(K, 0.5), 320, 180, antialias=False).maps(R, 1920, 960)
     dx = (derived.map_x - direct.map_x + 960) % 1920 - 960
     assert np.abs(dx).max() < 0.05 and np.abs(derived.map_y - direct.map_y).max() < 0.05
+    # from a 2x supersampled luma grid to chroma at its own size
+    luma2 = Projector(scale_intrinsics(K, 2), 1280, 720, antialias=False).maps(R, 3840, 1920)
+    derived = chroma_maps(luma2, 320, 180, 1920, 960, factor=4)
+    dx = (derived.map_x - direct.map_x + 960) % 1920 - 960
+    assert np.abs(dx).max() < 0.05 and np.abs(derived.map_y - direct.map_y).max() < 0.05
+    np.testing.assert_allclose(derived.lod, direct.lod, atol=1e-3)
 
 
 def high_frequency_pattern(w=3840, h=1920):
@@ -257,9 +265,10 @@ def test_yuv420_path_matches_rgb_path(pano):
     y, u, v = yuv[:H], yuv[H : H + H // 4].reshape(H // 2, W // 2), yuv[H + H // 4 :].reshape(H // 2, W // 2)
     K = intrinsics_from_hfov(640, 360, 80)
     R = rotation_from_ypr(-60, 15, 5)
-    yo, uo, vo = YUV420Projector(K, 640, 360).render((y, u, v), R)
-    rgb = cv2.cvtColor(np.concatenate([yo, uo.reshape(-1, 640), vo.reshape(-1, 640)]), cv2.COLOR_YUV2RGB_I420)
-    assert psnr(rgb, render_perspective(pano, R, K, 640, 360)) > 35
+    for antialias in (False, True):
+        yo, uo, vo = YUV420Projector(K, 640, 360, antialias).render((y, u, v), R)
+        rgb = cv2.cvtColor(np.concatenate([yo, uo.reshape(-1, 640), vo.reshape(-1, 640)]), cv2.COLOR_YUV2RGB_I420)
+        assert psnr(rgb, render_perspective(pano, R, K, 640, 360, antialias)) > 35
 
 
 def test_bad_inputs_are_named():
