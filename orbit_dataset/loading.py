@@ -253,7 +253,8 @@ def with_frames(dataset, root, frame_range=None, stride: int = 1, decode: bool =
 def load(release: str = "mini", challenges: Iterable[str] | None = None, split: str | None = "test", *,
          root: str | os.PathLike = "orbit", clip_ids: Iterable[str] | None = None, build: bool = True,
          frame_range=None, stride: int = 1, decode: bool = True, threads: int = 0,
-         workers: int = 1, format: str = "video", progress=None, cache_dir=None, **load_kwargs):
+         workers: int = 1, format: str = "video", progress=None, source_cache=None, cache_dir=None,
+         **load_kwargs):
     """Build what is missing of ``release`` in ``root`` and load it with ``datasets``, frames lazily decoded.
 
     Args:
@@ -264,7 +265,8 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         clip_ids: keep only these clips.
         build: False only loads what is built (raises ``NotABuildError`` if a selected clip is missing).
         frame_range, stride, decode, threads: :class:`FrameDecoder` options.
-        workers, format, progress: passed to the build (``orbit_builder.build.build``).
+        workers, format, progress: passed to the build (``orbit_builder.build.build``);
+            source_cache: its source cache (default ``root/.orbit/sources``).
         cache_dir, load_kwargs: passed to ``datasets.load_dataset``.
 
     Returns:
@@ -289,7 +291,8 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
             raise NotABuildError(f"{len(missing)} selected clip(s) of {rel.name!r} are not built in {root} "
                                  f"(first: {missing[0]}); call load(..., build=True) or run `orbit build`")
         report = build_release(rel, root, challenges=challenges, clip_ids=clip_ids, split=split,
-                               workers=workers, format=format, progress=progress, wait=True)
+                               workers=workers, format=format, progress=progress, wait=True,
+                               cache_dir=source_cache)
         report.raise_for_failures()
     filters = tag_filters(challenges, clip_ids=[c.id for c in selected] if clip_ids is not None else None)
     if filters is not None:
