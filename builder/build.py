@@ -30,7 +30,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Iterable
 
 import numpy as np
 
@@ -40,13 +40,13 @@ from orbit_dataset.errors import (BuildError, ClipVerificationError, InvalidInpu
 from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERSION, VIDEO_DIR, clip_row,
                                    rows_table)
 
+from .progress import BuildEvent, reporter
+from .verify import ClipCheck, check_clip_video
 from .card import CARD_COLUMNS, ConfigCard, release_info, render_card
 from .state import FolderLock, Manifest, atomic_write_bytes, atomic_write_text, clean_partials, file_stat, state_dir
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
 RENDER_KEY_VERSION = 1
-#: A clip passes when at least this fraction of its frames match their fingerprints.
-MIN_MATCH_FRACTION = 0.9
 #: Clips per parquet shard.
 ROWS_PER_SHARD = 100
 FORMATS = ("video", "frames")
@@ -72,22 +72,6 @@ class RenderSettings:
         defaults = {f.name: f.default for f in dataclasses.fields(ClipJob) if f.name in ("crf", "preset", "gop",
                                                                                          "antialias")}
         return {**defaults, **self.job_kwargs()}
-
-
-@dataclass
-class BuildEvent:
-    """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
-    "source" (a source starts: total = source frames to decode), "frames" (done = frames
-    decoded so far), "clip" (a clip finished: status rendered/failed/frames), "source_done",
-    "write" (shards and card)."""
-
-    kind: str
-    source_id: str | None = None
-    clip_id: str | None = None
-    total: int | None = None
-    done: int | None = None
-    status: str | None = None
-    message: str | None = None
 
 
 @dataclass
@@ -228,108 +212,6 @@ def missing_clips(root, release, clips, format: str = "video", settings: RenderS
     if not missing and cfg.get("release_fingerprint") != release.fingerprint():
         return [c.id for c in clips]  # same clips, other metadata: the rows must be rewritten
     return missing
-
-
-# --------------------------------------------------------------------------- verification
-
-
-@dataclass
-class ClipCheck:
-    """Result of decoding a clip back: frame count, timestamps and fingerprints."""
-
-    clip_id: str
-    n_frames: int
-    expected_frames: int
-    match_fraction: float
-    max_distance: int
-    problem: str | None = None
-
-    @property
-    def ok(self) -> bool:
-        return self.problem is None
-
-
-def check_clip_video(path: Path, clip, frames_dir: Path | None = None, threads: int = 0) -> ClipCheck:
-    """Decode ``path`` (a rendered clip) and compare it with ``clip``: one frame at each
-    ``clip.timestamps[i]`` (half a frame tolerance), fingerprints matching on at least
-    ``MIN_MATCH_FRACTION`` of the frames. With ``frames_dir``, also writes frame i as
-    ``FRAME_NAME`` PNGs there (the caller makes the folder visible atomically)."""
-    import cv2
-
-    from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, fingerprint_distances, frame_fingerprint
-    from orbit_dataset.video import VideoReader
-
-    expected_t = np.asarray(clip.timestamps, dtype=np.float64)
-    tol = 0.5 / float(clip.fps)
-    times, prints = [], []
-    with VideoReader(path, threads=threads) as reader:
-        for frame in reader.frames(format="rgb24"):
-            k = len(times)
-            times.append(frame.time)
-            prints.append(frame_fingerprint(frame.data))
-            if frames_dir is not None and k < len(expected_t):
-                ok, buf = cv2.imencode(".png", cv2.cvtColor(frame.data, cv2.COLOR_RGB2BGR),
-                                       [cv2.IMWRITE_PNG_COMPRESSION, 1])
-                (frames_dir / FRAME_NAME.format(k)).write_bytes(buf.tobytes())
-    n, want = len(times), len(expected_t)
-    if n != want:
-        return ClipCheck(clip.id, n, want, 0.0, 64, f"decoded {n} frames, the release has {want}")
-    bad_t = np.flatnonzero(np.abs(np.asarray(times) - expected_t) > tol)
-    if bad_t.size:
-        i = int(bad_t[0])
-        return ClipCheck(clip.id, n, want, 0.0, 64, f"frame {i} is at {times[i]:.6f} s, expected {expected_t[i]:.6f} s")
-    expected_fp = list(clip.frame_fingerprints)
-    if not expected_fp:
-        return ClipCheck(clip.id, n, want, 1.0, 0)
-    d = fingerprint_distances(expected_fp, prints)
-    frac = float(np.mean(d <= FINGERPRINT_MATCH_BITS))
-    check = ClipCheck(clip.id, n, want, frac, int(d.max()))
-    if frac < MIN_MATCH_FRACTION:
-        i = int(np.argmax(d > FINGERPRINT_MATCH_BITS))
-        check.problem = (f"only {frac:.0%} of frames match their fingerprints (need {MIN_MATCH_FRACTION:.0%}); "
-                         f"first mismatch frame {i}: {prints[i]} vs {expected_fp[i]} ({int(d[i])} bits)")
-    return check
-
-
-# --------------------------------------------------------------------------- progress
-
-
-class TqdmProgress:
-    """Progress bars on stderr: one per source (frames decoded) and one for the clips."""
-
-    def __init__(self):
-        from tqdm.auto import tqdm
-
-        self._tqdm = tqdm
-        self._clips = None
-        self._sources: dict[str, object] = {}
-        self._lock = threading.Lock()
-
-    def __call__(self, ev: BuildEvent) -> None:
-        with self._lock:
-            if ev.kind == "plan":
-                self._clips = self._tqdm(total=ev.total, desc="clips", unit="clip", position=0)
-            elif ev.kind == "source":
-                self._sources[ev.source_id] = self._tqdm(total=ev.total, desc=f"source {ev.source_id}",
-                                                         unit="frame", leave=False)
-            elif ev.kind == "frames" and ev.source_id in self._sources:
-                bar = self._sources[ev.source_id]
-                bar.update(ev.done - bar.n)
-            elif ev.kind == "clip" and self._clips is not None:
-                self._clips.set_postfix_str(f"{ev.clip_id}: {ev.status}")
-                self._clips.update(1)
-            elif ev.kind == "source_done" and ev.source_id in self._sources:
-                self._sources.pop(ev.source_id).close()
-            elif ev.kind == "write" and self._clips is not None:
-                self._clips.close()
-
-
-def _reporter(progress) -> Callable[[BuildEvent], None]:
-    if progress is True:
-        return TqdmProgress()
-    if callable(progress):
-        return progress
-    return lambda ev: None
 
 
 # --------------------------------------------------------------------------- build
@@ -478,7 +360,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                                 f"clip_ids={clip_ids!r}, split={split!r}")
     root = Path(out)
     settings = settings or RenderSettings()
-    emit = _reporter(progress)
+    emit = reporter(progress)
     cache_dir = Path(cache_dir) if cache_dir is not None else state_dir(root) / "sources"
     report = BuildReport(out=root, config=release.name)
     with FolderLock(root, wait=wait):

@@ -1,0 +1,63 @@
+"""Build progress: events from the library, tqdm bars for the command line."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Callable
+
+
+@dataclass
+class BuildEvent:
+    """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
+    "source" (a source starts: total = source frames to decode), "frames" (done = frames
+    decoded so far), "clip" (a clip finished: status rendered/failed/frames), "source_done",
+    "write" (shards and card)."""
+
+    kind: str
+    source_id: str | None = None
+    clip_id: str | None = None
+    total: int | None = None
+    done: int | None = None
+    status: str | None = None
+    message: str | None = None
+
+
+class TqdmProgress:
+    """Progress bars on stderr: one per source (frames decoded) and one for the clips."""
+
+    def __init__(self):
+        from tqdm.auto import tqdm
+
+        self._tqdm = tqdm
+        self._clips = None
+        self._sources: dict[str, object] = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, ev: BuildEvent) -> None:
+        with self._lock:
+            if ev.kind == "plan":
+                self._clips = self._tqdm(total=ev.total, desc="clips", unit="clip", position=0)
+            elif ev.kind == "source":
+                self._sources[ev.source_id] = self._tqdm(total=ev.total, desc=f"source {ev.source_id}",
+                                                         unit="frame", leave=False)
+            elif ev.kind == "frames" and ev.source_id in self._sources:
+                bar = self._sources[ev.source_id]
+                bar.update(ev.done - bar.n)
+            elif ev.kind == "clip" and self._clips is not None:
+                self._clips.set_postfix_str(f"{ev.clip_id}: {ev.status}")
+                self._clips.update(1)
+            elif ev.kind == "source_done" and ev.source_id in self._sources:
+                self._sources.pop(ev.source_id).close()
+            elif ev.kind == "write" and self._clips is not None:
+                self._clips.close()
+
+
+def reporter(progress) -> Callable[[BuildEvent], None]:
+    if progress is True:
+        return TqdmProgress()
+    if callable(progress):
+        return progress
+    return lambda ev: None
+
+

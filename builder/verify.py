@@ -1,0 +1,153 @@
+"""Check rendered clips against their release: frame count, timestamps, frame fingerprints.
+
+Used by the build (every new clip is decoded back before it is recorded as complete)
+and by ``orbit verify DIR`` (:func:`verify_folder`), which re-checks every built clip
+against the copy of the release its build stored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from orbit_dataset.loading import FRAME_NAME
+
+#: A clip passes when at least this fraction of its frames match their fingerprints
+#: (``orbit_dataset.fingerprint``: judge a clip by the fraction, not by its worst frame).
+MIN_MATCH_FRACTION = 0.9
+
+
+@dataclass
+class ClipCheck:
+    """Result of decoding a clip back: frame count, timestamps and fingerprints."""
+
+    clip_id: str
+    n_frames: int
+    expected_frames: int
+    match_fraction: float
+    max_distance: int
+    problem: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.problem is None
+
+
+def check_clip_video(path: Path, clip, frames_dir: Path | None = None, threads: int = 0) -> ClipCheck:
+    """Decode ``path`` (a rendered clip) and compare it with ``clip``: one frame at each
+    ``clip.timestamps[i]`` (half a frame tolerance), fingerprints matching on at least
+    ``MIN_MATCH_FRACTION`` of the frames. With ``frames_dir``, also writes frame i as
+    ``FRAME_NAME`` PNGs there (the caller makes the folder visible atomically)."""
+    import cv2
+
+    from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, fingerprint_distances, frame_fingerprint
+    from orbit_dataset.video import VideoReader
+
+    expected_t = np.asarray(clip.timestamps, dtype=np.float64)
+    tol = 0.5 / float(clip.fps)
+    times, prints = [], []
+    with VideoReader(path, threads=threads) as reader:
+        for frame in reader.frames(format="rgb24"):
+            k = len(times)
+            times.append(frame.time)
+            prints.append(frame_fingerprint(frame.data))
+            if frames_dir is not None and k < len(expected_t):
+                ok, buf = cv2.imencode(".png", cv2.cvtColor(frame.data, cv2.COLOR_RGB2BGR),
+                                       [cv2.IMWRITE_PNG_COMPRESSION, 1])
+                (frames_dir / FRAME_NAME.format(k)).write_bytes(buf.tobytes())
+    n, want = len(times), len(expected_t)
+    if n != want:
+        return ClipCheck(clip.id, n, want, 0.0, 64, f"decoded {n} frames, the release has {want}")
+    bad_t = np.flatnonzero(np.abs(np.asarray(times) - expected_t) > tol)
+    if bad_t.size:
+        i = int(bad_t[0])
+        return ClipCheck(clip.id, n, want, 0.0, 64, f"frame {i} is at {times[i]:.6f} s, expected {expected_t[i]:.6f} s")
+    expected_fp = list(clip.frame_fingerprints)
+    if not expected_fp:
+        return ClipCheck(clip.id, n, want, 1.0, 0)
+    d = fingerprint_distances(expected_fp, prints)
+    frac = float(np.mean(d <= FINGERPRINT_MATCH_BITS))
+    check = ClipCheck(clip.id, n, want, frac, int(d.max()))
+    if frac < MIN_MATCH_FRACTION:
+        i = int(np.argmax(d > FINGERPRINT_MATCH_BITS))
+        check.problem = (f"only {frac:.0%} of frames match their fingerprints (need {MIN_MATCH_FRACTION:.0%}); "
+                         f"first mismatch frame {i}: {prints[i]} vs {expected_fp[i]} ({int(d[i])} bits)")
+    return check
+
+
+
+
+@dataclass
+class ClipVerdict:
+    """``orbit verify`` result of one built clip: ``status`` "ok", "missing" (video gone),
+    "changed" (bytes differ from the build's record) or "mismatch" (decoded frames do not
+    match the release); ``detail`` says what was found."""
+
+    config: str
+    clip_id: str
+    status: str
+    detail: str = ""
+    match_fraction: float | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, progress=None) -> list[ClipVerdict]:
+    """Re-check every clip recorded in ``root``'s manifest against the stored release copy.
+
+    Args:
+        root: a folder written by ``orbit build``.
+        configs: only these releases (default all in the folder); clip_ids: only these clips.
+        decode: decode each clip and compare frame count, timestamps and fingerprints (else
+            only the recorded SHA-256 is checked).
+        progress: optional ``callable(verdict)`` called after each clip.
+
+    Returns:
+        One :class:`ClipVerdict` per clip, in (config, clip id) order.
+    """
+    from orbit_dataset.errors import NotABuildError, OrbitError
+
+    from .build import stored_release
+    from .sources import sha256_file
+    from .state import Manifest
+
+    root = Path(root)
+    manifest = Manifest.load(root, must_exist=True)
+    names = sorted(manifest.data["configs"]) if configs is None else list(configs)
+    verdicts = []
+    wanted = None if clip_ids is None else set(clip_ids)
+    for name in names:
+        if name not in manifest.data["configs"]:
+            raise NotABuildError(f"{root} holds no release {name!r}; it has {sorted(manifest.data['configs'])}")
+        release = stored_release(root, name)
+        ids = {c.id for c in release.clips}
+        for cid, entry in sorted(manifest.data["configs"][name]["clips"].items()):
+            if wanted is not None and cid not in wanted:
+                continue
+            video = root / entry["video"]
+            if not video.is_file():
+                v = ClipVerdict(name, cid, "missing", f"{entry['video']} does not exist; `orbit build` re-renders it")
+            elif cid not in ids:
+                v = ClipVerdict(name, cid, "mismatch", f"clip {cid!r} is not in the stored release {name!r}")
+            elif sha256_file(video) != entry["video_sha256"]:
+                v = ClipVerdict(name, cid, "changed", f"{entry['video']} differs from the file the build verified")
+            elif not decode:
+                v = ClipVerdict(name, cid, "ok", "SHA-256 as built")
+            else:
+                try:
+                    check = check_clip_video(video, release.clip(cid))
+                except OrbitError as exc:
+                    v = ClipVerdict(name, cid, "mismatch", str(exc))
+                else:
+                    v = ClipVerdict(name, cid, "ok" if check.ok else "mismatch",
+                                    check.problem or f"{check.n_frames} frames, {check.match_fraction:.0%} match "
+                                                     f"their fingerprints (worst {check.max_distance} bits)",
+                                    check.match_fraction)
+            verdicts.append(v)
+            if progress is not None:
+                progress(v)
+    return verdicts

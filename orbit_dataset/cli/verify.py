@@ -1,0 +1,43 @@
+"""``orbit verify``: re-check every built clip of a dataset folder against its release."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "re-check the built clips of a dataset folder against the release fingerprints"
+
+DESCRIPTION = """\
+Decode every clip recorded in DIR/.orbit/manifest.json and compare it with the copy
+of the release its build stored: file bytes (SHA-256 as built), frame count,
+frame timestamps (i / fps) and per-frame fingerprints. Prints one line per clip;
+exits 1 if any clip is missing, changed or does not match (re-run `orbit build`
+to re-render those).
+"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("verify", help=HELP, description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("dir", metavar="DIR", help="dataset folder written by `orbit build`")
+    p.add_argument("--config", action="append", default=None, metavar="RELEASE",
+                   help="only this release (repeatable; default all in DIR)")
+    p.add_argument("--clips", nargs="+", default=None, metavar="ID", help="only these clips")
+    p.add_argument("--quick", action="store_true", help="check SHA-256 only, do not decode")
+    p.add_argument("--json", action="store_true", help="print the verdicts as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+
+    from orbit_builder.verify import verify_folder
+
+    show = None if args.json else (lambda v: print(f"{v.status:8s} {v.config}/{v.clip_id}: {v.detail}", flush=True))
+    verdicts = verify_folder(args.dir, configs=args.config, clip_ids=args.clips, decode=not args.quick,
+                             progress=show)
+    bad = [v for v in verdicts if not v.ok]
+    if args.json:
+        print(json.dumps([v.__dict__ for v in verdicts], indent=2))
+    else:
+        print(f"{len(verdicts) - len(bad)} of {len(verdicts)} clips ok")
+    return 1 if bad else 0

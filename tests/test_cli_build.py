@@ -1,0 +1,68 @@
+"""``orbit build`` / ``orbit verify`` / ``orbit export`` through ``orbit_dataset.cli.main`` (subcommands patched in)."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+import orbit_dataset.cli as cli
+from orbit_builder.state import FolderLock
+from orbit_dataset.release import write_release
+from tiny_release import tiny
+
+
+@pytest.fixture(autouse=True)
+def subcommands(monkeypatch):
+    monkeypatch.setattr(cli, "SUBCOMMANDS", [*cli.SUBCOMMANDS, *(s for s in ("build", "verify", "export")
+                                                                 if s not in cli.SUBCOMMANDS)])
+
+
+@pytest.fixture(scope="module")
+def release_dir(tmp_path_factory):
+    rel, work = tiny()
+    return write_release(rel, tmp_path_factory.mktemp("rel") / "tiny"), work / "cache"
+
+
+def test_help_lists_the_commands(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    out = capsys.readouterr().out
+    assert "build" in out and "verify" in out and "export" in out
+
+
+def test_build_verify_export(release_dir, tmp_path, capsys):
+    folder, cache = release_dir
+    out = tmp_path / "orbit"
+    argv = ["build", str(folder), "--out", str(out), "--cache-dir", str(cache), "--challenges", "crowd", "--quiet"]
+    assert cli.main(argv) == 0
+    text = capsys.readouterr().out
+    assert "2 rendered" in text and 'load_dataset("' in text
+    assert cli.main(argv) == 0 and "2 already built" in capsys.readouterr().out
+
+    assert cli.main(["verify", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ok       tiny/a-crowd" in text and "2 of 2 clips ok" in text
+
+    assert cli.main(["export", str(out), "--to", "tum", "--clips", "b-fluid", "--out", str(tmp_path / "tum")]) == 0
+    assert (tmp_path / "tum" / "b-fluid.txt").is_file() and "1 clip(s) exported" in capsys.readouterr().out
+
+    videos = out / "videos" / "tiny"
+    shutil.copy(videos / "b-fluid.mp4", videos / "a-crowd.mp4")  # another clip's pixels under a-crowd's name
+    assert cli.main(["verify", str(out)]) == 1
+    assert "changed  tiny/a-crowd" in capsys.readouterr().out
+    # the build notices the change, re-renders a-crowd and verify is happy again
+    assert cli.main(argv) == 0 and "1 rendered" in capsys.readouterr().out
+    assert cli.main(["verify", str(out), "--quick"]) == 0
+
+
+def test_errors_are_reported_not_raised(release_dir, tmp_path, capsys):
+    folder, cache = release_dir
+    out = tmp_path / "orbit"
+    with FolderLock(out):
+        assert cli.main(["build", str(folder), "--out", str(out), "--cache-dir", str(cache), "--quiet"]) == 1
+    assert "locked by another orbit build" in capsys.readouterr().err
+    assert cli.main(["build", str(folder), "--out", str(out), "--challenges", "rain", "--quiet"]) == 1
+    assert "rain" in capsys.readouterr().err
+    assert cli.main(["verify", str(tmp_path / "nothing")]) == 1
+    assert "not an ORBIT dataset folder" in capsys.readouterr().err

@@ -1,0 +1,61 @@
+"""orbit_builder.sources: synthetic sources cached by URL, local files, typed errors, fingerprint checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+
+import pytest
+
+from orbit_builder.sources import fetch_source, local_path, synthetic_cache_path
+from orbit_dataset.errors import OrbitFileNotFoundError, SourceMismatchError, UnsupportedSourceError
+from tiny_release import tiny
+
+
+@pytest.fixture(scope="module")
+def source():
+    rel, work = tiny()
+    return rel.sources["street-a"], work / "cache"
+
+
+def test_synthetic_source_is_rendered_once_and_cached(source, tmp_path):
+    src, _ = source
+    path = fetch_source(src, tmp_path)
+    assert path == synthetic_cache_path(src, tmp_path) and path.is_file()
+    mtime = path.stat().st_mtime_ns
+    assert fetch_source(src, tmp_path) == path and path.stat().st_mtime_ns == mtime  # not rendered again
+    assert not [p for p in path.parent.iterdir() if ".partial" in p.name]
+    other = dataclasses.replace(src, url=src.url.replace("seed=3", "seed=4"))
+    assert synthetic_cache_path(other, tmp_path) != path  # keyed by the URL
+
+
+def test_local_files_and_source_dir(source, tmp_path):
+    src, cache = source
+    cached = fetch_source(src, cache)
+    copy = shutil.copy(cached, tmp_path / "street.mp4")
+    for url in (f"file://{copy}", str(copy)):
+        assert fetch_source(dataclasses.replace(src, url=url), tmp_path / "c") == copy
+    assert local_path("file:///a/b%20c.mp4").as_posix() == "/a/b c.mp4"
+    (tmp_path / "dl").mkdir()
+    shutil.copy(cached, tmp_path / "dl" / "street-a.mp4")
+    web = dataclasses.replace(src, url="https://www.youtube.com/watch?v=abcdefghijk")
+    assert fetch_source(web, tmp_path / "c", local_dir=tmp_path / "dl") == tmp_path / "dl" / "street-a.mp4"
+
+
+def test_unsupported_and_missing(source, tmp_path):
+    src, _ = source
+    with pytest.raises(UnsupportedSourceError, match="--source-dir"):
+        fetch_source(dataclasses.replace(src, url="https://example.org/v.mp4"), tmp_path)
+    with pytest.raises(OrbitFileNotFoundError, match="does not exist"):
+        fetch_source(dataclasses.replace(src, url=f"file://{tmp_path}/none.mp4"), tmp_path)
+
+
+def test_mismatching_file_is_refused(source, tmp_path):
+    src, cache = source
+    canal = fetch_source(tiny()[0].sources["canal-b"], cache)
+    wrong = dataclasses.replace(src, url=str(canal))  # street-a's fingerprints, canal-b's pixels
+    with pytest.raises(SourceMismatchError, match="fingerprint"):
+        fetch_source(wrong, tmp_path)
+    with pytest.raises(SourceMismatchError, match="SHA-256"):
+        fetch_source(dataclasses.replace(src, url=str(canal), sha256="0" * 64), tmp_path)
+    assert fetch_source(wrong, tmp_path, verify=False) == canal
