@@ -16,6 +16,7 @@ Usage: python benchmarks/render.py [--frames 150] [--views 60] [--rounds 3]
 from __future__ import annotations
 
 import argparse
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -99,6 +100,12 @@ def make_source(path: Path, frame: np.ndarray, n: int) -> None:
             w.write_rgb(cv2.add(img, cv2.resize(grain, (W, H), interpolation=cv2.INTER_NEAREST)[..., None].repeat(3, 2)))
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process, all threads (user + system)."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def bench_pipeline(path: Path, n: int, tmp: Path, rounds: int) -> dict:
     """Decode-only and decode+render+encode, alternated for ``rounds`` rounds; best of each.
 
@@ -111,18 +118,21 @@ def bench_pipeline(path: Path, n: int, tmp: Path, rounds: int) -> dict:
     K = intrinsics_from_hfov(640, 360, 90)
     for _ in range(rounds):
         with VideoReader(path) as r:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), cpu_seconds()
             count = sum(1 for _ in r.frames(format="yuv420p"))
             best["decode"] = max(best.get("decode", 0.0), count / (time.perf_counter() - t0))
+            best["decode_cpu"] = min(best.get("decode_cpu", 1e9), (cpu_seconds() - c0) / count)
         for aa in (False, True):
             for n_clips in (1, 4):
                 jobs = [ClipJob(tmp / f"clip_{aa}_{k}.mp4", K, 640, 360, times,
                                 rot @ rotation_from_ypr(90.0 * k, 0.0, 0.0), antialias=aa)
                         for k in range(n_clips)]
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), cpu_seconds()
                 stats = render_source(path, jobs)
                 fps = stats.source_frames / (time.perf_counter() - t0)
                 best[(aa, n_clips)] = max(best.get((aa, n_clips), 0.0), fps)
+                cpu = (cpu_seconds() - c0) / stats.source_frames
+                best[(aa, n_clips, "cpu")] = min(best.get((aa, n_clips, "cpu"), 1e9), cpu)
     return best
 
 
@@ -161,13 +171,17 @@ def main() -> None:
         pipe = bench_pipeline(src, args.frames, tmp, args.rounds)
     dec = pipe["decode"]
     print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, x264 superfast crf 20)")
-    print(f"   decode only (YUV planes)                  {dec:6.1f} source frames/s")
+    dcpu = pipe["decode_cpu"] * 1e3
+    print(f"   decode only (YUV planes)                  {dec:6.1f} source frames/s, {dcpu:5.1f} CPU ms/frame")
     for flag in (False, True):
         for n_clips in (1, 4):
             fps = pipe[(flag, n_clips)]
+            cpu = pipe[(flag, n_clips, "cpu")] * 1e3
             label = "anti-aliased" if flag else "bilinear    "
             print(f"   decode+render+encode, {n_clips} clip{'s' if n_clips > 1 else ' '}, {label} {fps:6.1f} "
-                  f"source frames/s = {fps / dec:.2f}x decode-only ({fps * n_clips:5.1f} clip frames/s)")
+                  f"source frames/s = {fps / dec:.2f}x decode-only ({fps * n_clips:5.1f} clip frames/s); "
+                  f"{cpu:5.1f} CPU ms/frame = {dcpu / cpu:.2f}x decode-only")
+    print("   (the CPU ratio is what the pipeline costs over decoding; wall-clock ratios also move with other load)")
 
 
 if __name__ == "__main__":
