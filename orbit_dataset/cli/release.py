@@ -1,0 +1,163 @@
+"""``orbit release``: inspect and validate a release (``info``), or author one (``author``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+HELP = "summarise and validate a release, or author one"
+
+DESCRIPTION = """\
+A release is the metadata the package distributes instead of videos: sources
+(URL, licence, fingerprints), clips (source times, ground-truth world_from_rig,
+rotation seed and spec, tags, per-frame fingerprints). See docs/release-format.md.
+
+  info    print a summary (clips per tag, mode, noise, format; frames) after
+          validating every rule and re-synthesizing every clip's trajectory
+  author  render and fingerprint a release from a recipe: the built-in "mini",
+          a JSON recipe, or an existing release re-seeded (--from)
+"""
+
+EXAMPLES = """\
+examples:
+  orbit release info mini
+  orbit release info path/to/release --json
+  orbit release author --recipe mini --out my-mini
+  orbit release author --recipe recipe.json --out orbit-v2 --source-dir videos/
+  orbit release author --from mini --master-seed 7 --hfov-range 60 90 --out mini-seed7
+"""
+
+#: Recipes built into the package (orbit_builder.<name>.mini_recipe).
+BUILTIN_RECIPES = ("mini",)
+
+
+def _hfov_range(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"HFOV must be a number of degrees; got {text!r}") from None
+    return value
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("release", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    actions = p.add_subparsers(dest="release_command", metavar="ACTION", required=True)
+
+    info = actions.add_parser("info", help="summarise and validate a release",
+                              description="Validate a release (every rule, and every clip's trajectory hash) and "
+                                          "print its summary.")
+    info.add_argument("release", help='embedded release name ("mini") or a release folder')
+    info.add_argument("--json", action="store_true", help="print the summary as JSON instead of Markdown")
+    info.add_argument("--no-verify", action="store_true",
+                      help="skip re-synthesizing the trajectories (the format rules still run)")
+    info.set_defaults(func=run_info)
+
+    au = actions.add_parser("author", help="author a release (render once, fingerprint, validate, write)",
+                            description="Author a release: draw rotation seeds from a master seed, sample every "
+                                        "clip's spec, render each clip once to fingerprint its frames, validate, "
+                                        "and write the release folder.",
+                            epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = au.add_mutually_exclusive_group(required=True)
+    src.add_argument("--recipe", help=f"built-in recipe ({', '.join(BUILTIN_RECIPES)}) or a JSON recipe file")
+    src.add_argument("--from", dest="from_release", metavar="RELEASE",
+                     help="derive a variant of this release (same sources, GT and clips; new seeds)")
+    au.add_argument("--out", required=True, help="output release folder")
+    au.add_argument("--overwrite", action="store_true", help="replace an existing release folder")
+    au.add_argument("--master-seed", type=int, default=None,
+                    help="master seed of the rotation seeds (default: the recipe's; required with --from)")
+    au.add_argument("--name", default=None, help="release name (default: the recipe's, or <name>-seed<N>)")
+    au.add_argument("--version", default=None, help="release version (default: the recipe's / the source's)")
+    au.add_argument("--hfov-range", nargs=2, type=_hfov_range, metavar=("LOW", "HIGH"), default=None,
+                    help="draw HFOVs uniformly from [LOW, HIGH] degrees instead of [30, 120]")
+    for comp, choices in (("mode", "original, cinematic, scan, waypoints, roll, orbit"),
+                          ("noise", "none, medium, large"),
+                          ("format", "16:9-landscape, 16:9-portrait, 4:3-landscape, 4:3-portrait")):
+        au.add_argument(f"--force-{comp}", default=None, help=f"with --from: give every clip this {comp} ({choices})")
+    au.add_argument("--cache", default=None, help="source cache folder (synthetic sources are rendered there; "
+                                                  "default: $XDG_CACHE_HOME or ~/.cache, /orbit-dataset/sources)")
+    au.add_argument("--source-dir", default=None, help="folder of downloaded sources named <source id>.mp4")
+    au.add_argument("--frames", type=int, default=None,
+                    help="(mini) frames per source, clips scaled alike (default 300; smaller for a quick try)")
+    au.add_argument("--height", type=int, default=None, help="(mini) source height in pixels (default 512)")
+    au.add_argument("--no-progress", action="store_true", help="no progress bars")
+    au.set_defaults(func=run_author)
+
+
+def run_info(args) -> int:
+    from ..release import format_summary, load_release, release_summary
+
+    release = load_release(args.release, verify_trajectories=not args.no_verify)
+    checked = "every rule" + ("" if args.no_verify else " and every trajectory hash")
+    if args.json:
+        out = release_summary(release)
+        out["valid"] = True
+        out["trajectories_verified"] = not args.no_verify
+        out["content_fingerprint"] = release.fingerprint()
+        print(json.dumps(out, indent=2))
+    else:
+        sys.stdout.write(format_summary(release))
+        print(f"\nvalid: {checked} passed ({len(release.sources)} sources, {len(release.clips)} clips, "
+              f"{release.n_frames} frames)")
+    return 0
+
+
+def _default_cache():
+    import os
+    from pathlib import Path
+
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "orbit-dataset" / "sources"
+
+
+def run_author(args) -> int:
+    from pathlib import Path
+
+    from ..errors import InvalidInputError
+
+    progress = None
+    if not args.no_progress:
+        import functools
+
+        from tqdm import tqdm
+
+        progress = functools.partial(tqdm, leave=False, file=sys.stderr)
+    common = {"out": Path(args.out), "overwrite": args.overwrite,
+              "cache_dir": Path(args.cache) if args.cache else _default_cache(),
+              "local_dir": Path(args.source_dir) if args.source_dir else None, "progress": progress}
+    forced = {k: v for k, v in (("mode", args.force_mode), ("noise", args.force_noise),
+                                ("frame_format", args.force_format)) if v is not None}
+    hfov = tuple(args.hfov_range) if args.hfov_range else None
+    if args.from_release:
+        from orbit_builder.author import derive_release
+
+        from ..release import load_release
+
+        if args.master_seed is None:
+            raise InvalidInputError("--from needs --master-seed (the variant's new master seed)")
+        base = load_release(args.from_release)
+        release = derive_release(base, master_seed=args.master_seed, name=args.name, version=args.version,
+                                 hfov_range=hfov, force=forced or None, **common)
+    else:
+        if forced:
+            raise InvalidInputError("--force-mode/--force-noise/--force-format go with --from; a recipe forces "
+                                    "components per clip")
+        if args.recipe in BUILTIN_RECIPES:
+            from orbit_builder.mini import HEIGHT, SOURCE_FRAMES, mini_recipe
+
+            recipe = mini_recipe(args.frames or SOURCE_FRAMES, args.height or HEIGHT)
+        else:
+            if args.frames or args.height:
+                raise InvalidInputError("--frames/--height only shrink the built-in mini recipe")
+            from orbit_builder.author import load_recipe
+
+            recipe = load_recipe(args.recipe)
+        import dataclasses
+
+        changes = {k: v for k, v in (("master_seed", args.master_seed), ("name", args.name),
+                                     ("version", args.version), ("hfov_range", hfov)) if v is not None}
+        recipe = dataclasses.replace(recipe, **changes)
+        release = recipe.author(**common)
+    print(f"wrote release {release.name!r} {release.version} to {args.out}: {len(release.sources)} sources, "
+          f"{len(release.clips)} clips, {release.n_frames} frames; content fingerprint {release.fingerprint()[:16]}")
+    return 0
