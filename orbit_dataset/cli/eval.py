@@ -1,0 +1,122 @@
+"""``orbit eval``: score method prediction folders on a release; print the paper's tables, write JSON/CSV/PNGs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+HELP = "score prediction folders on a release: Table 1, Table 2, rotation patterns (JSON, CSV, plots)"
+
+DESCRIPTION = """\
+Score each method's predictions folder (PRED_DIR, one trajectory file per clip named
+<clip_id>.txt / .csv / .npy or a COLMAP folder <clip_id>/; TUM files carry clip time
+i / fps in seconds) against the release's ground truth, and print Table 1 (one row per
+method), Table 2 (median ATE and mean RPE-R per challenge tag, * easiest / ! hardest
+per method and metric) and the per-rotation-pattern RPE-R table. A method is named
+after its folder, or NAME=PRED_DIR.
+
+Only clips with a local render in the dataset folder (--data, default ./orbit when it
+exists) are scored; the others are counted. A clip without a prediction, or with one
+that cannot be read, is a failed clip (the reason is recorded). Every report records the
+release version and fingerprint and a signature of the exact set of clips scored, so
+scores on partly rebuilt data stay comparable: compare reports only when their
+signatures match.
+"""
+
+EXAMPLES = """\
+examples:
+  orbit eval preds/colmap preds/megasam --release mini
+  orbit eval mine=runs/2024-06-01 --release ./my_release --data ./orbit --out report/ --plots
+  orbit eval preds/* --ate-threshold 0.2 --rpe-r-threshold none
+"""
+
+
+def _threshold(text: str):
+    if text.lower() in ("none", "off"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0 or 'none'; got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0 or 'none'; got {text!r}")
+    return value
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("eval", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("predictions", nargs="+", metavar="PRED_DIR", help="a method's predictions folder, or NAME=FOLDER")
+    p.add_argument("--release", default="mini", help="embedded release name or release folder (default mini)")
+    p.add_argument("--data", metavar="DIR", default=None,
+                   help="dataset folder built by `orbit build`: clips without a local render there are not scored "
+                        "(default ./orbit when it exists)")
+    p.add_argument("--all-clips", action="store_true",
+                   help="score every clip of the split, without checking for local renders")
+    p.add_argument("--split", default="test", help="split to score (default test; 'all' for every clip)")
+    p.add_argument("--out", metavar="DIR", default="report",
+                   help="folder for report.json and the CSV tables (default report/); '-' writes nothing")
+    p.add_argument("--plots", action="store_true",
+                   help="also write PNGs: ATE-threshold sweep, RPE-R per rotation pattern, top view per clip "
+                        "(needs matplotlib)")
+    p.add_argument("--plot-clips", metavar="IDS", default=None,
+                   help="comma-separated clip ids to draw top views of (default: every evaluated clip)")
+    p.add_argument("--ate-threshold", type=_threshold, default=0.4, metavar="M",
+                   help="a clip fails if ATE > M metres (default 0.4; 'none' ignores ATE)")
+    p.add_argument("--rpe-r-threshold", type=_threshold, default=0.4, metavar="X",
+                   help="a clip fails if RPE-R > X (default 0.4; 'none' ignores RPE-R)")
+    p.add_argument("--max-diff", type=float, default=None, metavar="SECONDS",
+                   help="time tolerance between a prediction and a frame (default min(0.01, 0.49/fps))")
+    p.add_argument("--color", choices=("auto", "always", "never"), default="auto",
+                   help="colour the easiest (blue) / hardest (red) cells (default: when printing to a terminal)")
+    p.set_defaults(func=run)
+
+
+def _highlight(mode: str):
+    if mode == "never" or (mode == "auto" and (not sys.stdout.isatty() or os.environ.get("NO_COLOR"))):
+        return None
+    codes = {"easiest": "\033[34m", "hardest": "\033[31m"}
+    return lambda text, kind: f"{codes[kind]}{text}\033[0m"
+
+
+def run(args) -> int:
+    from ..errors import InvalidInputError, NotABuildError
+    from ..evaluation import FailureThresholds
+    from ..report import evaluate_predictions, write_report
+    from ..report_text import format_report
+
+    if args.all_clips and args.data is not None:
+        raise InvalidInputError("--all-clips and --data exclude each other; give one")
+    data = None if args.all_clips else (args.data if args.data is not None else ("orbit" if os.path.isdir("orbit")
+                                                                                 else None))
+    if args.plots:
+        if args.out == "-":
+            raise InvalidInputError("--plots needs a folder to write to; give --out DIR")
+        from ..report_plots import require_matplotlib
+
+        require_matplotlib()  # fail before the evaluation, not after it
+    try:
+        report = evaluate_predictions(args.release, args.predictions, data_dir=data,
+                                      split=None if args.split == "all" else args.split,
+                                      thresholds=FailureThresholds(ate=args.ate_threshold, rpe_r=args.rpe_r_threshold),
+                                      max_diff=args.max_diff, keep_trajectories=args.plots)
+    except NotABuildError as exc:
+        if args.data is not None:
+            raise
+        raise NotABuildError(f"{exc}. (./orbit was used as the dataset folder because it exists; pass --data DIR "
+                             "or --all-clips to score every clip)") from None
+    print(format_report(report, highlight=_highlight(args.color)))
+    for m in report.methods:
+        for clip_id, why in m.unreadable.items():
+            print(f"warning: {m.name}: clip {clip_id}: unreadable prediction ({why})", file=sys.stderr)
+    if args.out != "-":
+        written = write_report(report, args.out)
+        if args.plots:
+            from ..report_plots import write_plots
+
+            clips = None if args.plot_clips is None else [c for c in args.plot_clips.split(",") if c]
+            written += write_plots(report, os.path.join(args.out, "plots"), clips=clips)
+        print(f"\nwrote {len(written)} files to {args.out}/ (report.json, CSV tables"
+              f"{', plots' if args.plots else ''})")
+    return 0
