@@ -27,7 +27,6 @@ import os
 import shutil
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -35,13 +34,11 @@ from typing import Iterable
 import numpy as np
 
 from orbit_dataset import __version__
-from orbit_dataset.errors import (BuildError, ClipVerificationError, InvalidInputError, NotABuildError,
-                                  OrbitError)
-from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERSION, VIDEO_DIR, clip_row,
-                                   rows_table)
+from orbit_dataset.errors import BuildError, InvalidInputError, NotABuildError
+from orbit_dataset.loading import DATA_DIR, FRAME_NAME, LAYOUT_VERSION, clip_row, rows_table
 
+from .group import GroupTask, render_group, run_subprocess, video_rel
 from .progress import BuildEvent, reporter
-from .verify import ClipCheck, check_clip_video
 from .card import CARD_COLUMNS, ConfigCard, release_info, render_card
 from .state import FolderLock, Manifest, atomic_write_bytes, atomic_write_text, clean_partials, file_stat, state_dir
 
@@ -170,14 +167,6 @@ def clip_key(release, clip, settings: RenderSettings) -> str:
     })
 
 
-def _video_rel(config: str, clip_id: str) -> str:
-    return f"{VIDEO_DIR}/{config}/{clip_id}.mp4"
-
-
-def _frames_rel(config: str, clip_id: str) -> str:
-    return f"{FRAMES_DIR}/{config}/{clip_id}"
-
-
 def entry_is_complete(root: Path, entry: dict | None, key: str, want_frames: bool = False) -> bool:
     """Whether a manifest entry still describes a complete clip on disk (key, size, mtime;
     with ``want_frames`` also its image folder)."""
@@ -217,115 +206,46 @@ def missing_clips(root, release, clips, format: str = "video", settings: RenderS
 # --------------------------------------------------------------------------- build
 
 
-class _Context:
-    def __init__(self, root, release, settings, manifest, emit, cache_dir, local_dir, decoder_threads):
-        self.root, self.release, self.settings, self.manifest = root, release, settings, manifest
-        self.emit, self.cache_dir, self.local_dir, self.decoder_threads = emit, cache_dir, local_dir, decoder_threads
-        self.lock = threading.Lock()
-        self.source_frames = 0
-        self.clip_frames = 0
-
-    def record(self, clip, check: ClipCheck, frames_rel: str | None) -> None:
-        video = self.root / _video_rel(self.release.name, clip.id)
-        size, mtime = file_stat(video)
-        from .sources import sha256_file
-
-        entry = {"key": clip_key(self.release, clip, self.settings), "video": _video_rel(self.release.name, clip.id),
-                 "video_size": size, "video_mtime_ns": mtime, "video_sha256": sha256_file(video),
-                 "n_frames": check.n_frames, "frames_dir": frames_rel, "match_fraction": check.match_fraction,
-                 "max_distance": check.max_distance}
-        with self.lock:
-            self.manifest.config(self.release.name)["clips"][clip.id] = entry
-            self.manifest.save()
+def _record(manifest: Manifest, release, settings: RenderSettings, outcome) -> None:
+    """Record a verified clip in the manifest (the parent process is its only writer)."""
+    check = outcome.check
+    manifest.config(release.name)["clips"][outcome.clip_id] = {
+        "key": clip_key(release, release.clip(outcome.clip_id), settings),
+        "video": video_rel(release.name, outcome.clip_id), "video_size": outcome.video_size,
+        "video_mtime_ns": outcome.video_mtime_ns, "video_sha256": outcome.video_sha256,
+        "n_frames": check.n_frames, "frames_dir": outcome.frames_dir, "match_fraction": check.match_fraction,
+        "max_distance": check.max_distance}
 
 
-def _publish_frames(ctx: _Context, clip, video: Path, check_only: bool = False) -> tuple[ClipCheck, str | None]:
-    """Decode-verify ``video``; with frames wanted, write its image folder atomically."""
-    if check_only:
-        return check_clip_video(video, clip), None
-    rel = _frames_rel(ctx.release.name, clip.id)
-    final = ctx.root / rel
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
-        check = check_clip_video(video, clip, frames_dir=tmp)
-        if check.ok:
-            shutil.rmtree(final, ignore_errors=True)
-            os.replace(tmp, final)
-            return check, rel
-        return check, None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit, on_done) -> None:
+    """Run the source groups in this process (workers == 1) or in up to ``workers`` child processes."""
+    if workers == 1 or len(tasks) <= 1:
+        for task in tasks:
+            on_done(render_group(release, task, emit))
+        return
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    release_dir = _store_release(root, release)  # the children load the release from this copy
+    lock = threading.Lock()
+
+    def safe_emit(ev):
+        with lock:
+            emit(ev)
+
+    with ThreadPoolExecutor(max_workers=min(workers, len(tasks)), thread_name_prefix="orbit-worker") as pool:
+        futures = [pool.submit(run_subprocess, release_dir, t, safe_emit) for t in tasks]
+        for fut in as_completed(futures):
+            on_done(fut.result())
 
 
-def _reject(ctx: _Context, clip, video: Path) -> None:
-    dest = state_dir(ctx.root) / "rejected" / ctx.release.name / video.name
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    if video.exists():
-        os.replace(video, dest)
-
-
-def _render_group(ctx: _Context, source_id: str, todo: list, frames_only: list, want_frames: bool) -> list[ClipResult]:
-    from .pipeline import ClipJob, render_source
-    from .sources import fetch_source
-
-    t0 = time.perf_counter()
-    results: list[ClipResult] = []
-    source = ctx.release.sources[source_id]
-    try:
-        path = fetch_source(source, ctx.cache_dir, local_dir=ctx.local_dir)
-    except OrbitError as exc:
-        return [ClipResult(c.id, "failed", f"source {source_id}: {exc}") for c in todo + frames_only]
-    jobs, clips = [], []
-    for clip in todo:
-        try:
-            jobs.append(ClipJob(ctx.root / _video_rel(ctx.release.name, clip.id), clip.K, clip.width, clip.height,
-                                clip.source_times, clip.rig_from_view(), fps=clip.fps, **ctx.settings.job_kwargs()))
-            clips.append(clip)
-        except OrbitError as exc:
-            results.append(ClipResult(clip.id, "failed", str(exc)))
-    if jobs:
-        n_unique = len(np.unique(np.concatenate([j.source_times for j in jobs])))
-        ctx.emit(BuildEvent("source", source_id=source_id, total=n_unique))
-        decoded = [0]
-
-        def on_frame(_written):
-            decoded[0] += 1
-            if decoded[0] % 10 == 0 or decoded[0] == n_unique:
-                ctx.emit(BuildEvent("frames", source_id=source_id, done=decoded[0]))
-
-        try:
-            stats = render_source(path, jobs, decoder_threads=ctx.decoder_threads, on_frame=on_frame)
-            with ctx.lock:
-                ctx.source_frames += stats.source_frames
-                ctx.clip_frames += stats.clip_frames
-        except OrbitError as exc:
-            ctx.emit(BuildEvent("source_done", source_id=source_id))
-            return results + [ClipResult(c.id, "failed", f"rendering from source {source_id}: {exc}")
-                              for c in clips + frames_only]
-        ctx.emit(BuildEvent("source_done", source_id=source_id))
-    for clip, status in [(c, "rendered") for c in clips] + [(c, "frames") for c in frames_only]:
-        video = ctx.root / _video_rel(ctx.release.name, clip.id)
-        try:
-            check, rel = _publish_frames(ctx, clip, video, check_only=not want_frames)
-        except OrbitError as exc:
-            check, rel = None, None
-            error = str(exc)
-        if check is not None and check.ok:
-            ctx.record(clip, check, rel)
-            results.append(ClipResult(clip.id, status, seconds=time.perf_counter() - t0,
-                                      match_fraction=check.match_fraction))
-        else:
-            error = check.problem if check is not None else error
-            _reject(ctx, clip, video)
-            results.append(ClipResult(clip.id, "failed", str(ClipVerificationError(f"clip {clip.id}: {error}"))))
-        ctx.emit(BuildEvent("clip", clip_id=clip.id, status=results[-1].status))
-    return results
+def default_workers(n_groups: int) -> int:
+    """Worker processes when not given: the cores this process may use, at most one per source."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, n_groups))
 
 
 def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str] | None = None,
-          clip_ids: Iterable[str] | None = None, split: str | None = None, workers: int = 1,
+          clip_ids: Iterable[str] | None = None, split: str | None = None, workers: int | None = None,
           format: str = "video", cache_dir=None, local_dir=None, settings: RenderSettings | None = None,
           wait: bool = False, prune: bool = False, progress=None, decoder_threads: int = 0) -> BuildReport:
     """Render the selected clips of ``release`` into the dataset folder ``out`` and (re)write its rows and card.
@@ -334,7 +254,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         release: a release object or ``load_release`` argument (``"mini"``, a release folder).
         out: the dataset folder (created; default ``./orbit``).
         challenges: keep clips with any of these tags; clip_ids: only these; split: only this split.
-        workers: sources rendered at once (threads; each source's decoder also uses threads).
+        workers: sources rendered at once, each in its own child process (None: one per core, at
+            most one per source; 1: everything in this process).
         format: ``"video"``, or ``"frames"`` to also write a PNG folder per clip.
         cache_dir: source cache (default ``out/.orbit/sources``); local_dir: folder of
             ``<source_id>.mp4`` files to use instead of the URLs.
@@ -351,8 +272,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
     release = resolve_release(release)
     if format not in FORMATS:
         raise InvalidInputError(f"format must be one of {FORMATS}; got {format!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InvalidInputError(f"workers must be an integer >= 1; got {workers!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InvalidInputError(f"workers must be an integer >= 1 or None (one per core); got {workers!r}")
     challenges = [challenges] if isinstance(challenges, str) else (None if challenges is None else list(challenges))
     selected = release.select(challenges=challenges, clip_ids=clip_ids, split=split)
     if not selected:
@@ -383,23 +304,28 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                 todo.setdefault(clip.source_id, []).append(clip)
         n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
         emit(BuildEvent("plan", total=n_work, done=len(report.results)))
-        ctx = _Context(root, release, settings, manifest, emit, cache_dir, local_dir, decoder_threads)
-        groups = sorted(set(todo) | set(frames_only))
-        run = lambda sid: _render_group(ctx, sid, todo.get(sid, []), frames_only.get(sid, []), want_frames)  # noqa: E731
-        if workers == 1 or len(groups) <= 1:
-            for sid in groups:
-                report.results.extend(run(sid))
-        else:
-            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="orbit-build") as pool:
-                for res in pool.map(run, groups):
-                    report.results.extend(res)
+        tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])], [c.id for c in frames_only.get(sid, [])],
+                           want_frames, settings.job_kwargs(), str(cache_dir),
+                           None if local_dir is None else str(local_dir), decoder_threads)
+                 for sid in sorted(set(todo) | set(frames_only))]
+
+        def on_done(group) -> None:
+            report.source_frames += group.source_frames
+            report.clip_frames += group.clip_frames
+            for o in group.outcomes:
+                if o.status != "failed":
+                    _record(manifest, release, settings, o)
+                report.results.append(ClipResult(o.clip_id, o.status, o.error, o.seconds,
+                                                 o.check.match_fraction if o.check else None))
+            manifest.save()
+
+        _run_groups(root, release, tasks, workers if workers is not None else default_workers(len(tasks)), emit, on_done)
         if prune:
             keep = {c.id for c in selected}
             for cid in [c for c in entries if c not in keep]:
                 _remove_clip_files(root, entries.pop(cid))
         emit(BuildEvent("write"))
         report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
-    report.source_frames, report.clip_frames = ctx.source_frames, ctx.clip_frames
     report.seconds = time.perf_counter() - t0
     return report
 
@@ -490,13 +416,11 @@ def _remove_unreferenced_data(root: Path, manifest: Manifest) -> None:
                 shutil.rmtree(d, ignore_errors=True)
 
 
-def _store_release(root: Path, release) -> None:
-    """Keep a copy of the release metadata (``orbit verify`` checks against it)."""
-    try:
-        from orbit_dataset.release import write_release
-    except ImportError:
-        return
-    write_release(release, state_dir(root) / "releases" / release.name, overwrite=True)
+def _store_release(root: Path, release) -> Path:
+    """Keep a copy of the release metadata (``orbit verify`` checks against it); returns its folder."""
+    from orbit_dataset.release import write_release
+
+    return write_release(release, state_dir(root) / "releases" / release.name, overwrite=True)
 
 
 def stored_release(root: Path, name: str):

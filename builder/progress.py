@@ -10,7 +10,7 @@ from typing import Callable
 @dataclass
 class BuildEvent:
     """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
-    "source" (a source starts: total = source frames to decode), "frames" (done = frames
+    "fetch" (a source is being fetched or rendered), "source" (its clips start: total = source frames to decode), "frames" (done = frames
     decoded so far), "clip" (a clip finished: status rendered/failed/frames), "source_done",
     "write" (shards and card)."""
 
@@ -38,6 +38,8 @@ class TqdmProgress:
         with self._lock:
             if ev.kind == "plan":
                 self._clips = self._tqdm(total=ev.total, desc="clips", unit="clip", position=0)
+            elif ev.kind == "fetch" and self._clips is not None:
+                self._clips.set_postfix_str(f"fetching source {ev.source_id}")
             elif ev.kind == "source":
                 self._sources[ev.source_id] = self._tqdm(total=ev.total, desc=f"source {ev.source_id}",
                                                          unit="frame", leave=False)

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orbit_builder.build import build, check_clip_video, missing_clips
+from orbit_builder.build import build, missing_clips
+from orbit_builder.verify import check_clip_video
 from orbit_builder.state import FolderLock
 from orbit_dataset.errors import BuildLockedError, InvalidInputError, UnknownTagError
 from orbit_dataset.loading import FRAME_NAME
@@ -197,7 +198,21 @@ KILL_SCRIPT = textwrap.dedent("""
         if ev.kind == "frames":
             Path(marker).touch()
             time.sleep(0.5)
-    build(load_release(release), out, cache_dir=cache, progress=slow)
+    build(load_release(release), out, cache_dir=cache, progress=slow, workers=1)
+""")
+
+ORPHAN_SCRIPT = textwrap.dedent("""
+    import os, sys, time
+    from pathlib import Path
+    from orbit_builder.build import build
+    from orbit_dataset.release import load_release
+    release, out, cache, marker = sys.argv[1:5]
+    def started(ev):
+        if ev.kind == "source":
+            kids = [k for t in Path(f"/proc/{os.getpid()}/task").iterdir() for k in (t / "children").read_text().split()]
+            Path(marker).write_text(" ".join(kids))
+            time.sleep(30)
+    build(load_release(release), out, cache_dir=cache, progress=started, workers=2)
 """)
 
 
@@ -226,3 +241,39 @@ def test_kill_9_mid_clip_then_resume(rel, cache, tmp_path):
     assert report.ok and len(report.rendered) == 4
     assert not [p for p in videos.iterdir() if p.name.startswith(".")]  # partial files cleaned
     assert sorted(load(out, split="test")["clip_id"]) == [c.id for c in sorted(rel.clips, key=lambda c: c.id)]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "State:\tZ" not in state
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")
+def test_worker_processes_die_with_a_killed_build(rel, cache, tmp_path):
+    folder = write_release(rel, tmp_path / "release")
+    out, marker = tmp_path / "orbit", tmp_path / "pids"
+    script = tmp_path / "orphans.py"
+    script.write_text(ORPHAN_SCRIPT)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, str(script), str(folder), str(out), str(cache), str(marker)], env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while not (marker.exists() and marker.read_text()) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        pids = [int(p) for p in marker.read_text().split()]
+        assert pids  # the worker processes rendering the two sources
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.monotonic() + 5
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(p) for p in pids)
+    time.sleep(0.3)
+    videos = out / "videos" / "tiny"
+    assert not [p for p in videos.iterdir() if not p.name.startswith(".")] if videos.exists() else True

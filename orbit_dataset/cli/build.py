@@ -38,7 +38,8 @@ def register(subparsers) -> None:
                    help="comma-separated tags; keep clips with any of them (e.g. crowd,fluid)")
     p.add_argument("--clips", nargs="+", default=None, metavar="ID", help="only these clip ids")
     p.add_argument("--split", default=None, help="only clips of this split (e.g. test)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="sources rendered at once (default 1)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="sources rendered at once, each in its own process (default: one per core)")
     p.add_argument("--format", choices=("video", "frames"), default="video",
                    help="video (default), or frames: also a PNG folder per clip (COLMAP, SLAM)")
     p.add_argument("--cache-dir", default=None, metavar="DIR", help="source cache (default OUT/.orbit/sources)")

@@ -1,0 +1,254 @@
+"""Render the clips of one source: fetch it, one decode pass, verify each new clip (runs in a worker).
+
+:func:`render_group` is self-contained so that :func:`orbit_builder.build.build` can run
+several sources at once in worker processes (``workers > 1``) or in its own process;
+it touches only the files of its own clips and returns what the parent records in the
+manifest (the parent is the only writer of the manifest, rows and card).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from orbit_dataset.errors import ClipVerificationError, OrbitError
+from orbit_dataset.loading import FRAMES_DIR, STATE_DIR, VIDEO_DIR
+
+from .progress import BuildEvent
+from .verify import ClipCheck, check_clip_video
+
+
+def video_rel(config: str, clip_id: str) -> str:
+    """Path of a clip's video relative to the dataset folder."""
+    return f"{VIDEO_DIR}/{config}/{clip_id}.mp4"
+
+
+def frames_rel(config: str, clip_id: str) -> str:
+    """Path of a clip's image folder relative to the dataset folder."""
+    return f"{FRAMES_DIR}/{config}/{clip_id}"
+
+
+@dataclass
+class GroupTask:
+    """The clips of one source to render (``todo``) or to give an image folder (``frames_only``)."""
+
+    root: str
+    source_id: str
+    todo: list[str]
+    frames_only: list[str]
+    want_frames: bool
+    job_kwargs: dict
+    cache_dir: str
+    local_dir: str | None
+    decoder_threads: int = 0
+
+
+@dataclass
+class ClipOutcome:
+    """One clip's result; for a success also what the manifest records about its video."""
+
+    clip_id: str
+    status: str  # "rendered", "frames" or "failed"
+    error: str | None = None
+    seconds: float = 0.0
+    check: ClipCheck | None = None
+    frames_dir: str | None = None
+    video_size: int = 0
+    video_mtime_ns: int = 0
+    video_sha256: str = ""
+
+
+@dataclass
+class GroupOutcome:
+    source_id: str
+    outcomes: list[ClipOutcome] = field(default_factory=list)
+    source_frames: int = 0
+    clip_frames: int = 0
+
+
+def _check_and_publish(root: Path, config: str, clip, video: Path, want_frames: bool) -> tuple[ClipCheck, str | None]:
+    """Decode-verify ``video``; with frames wanted, write its image folder atomically."""
+    if not want_frames:
+        return check_clip_video(video, clip), None
+    rel = frames_rel(config, clip.id)
+    final = root / rel
+    tmp = final.with_name(f".{final.name}.{os.getpid()}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        check = check_clip_video(video, clip, frames_dir=tmp)
+        if check.ok:
+            shutil.rmtree(final, ignore_errors=True)
+            os.replace(tmp, final)
+            return check, rel
+        return check, None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _reject(root: Path, config: str, video: Path) -> None:
+    dest = root / STATE_DIR / "rejected" / config / video.name
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    if video.exists():
+        os.replace(video, dest)
+
+
+def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
+    """Fetch ``task.source_id``, render ``task.todo`` in one decode pass, verify them (and the
+    ``frames_only`` clips' videos), and return every clip's :class:`ClipOutcome`."""
+    from .pipeline import ClipJob, render_source
+    from .sources import fetch_source, sha256_file
+
+    t0 = time.perf_counter()
+    root, config, sid = Path(task.root), release.name, task.source_id
+    out = GroupOutcome(sid)
+    todo = [release.clip(c) for c in task.todo]
+    frames_only = [release.clip(c) for c in task.frames_only]
+    fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
+    emit(BuildEvent("fetch", source_id=sid))
+    try:
+        path = fetch_source(release.sources[sid], Path(task.cache_dir), local_dir=task.local_dir)
+    except OrbitError as exc:
+        fail(todo + frames_only, f"source {sid}: {exc}")
+        return out
+    jobs, clips = [], []
+    for clip in todo:
+        try:
+            jobs.append(ClipJob(root / video_rel(config, clip.id), clip.K, clip.width, clip.height, clip.source_times,
+                                clip.rig_from_view(), fps=clip.fps, **task.job_kwargs))
+            clips.append(clip)
+        except OrbitError as exc:
+            fail([clip], str(exc))
+    if jobs:
+        n_unique = len(np.unique(np.concatenate([j.source_times for j in jobs])))
+        emit(BuildEvent("source", source_id=sid, total=n_unique))
+        decoded = [0]
+
+        def on_frame(_written):
+            decoded[0] += 1
+            if decoded[0] % 10 == 0 or decoded[0] == n_unique:
+                emit(BuildEvent("frames", source_id=sid, done=decoded[0]))
+
+        try:
+            stats = render_source(path, jobs, decoder_threads=task.decoder_threads, on_frame=on_frame)
+            out.source_frames, out.clip_frames = stats.source_frames, stats.clip_frames
+        except OrbitError as exc:
+            emit(BuildEvent("source_done", source_id=sid))
+            fail(clips + frames_only, f"rendering from source {sid}: {exc}")
+            return out
+        emit(BuildEvent("source_done", source_id=sid))
+    for clip, status in [(c, "rendered") for c in clips] + [(c, "frames") for c in frames_only]:
+        video = root / video_rel(config, clip.id)
+        try:
+            check, rel = _check_and_publish(root, config, clip, video, task.want_frames)
+            error = check.problem
+        except OrbitError as exc:
+            check, rel, error = None, None, str(exc)
+        if check is not None and check.ok:
+            st = video.stat()
+            out.outcomes.append(ClipOutcome(clip.id, status, seconds=time.perf_counter() - t0, check=check,
+                                            frames_dir=rel, video_size=st.st_size, video_mtime_ns=st.st_mtime_ns,
+                                            video_sha256=sha256_file(video)))
+        else:
+            _reject(root, config, video)
+            out.outcomes.append(ClipOutcome(clip.id, "failed", str(ClipVerificationError(f"clip {clip.id}: {error}"))))
+        emit(BuildEvent("clip", clip_id=clip.id, status=out.outcomes[-1].status))
+    return out
+
+
+# --------------------------------------------------------------------------- worker processes
+#
+# ``python -m orbit_builder.group RELEASE_DIR TASK_JSON`` renders one group in its own
+# process (``build(workers > 1)``): it prints ``EVENT {json}`` lines while it works and one
+# ``RESULT {json}`` line at the end. A plain subprocess, not multiprocessing, so that a
+# user's script calling ``build`` needs no ``if __name__ == "__main__"`` guard.
+
+
+def _die_with_parent() -> None:
+    """End this worker when the build process dies (even by ``kill -9``), so that no orphan keeps
+    writing into a folder whose lock is gone: Linux ``PR_SET_PDEATHSIG``, plus a watchdog thread."""
+    ppid = os.getppid()
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != ppid:
+        os._exit(1)
+
+    def watch():
+        while os.getppid() == ppid:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="orbit-parent-watch", daemon=True).start()
+
+
+def outcome_to_json(group: GroupOutcome) -> dict:
+    return dataclasses.asdict(group)
+
+
+def outcome_from_json(data: dict) -> GroupOutcome:
+    outcomes = []
+    for o in data["outcomes"]:
+        o = dict(o)
+        o["check"] = ClipCheck(**o["check"]) if o["check"] else None
+        outcomes.append(ClipOutcome(**o))
+    return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"])
+
+
+def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
+    """Run :func:`render_group` for ``task`` in a child Python process (see above)."""
+    cmd = [sys.executable, "-m", "orbit_builder.group", str(release_dir), json.dumps(dataclasses.asdict(task))]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    result = None
+    stderr: list[str] = []
+    drain = threading.Thread(target=lambda: stderr.extend(proc.stderr), daemon=True)
+    drain.start()
+    try:
+        for line in proc.stdout:
+            if line.startswith("EVENT "):
+                emit(BuildEvent(**json.loads(line[6:])))
+            elif line.startswith("RESULT "):
+                result = outcome_from_json(json.loads(line[7:]))
+    finally:
+        rc = proc.wait()
+        drain.join(timeout=5)
+    if rc != 0 or result is None:
+        tail = "".join(stderr)[-2000:]
+        raise OrbitError(f"the worker rendering source {task.source_id} failed (exit {rc}):\n{tail}")
+    return result
+
+
+def _main(argv: list[str]) -> int:
+    _die_with_parent()
+    from orbit_dataset.release import load_release
+
+    release = load_release(argv[0])
+    task = GroupTask(**json.loads(argv[1]))
+    lock = threading.Lock()
+
+    def emit(ev: BuildEvent) -> None:
+        with lock:
+            print("EVENT " + json.dumps(dataclasses.asdict(ev)), flush=True)
+
+    out = render_group(release, task, emit)
+    print("RESULT " + json.dumps(outcome_to_json(out)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - run by run_subprocess
+    sys.exit(_main(sys.argv[1:]))
