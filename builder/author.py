@@ -14,10 +14,13 @@ derive variants of one (new rotation seeds, other field-of-view ranges):
    frame format and HFOV (each forced where the request says so);
 4. the clip's frames are GT frames of its source, matched by *timestamp*;
 5. every clip is rendered ONCE with :func:`orbit_builder.pipeline.render_source`
-   (one decode pass per source, H.264 at the builder's default settings) into a
+   (one decode pass per source, H.264 at the builder's default settings,
+   :func:`render_settings`) into a
    temporary folder, decoded, and every RGB frame fingerprinted
-   (:func:`orbit_dataset.fingerprint.frame_fingerprint`); a few source frames
-   are fingerprinted too, to verify downloads;
+   (:func:`orbit_dataset.fingerprint.reference_fingerprint`: frames too flat to
+   verify are stored as ``FLAT_FINGERPRINT``); a few source frames are
+   fingerprinted too (:func:`~orbit_dataset.fingerprint.frame_fingerprint`), to
+   verify downloads;
 6. the :class:`~orbit_dataset.release.Release` is built (which validates it)
    and, if asked, written.
 
@@ -43,7 +46,7 @@ import numpy as np
 
 from orbit_dataset.conventions import CUBE_FACES
 from orbit_dataset.errors import InvalidInputError
-from orbit_dataset.fingerprint import frame_fingerprint
+from orbit_dataset.fingerprint import frame_fingerprint, reference_fingerprint
 from orbit_dataset.release import CHALLENGE_TAGS, SCHEMA_VERSION, Clip, Release, Source, write_release
 from orbit_dataset.rng import stream
 from orbit_dataset.synthesis import sample_clip_spec, synthesize
@@ -52,8 +55,6 @@ from orbit_dataset.synthesis import sample_clip_spec, synthesize
 CROSS_VALIDATED_FACES = ("right", "back", "left")
 #: Source frames fingerprinted per source (evenly spaced over its GT frames).
 DEFAULT_SOURCE_FINGERPRINTS = 5
-#: Render settings of the fingerprinting render (the builder's defaults: orbit_builder.pipeline.ClipJob).
-RENDER_SETTINGS = {"codec": "h264", "crf": 18, "preset": "veryfast", "gop": 30, "antialias": True}
 #: Slack when a requested start time is matched to a GT timestamp (s).
 TIME_MATCH_S = 1e-6
 
@@ -172,6 +173,17 @@ class ClipRequest:
             raise InvalidInputError(f"clip {self.id!r}: give n_frames >= 2 (or frame_times); got {self.n_frames!r}")
         if int(self.stride) != self.stride or self.stride < 1:
             raise InvalidInputError(f"clip {self.id!r}: stride must be an integer >= 1; got {self.stride!r}")
+
+
+def render_settings() -> dict:
+    """The settings of the fingerprinting render: :class:`orbit_builder.pipeline.ClipJob`'s defaults
+    (H.264), which are the builder's defaults too."""
+    import dataclasses
+
+    from .pipeline import ClipJob
+
+    return {"codec": "h264", **{f.name: f.default for f in dataclasses.fields(ClipJob)
+                                if f.name in ("crf", "preset", "gop", "antialias")}}
 
 
 def draw_seed(master_seed: int, clip_id: str) -> int:
@@ -302,9 +314,7 @@ def _fingerprint_clips(video: Path, plans: list[_Planned], workdir: Path, progre
     from .pipeline import ClipJob, render_source
 
     jobs = [ClipJob(workdir / f"{p.request.id}.mp4", p.spec.K, p.spec.width, p.spec.height, p.source_times,
-                    p.trajectory.rig_from_view, fps=p.fps, antialias=RENDER_SETTINGS["antialias"],
-                    crf=RENDER_SETTINGS["crf"], preset=RENDER_SETTINGS["preset"], gop=RENDER_SETTINGS["gop"])
-            for p in plans]
+                    p.trajectory.rig_from_view, fps=p.fps) for p in plans]  # the builder's default settings
     total = sum(len(j.source_times) for j in jobs)
     bar = progress(total=total, desc=desc, unit="frame") if progress else None
     done = [0]
@@ -322,7 +332,7 @@ def _fingerprint_clips(video: Path, plans: list[_Planned], workdir: Path, progre
     out = []
     for job, plan in zip(jobs, plans):
         with VideoReader(job.output) as reader:
-            prints = tuple(frame_fingerprint(f.data) for f in reader.frames())
+            prints = tuple(reference_fingerprint(f.data) for f in reader.frames())
         if len(prints) != plan.spec.n_frames:
             raise InvalidInputError(f"clip {plan.request.id!r}: the render decoded to {len(prints)} frames, "
                                     f"expected {plan.spec.n_frames}")
@@ -403,7 +413,7 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
         for p in plans]
     record = {"tool": "orbit_builder.author", "master_seed": int(master_seed),
               "hfov_range_deg": list(hfov_range) if hfov_range else None,
-              "fingerprint_render": dict(RENDER_SETTINGS), **(provenance or {})}
+              "fingerprint_render": render_settings(), **(provenance or {})}
     release = Release(name=name, version=version, schema_version=SCHEMA_VERSION, description=description,
                       citation=citation, tag_vocabulary=tuple(tag_vocabulary), sources=release_sources,
                       clips=tuple(release_clips), provenance=record)

@@ -62,19 +62,20 @@ SOURCES = (
 
 #: (clip id, source id, first source frame, frames, mode, noise, frame format, failed cube faces).
 #: Failed faces are declared (the synthetic world has no SLAM cross-validation): the empty
-#: water / snow side (left), a crowd blocking the view back; two for drive-cinematic so that
-#: the seeded choice between them is exercised.
+#: water / snow side (left), a crowd blocking the view back, the car's flank (right); two for
+#: drive-cinematic so that the seeded choice between them is exercised. Every cube face is
+#: some clip's base face.
 CLIPS = (
     ("night-crowd-original", "night-crowd", 0, 300, "original", "none", "16:9-landscape", ()),
     ("night-crowd-waypoints", "night-crowd", 40, 240, "waypoints", "large", "4:3-portrait", ("back",)),
     ("night-crowd-roll", "night-crowd", 100, 180, "roll", "medium", "16:9-portrait", ()),
-    ("drive-orbit", "drive", 0, 270, "orbit", "medium", "16:9-landscape", ()),
+    ("drive-orbit", "drive", 0, 270, "orbit", "medium", "16:9-landscape", ("right",)),
     ("drive-cinematic", "drive", 120, 180, "cinematic", "none", "4:3-landscape", ("right", "back")),
     ("canal-scan", "canal", 0, 300, "scan", "large", "4:3-landscape", ("left",)),
     ("canal-waypoints", "canal", 90, 210, "waypoints", "medium", "16:9-portrait", ()),
     ("snowfield-cinematic", "snowfield", 0, 240, "cinematic", "large", "4:3-portrait", ("left",)),
     ("snowfield-orbit", "snowfield", 60, 240, "orbit", "none", "16:9-landscape", ()),
-    ("snowfield-scan", "snowfield", 150, 150, "scan", "medium", "4:3-landscape", ("left",)),
+    ("snowfield-scan", "snowfield", 150, 150, "scan", "medium", "4:3-landscape", ()),
 )
 
 

@@ -26,11 +26,20 @@ Two fingerprints match when their Hamming distance is at most
 0-4 bits, unrelated frames differ by ~32 bits (chance), and a 640 x 360 view
 turned by 10 degrees of yaw by more than 10 bits.
 
-A frame with almost no structure (a uniform wall at a narrow field of view)
-has near-zero AC coefficients whose signs noise can flip, so its fingerprint is
-less stable; :func:`frame_structure` measures how much structure the hash sees,
-and consumers should judge a clip by the fraction of frames that match, not by
-its single worst frame (see :func:`match_fraction`).
+Frames too flat to verify
+-------------------------
+A frame with almost no coarse structure (a snowfield or a bare wall at a narrow
+field of view) has AC coefficients so small that codec noise reorders them: two
+faithful renders of it can differ by 10-40 bits. :func:`frame_structure`
+measures that structure (RMS of the 63 AC coefficients, in grey levels); a
+release stores :data:`FLAT_FINGERPRINT` (all zeros: what a uniform frame hashes
+to; a real hash always has 32 bits set) for every rendered frame whose structure
+is below :data:`FLAT_STRUCTURE` (:func:`reference_fingerprint`), and
+:func:`fingerprint_distances` / :func:`match_fraction` count such expected
+frames as matching: they cannot be verified by their pixels (the builder still
+checks their count and timestamps). Measured on the ``mini`` release, frames
+above the threshold stay within 10 bits even when re-rendered without
+anti-aliasing and re-encoded at CRF 30 (ultrafast); below it they do not.
 
 Pure NumPy / OpenCV: this module never imports PyAV.
 """
@@ -53,6 +62,10 @@ FINGERPRINT_BITS = 64
 FINGERPRINT_RESIZE = 32
 #: Side of the block of low frequencies that makes the hash.
 FINGERPRINT_BLOCK = 8
+#: Stored for a frame too flat to verify (:func:`reference_fingerprint`); matches anything.
+FLAT_FINGERPRINT = "0000000000000000"
+#: Below this :func:`frame_structure` (grey levels) a rendered frame is stored as FLAT_FINGERPRINT.
+FLAT_STRUCTURE = 0.3
 #: A fingerprint as written in releases: 16 lower-case hex digits.
 FINGERPRINT_RE = re.compile(r"^[0-9a-f]{16}$")
 
@@ -100,6 +113,14 @@ def frame_structure(rgb: np.ndarray) -> float:
     return float(np.sqrt(np.mean(block.astype(np.float64) ** 2)) / FINGERPRINT_RESIZE)
 
 
+def reference_fingerprint(rgb: np.ndarray) -> str:
+    """The fingerprint a release stores for a frame: :func:`frame_fingerprint`, or
+    :data:`FLAT_FINGERPRINT` when :func:`frame_structure` is below :data:`FLAT_STRUCTURE`."""
+    block = _low_frequencies(rgb).ravel()
+    structure = float(np.sqrt(np.mean(block[1:].astype(np.float64) ** 2)) / FINGERPRINT_RESIZE)
+    return FLAT_FINGERPRINT if structure < FLAT_STRUCTURE else frame_fingerprint(rgb)
+
+
 def check_fingerprint(fp, what: str = "fingerprint") -> str:
     """Return ``fp`` after checking it is 16 lower-case hex digits (raises InvalidInputError)."""
     if not isinstance(fp, str) or not FINGERPRINT_RE.match(fp):
@@ -120,13 +141,24 @@ def fingerprints_match(a: str, b: str, max_bits: int = FINGERPRINT_MATCH_BITS) -
 
 
 def fingerprint_distances(expected: Sequence[str], actual: Sequence[str]) -> np.ndarray:
-    """(N,) int distances between two equally long fingerprint sequences (frame by frame)."""
+    """(N,) int distances, frame by frame, from a release's fingerprints to measured ones.
+
+    Where ``expected[i]`` is :data:`FLAT_FINGERPRINT` (a frame too flat to verify) the
+    distance is 0 whatever ``actual[i]`` is; elsewhere it is the Hamming distance.
+    """
     expected, actual = list(expected), list(actual)
     if len(expected) != len(actual):
         raise InvalidInputError(
             f"fingerprint sequences differ in length: {len(expected)} expected, {len(actual)} actual "
             "(a clip rendered with another frame count, or frames dropped)")
-    return np.array([fingerprint_distance(a, b) for a, b in zip(expected, actual)], dtype=np.int64)
+    return np.array([0 if a == FLAT_FINGERPRINT and check_fingerprint(b, "measured fingerprint") else
+                     fingerprint_distance(a, b) for a, b in zip(expected, actual)], dtype=np.int64)
+
+
+def verifiable_fraction(expected: Sequence[str]) -> float:
+    """Fraction of a release's frame fingerprints that are not :data:`FLAT_FINGERPRINT` (1.0 if empty)."""
+    expected = list(expected)
+    return 1.0 if not expected else float(np.mean([fp != FLAT_FINGERPRINT for fp in expected]))
 
 
 def match_fraction(expected: Sequence[str], actual: Sequence[str], max_bits: int = FINGERPRINT_MATCH_BITS) -> float:

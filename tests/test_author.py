@@ -20,7 +20,12 @@ from orbit_builder.author import (
 )
 from orbit_builder.mini import CLIPS, MASTER_SEED, SOURCES, mini_recipe
 from orbit_dataset.errors import InvalidInputError, ReleaseError, UnknownTagError
-from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, fingerprint_distances, frame_fingerprint
+from orbit_dataset.fingerprint import (
+    FINGERPRINT_MATCH_BITS,
+    fingerprint_distances,
+    frame_fingerprint,
+    verifiable_fraction,
+)
 from orbit_dataset.release import CHALLENGE_TAGS, load_release, write_release
 from orbit_dataset.synthesis import FRAME_FORMATS, MODES, NOISE_LEVELS_DEG, sample_clip_spec
 from orbit_dataset.synthetic import parse_synthetic_url, render_frame, trajectory
@@ -133,8 +138,9 @@ def test_clip_fingerprints_match_an_independent_render(small):
             prints = [frame_fingerprint(f.data) for f in r.frames()]
         d = fingerprint_distances(clip.frame_fingerprints, prints)
         assert d.max() <= FINGERPRINT_MATCH_BITS, (clip.id, d)
-        # ... and a render of another clip's view does not.
-        other = rel.clips[(rel.clips.index(clip) + 5) % len(rel.clips)]
+        # ... and a render of another clip's view does not (judged on frames that can be verified).
+        other = next(c for c in rel.clips[::-1] if c.source_id != clip.source_id
+                     and verifiable_fraction(c.frame_fingerprints) == 1.0)
         n = min(other.n_frames, clip.n_frames)
         assert np.median(fingerprint_distances(other.frame_fingerprints[:n], prints[:n])) > FINGERPRINT_MATCH_BITS
 

@@ -9,6 +9,8 @@ import pytest
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.fingerprint import (
     FINGERPRINT_MATCH_BITS,
+    FLAT_FINGERPRINT,
+    FLAT_STRUCTURE,
     check_fingerprint,
     fingerprint_distance,
     fingerprint_distances,
@@ -16,6 +18,8 @@ from orbit_dataset.fingerprint import (
     frame_fingerprint,
     frame_structure,
     match_fraction,
+    reference_fingerprint,
+    verifiable_fraction,
 )
 from orbit_dataset.geometry import intrinsics_from_hfov
 from orbit_dataset.render import render_perspective
@@ -123,7 +127,7 @@ def test_structure_measure(panos):
 
 
 def test_sequences():
-    a = ["0000000000000000", "00000000000000ff", "ffffffffffffffff"]
+    a = ["0000000000000003", "00000000000000ff", "ffffffffffffffff"]
     b = ["0000000000000001", "0000000000000000", "ffffffffffffffff"]
     assert fingerprint_distances(a, b).tolist() == [1, 8, 0]
     assert match_fraction(a, b) == 1.0
@@ -143,3 +147,20 @@ def test_rejects_non_rgb_frames(bad):
 def test_rejects_malformed_fingerprints(bad):
     with pytest.raises(InvalidInputError, match="16 lower-case hex digits"):
         fingerprint_distance(bad, "0123456789abcdef")
+
+
+def test_flat_frames_are_stored_as_unverifiable(panos):
+    """A view of bare snow has too little structure to hash stably: it is stored as FLAT and matches anything."""
+    snow = _view(panos["dark"], yaw=-90, pitch=-40, hfov=40)
+    flat = np.full((360, 640, 3), 200, np.uint8)
+    assert frame_structure(flat) < FLAT_STRUCTURE and reference_fingerprint(flat) == FLAT_FINGERPRINT
+    view = _view(panos["a0"])
+    assert frame_structure(view) > FLAT_STRUCTURE and reference_fingerprint(view) == frame_fingerprint(view)
+    assert bin(int(frame_fingerprint(view), 16)).count("1") == 32  # a real hash never equals FLAT
+    assert reference_fingerprint(snow) in (FLAT_FINGERPRINT, frame_fingerprint(snow))
+    expected = [FLAT_FINGERPRINT, frame_fingerprint(view)]
+    measured = [frame_fingerprint(view), frame_fingerprint(view)]
+    assert fingerprint_distances(expected, measured).tolist() == [0, 0]
+    assert fingerprint_distances(measured, expected)[1] == 0 and fingerprint_distances(measured, expected)[0] > 10
+    assert verifiable_fraction(expected) == 0.5 and verifiable_fraction([]) == 1.0
+    assert match_fraction(expected, [FLAT_FINGERPRINT, frame_fingerprint(view)]) == 1.0
