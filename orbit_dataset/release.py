@@ -281,6 +281,11 @@ class Clip:
                 "trajectory_hash": self.trajectory_hash, "tags": list(self.tags),
                 "frame_fingerprints": list(self.frame_fingerprints)}
 
+    def __setstate__(self, state):  # unpickled arrays come back writeable: make them read-only again
+        self.__dict__.update(state)
+        for name in ("source_times", "world_from_rig"):
+            self.__dict__[name].setflags(write=False)
+
     def __eq__(self, other):
         if not isinstance(other, Clip):
             return NotImplemented

@@ -492,3 +492,18 @@ def test_dataclass_is_frozen():
         c.source_times[0] = 5.0
     assert _clip(0) == _clip(0) and _clip(0) != _clip(1)
     assert rotation_from_ypr(0, 0, 0).shape == (3, 3)
+
+
+def test_docs_describe_every_field_and_rule():
+    from pathlib import Path
+
+    from orbit_dataset.release_schema import RELEASE_KEYS
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "release-format.md").read_text()
+    for name in [*SOURCE_COLUMNS, *CLIP_COLUMNS, *RELEASE_KEYS]:
+        assert f"`{name}`" in doc or f"`{name}`," in doc or f", `{name}`" in doc, name
+    for cls in (E.SchemaVersionError, E.UnsafeIdError, E.DuplicateIdError, E.NonFiniteValueError,
+                E.NotOrthonormalError, E.TimestampError, E.FrameCountError, E.UnknownTagError,
+                E.UnknownSourceError, E.SourceURLError, E.FingerprintFormatError, E.RotationSpecError,
+                E.FieldValueError, E.ReleaseIntegrityError, E.ReleaseFormatError, E.ReleaseNotFoundError):
+        assert f"`{cls.__name__}`" in doc, cls.__name__
