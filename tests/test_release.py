@@ -507,3 +507,13 @@ def test_docs_describe_every_field_and_rule():
                 E.UnknownSourceError, E.SourceURLError, E.FingerprintFormatError, E.RotationSpecError,
                 E.FieldValueError, E.ReleaseIntegrityError, E.ReleaseFormatError, E.ReleaseNotFoundError):
         assert f"`{cls.__name__}`" in doc, cls.__name__
+
+
+def test_metadata_modules_do_not_import_pyav():
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom orbit_dataset.release import load_release, format_summary\n"
+            "import orbit_dataset.fingerprint\nr = load_release('mini', verify_trajectories=True)\n"
+            "format_summary(r)\nassert 'av' not in sys.modules, 'av imported'\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
