@@ -238,6 +238,13 @@ def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit,
             on_done(fut.result())
 
 
+def _cost(release, source_id: str, clips: list) -> float:
+    """Rough work of a source group (pixels decoded + rendered), to start the largest first."""
+    s = release.sources[source_id]
+    n_src = len(np.unique(np.concatenate([c.source_times for c in clips]))) if clips else 0
+    return n_src * s.width * s.height + sum(c.n_frames * c.width * c.height * 8 for c in clips)
+
+
 def default_workers(n_groups: int) -> int:
     """Worker processes when not given: the cores this process may use, at most one per source."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -307,7 +314,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])], [c.id for c in frames_only.get(sid, [])],
                            want_frames, settings.job_kwargs(), str(cache_dir),
                            None if local_dir is None else str(local_dir), decoder_threads)
-                 for sid in sorted(set(todo) | set(frames_only))]
+                 for sid in sorted(set(todo) | set(frames_only), key=lambda k: -_cost(release, k, todo.get(k, [])))]
 
         def on_done(group) -> None:
             report.source_frames += group.source_frames

@@ -253,7 +253,7 @@ def with_frames(dataset, root, frame_range=None, stride: int = 1, decode: bool =
 def load(release: str = "mini", challenges: Iterable[str] | None = None, split: str | None = "test", *,
          root: str | os.PathLike = "orbit", clip_ids: Iterable[str] | None = None, build: bool = True,
          frame_range=None, stride: int = 1, decode: bool = True, threads: int = 0,
-         workers: int = 1, format: str = "video", progress=None, source_cache=None, cache_dir=None,
+         workers: int | None = None, format: str = "video", progress=None, source_cache=None, cache_dir=None,
          **load_kwargs):
     """Build what is missing of ``release`` in ``root`` and load it with ``datasets``, frames lazily decoded.
 

@@ -11,7 +11,7 @@ import pytest
 
 import orbit_dataset
 from orbit_dataset.errors import InvalidInputError, NotABuildError
-from orbit_dataset.fingerprint import frame_fingerprint
+from orbit_dataset.fingerprint import frame_fingerprint, reference_fingerprint
 from orbit_dataset.loading import FrameDecoder, frame_indices, tag_filters
 from orbit_dataset.release import Source
 from orbit_dataset.synthetic import parse_synthetic_url, render_frame, trajectory
@@ -42,7 +42,7 @@ def test_load_builds_missing_and_decodes_frames(loaded):
     assert row["world_from_camera"].shape == (clip.n_frames, 4, 4) and row["world_from_camera"].dtype == np.float64
     np.testing.assert_array_equal(row["world_from_camera"], clip.world_from_camera())
     np.testing.assert_array_equal(row["frame_indices"], np.arange(clip.n_frames))
-    prints = [frame_fingerprint(f) for f in frames]
+    prints = [reference_fingerprint(f) for f in frames]
     assert prints == list(clip.frame_fingerprints)  # exactly the frames the release describes
     assert "torch" not in sys.modules
 
@@ -59,6 +59,8 @@ def test_frame_range_and_stride_stay_aligned(loaded):
     np.testing.assert_array_equal(b["world_from_camera"], a["world_from_camera"][[2, 5, 8]])
     poses_only = _load(rel, root, work, challenges=["crowd"], decode=False, frame_range=slice(-2, None))[0]
     assert "frames" not in poses_only and len(poses_only["timestamps"]) == 2
+    splits = _load(rel, root, work, challenges=["crowd"], split=None, stride=4)  # DatasetDict, same transform
+    assert list(splits) == ["test"] and splits["test"][0]["frames"].shape[0] == 3
 
 
 def test_load_without_build_and_argument_errors(loaded, tmp_path):

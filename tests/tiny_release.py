@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orbit_dataset.fingerprint import frame_fingerprint
+from orbit_dataset.fingerprint import frame_fingerprint, reference_fingerprint
 from orbit_dataset.release import Clip, Release, Source
 from orbit_dataset.synthesis import sample_clip_spec, synthesize
 from orbit_dataset.synthetic import parse_synthetic_url, render_frame, trajectory
@@ -70,7 +70,7 @@ def with_fingerprints(release: Release, workdir: Path, cache_dir: Path | None = 
         render_source(src, [ClipJob(out, clip.K, clip.width, clip.height, clip.source_times, clip.rig_from_view(),
                                     fps=clip.fps)])
         with VideoReader(out) as r:
-            prints = tuple(frame_fingerprint(f.data) for f in r.frames())
+            prints = tuple(reference_fingerprint(f.data) for f in r.frames())
         clips.append(dataclasses.replace(clip, frame_fingerprints=prints))
     return dataclasses.replace(release, clips=tuple(clips))
 
