@@ -390,8 +390,11 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
         scratch.mkdir(parents=True, exist_ok=True)
         cache = Path(cache_dir) if cache_dir is not None else scratch / "cache"
         release_sources, prints_of = [], {}
+        stage = progress(total=len(sources), desc="sources", unit="source") if progress else None
         for src in sources:
             mine = [p for p in plans if p.request.source_id == src.id]
+            if hasattr(stage, "set_description"):
+                stage.set_description(f"source {src.id}")
             video = _source_video(src, cache, local_dir)
             width, height, fps, duration = _source_format(src, video)
             times, prints = _fingerprint_source(src, video, fps)
@@ -404,6 +407,10 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
                 render_dir.mkdir(parents=True, exist_ok=True)
                 for plan, fp in zip(mine, _fingerprint_clips(video, mine, render_dir, progress, f"render {src.id}")):
                     prints_of[plan.request.id] = fp
+            if stage is not None:
+                stage.update(1)
+        if stage is not None:
+            stage.close()
 
     release_clips = [
         Clip(id=p.request.id, source_id=p.request.source_id, split=p.request.split, source_times=p.source_times,

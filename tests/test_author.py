@@ -106,6 +106,28 @@ def test_author_rejects_bad_requests(tmp_path):
                        cache_dir=tmp_path / "cache")
 
 
+def test_progress_bars_are_fed(tmp_path):
+    bars = []
+
+    class Bar:
+        def __init__(self, total, desc, unit):
+            self.total, self.desc, self.unit, self.n, self.closed = total, desc, unit, 0, False
+            bars.append(self)
+
+        def update(self, n):
+            self.n += n
+
+        def close(self):
+            self.closed = True
+
+    src = SourceInput.synthetic("plan", URL)
+    rel = author_release("r", [src], [ClipRequest("c", "plan", n_frames=6), ClipRequest("d", "plan", n_frames=4)],
+                         master_seed=1, cache_dir=tmp_path / "cache", progress=Bar)
+    assert rel.n_frames == 10
+    assert [(b.desc, b.unit, b.total, b.n, b.closed) for b in bars] == [
+        ("sources", "source", 1, 1, True), ("render plan", "frame", 10, 10, True)]
+
+
 # ----------------------------------------------------------------------------- authoring
 
 
