@@ -50,6 +50,8 @@ if job["kind"] == "build":
     out.update(ok=rep.ok, clip_frames=rep.clip_frames, source_frames=rep.source_frames, rows=rep.rows,
                failed=[r.error for r in rep.failed])
     out["children_peak_rss_mib"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    cpu = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    out["cpu_s"] = sum(u.ru_utime + u.ru_stime for u in cpu)
 elif job["kind"] == "decode":
     from orbit_dataset.loading import decode_frames
     from orbit_builder.state import Manifest
@@ -200,6 +202,8 @@ def main() -> None:
               f"(load average before: {load:.1f})")
         print(f"  whole build: {b['build_s']:.1f} s wall = {b['clip_frames'] / b['build_s']:.0f} clip frames/s; "
               f"ok={b['ok']} {b['failed'] or ''}")
+        print(f"  CPU time of the build and its workers: {b['cpu_s']:.0f} CPU-s "
+              f"(= {b['cpu_s'] / max(len(cores), 1):.0f} s on {len(cores)} idle cores if perfectly parallel)")
         fetch = b["fetch_s"]
         print("  of which fetching (rendering the synthetic sources): "
               + ", ".join(f"{k} {v:.1f} s" for k, v in sorted(fetch.items()))

@@ -35,7 +35,8 @@ import numpy as np
 
 from orbit_dataset import __version__
 from orbit_dataset.errors import BuildError, InvalidInputError, NotABuildError
-from orbit_dataset.loading import DATA_DIR, FRAME_NAME, LAYOUT_VERSION, clip_row, rows_table
+from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERSION, MANIFEST_NAME, STATE_DIR,
+                                   VIDEO_DIR, clip_row, rows_table)
 
 from .group import GroupTask, render_group, run_subprocess, video_rel
 from .progress import BuildEvent, reporter
@@ -291,6 +292,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
     emit = reporter(progress)
     cache_dir = Path(cache_dir) if cache_dir is not None else state_dir(root) / "sources"
     report = BuildReport(out=root, config=release.name)
+    _check_folder(root)
     with FolderLock(root, wait=wait):
         clean_partials(root, release.name)
         manifest = Manifest.load(root)
@@ -335,6 +337,20 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+#: Names a dataset folder may hold before its first build has recorded anything.
+_OWN_NAMES = {".lock", STATE_DIR, VIDEO_DIR, FRAMES_DIR, DATA_DIR, "exports"}
+
+
+def _check_folder(root: Path) -> None:
+    """Refuse to write into a folder that holds other things (its README.md would be replaced)."""
+    if not root.is_dir() or (state_dir(root) / MANIFEST_NAME).is_file():
+        return
+    others = sorted(p.name for p in root.iterdir() if p.name not in _OWN_NAMES)
+    if others:
+        raise InvalidInputError(f"{root} is not an ORBIT dataset folder and is not empty (it holds "
+                                f"{', '.join(others[:5])}); build into a new or empty folder (--out)")
 
 
 def _remove_clip_files(root: Path, entry: dict) -> None:

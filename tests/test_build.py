@@ -128,6 +128,10 @@ def test_filter_by_challenge_before_decoding(rel, cache, tmp_path):
         build(rel, tmp_path / "orbit", challenges=["rain"], cache_dir=cache)
     with pytest.raises(InvalidInputError, match="no clip"):
         build(rel, tmp_path / "orbit", split="train", cache_dir=cache)
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "README.md").write_text("my project")
+    with pytest.raises(InvalidInputError, match="not empty"):
+        build(rel, tmp_path / "elsewhere", cache_dir=cache)
 
 
 def test_stale_cache_rebuild_with_other_clips(rel, cache, tmp_path):
