@@ -208,6 +208,16 @@ def _open_lines(path: PathLike) -> tuple[Path, list[str]]:
 def _numeric_rows(path: Path, lines: list[str], n_cols: int, layout: str) -> tuple[np.ndarray, list[int]]:
     """Parse non-comment, non-blank, whitespace-separated lines into an (M, n_cols)
     float array and their line numbers; errors name the bad line."""
+    data = [(lineno, s) for lineno, s in ((i, ln.strip()) for i, ln in enumerate(lines, start=1))
+            if s and not s.startswith("#")]
+    # Fast path: one C-level conversion of every field (the same floats as float()).
+    parts = [s.split() for _, s in data]
+    if all(len(p) == n_cols for p in parts):
+        try:
+            values = np.array([x for p in parts for x in p], dtype=np.float64)
+            return values.reshape(-1, n_cols), [lineno for lineno, _ in data]
+        except ValueError:
+            pass  # the slow path below names the bad line
     rows, numbers = [], []
     for lineno, line in enumerate(lines, start=1):
         s = line.strip()
