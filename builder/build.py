@@ -169,16 +169,24 @@ def clip_key(release, clip, settings: RenderSettings) -> str:
 
 
 def entry_is_complete(root: Path, entry: dict | None, key: str, want_frames: bool = False) -> bool:
-    """Whether a manifest entry still describes a complete clip on disk (key, size, mtime;
-    with ``want_frames`` also its image folder)."""
+    """Whether a manifest entry still describes a complete clip on disk: same render key, and a
+    video with the recorded size and mtime, or (after a copy that changed mtimes) the recorded
+    SHA-256, in which case ``entry``'s mtime is updated. With ``want_frames`` also its image folder."""
     if not entry or entry.get("key") != key:
         return False
     video = Path(root) / entry["video"]
     try:
-        if file_stat(video) != (entry["video_size"], entry["video_mtime_ns"]):
-            return False
+        size, mtime = file_stat(video)
     except FileNotFoundError:
         return False
+    if size != entry["video_size"]:
+        return False
+    if mtime != entry["video_mtime_ns"]:
+        from .sources import sha256_file
+
+        if sha256_file(video) != entry["video_sha256"]:
+            return False
+        entry["video_mtime_ns"] = mtime  # same bytes (the folder was copied): remember the new mtime
     if want_frames:
         fd = entry.get("frames_dir")
         if not fd or not (Path(root) / fd / FRAME_NAME.format(entry["n_frames"] - 1)).is_file():
@@ -301,6 +309,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         want_frames = format == "frames"
         todo: dict[str, list] = {}
         frames_only: dict[str, list] = {}
+        recorded = json.dumps(entries, sort_keys=True)
         for clip in selected:
             key = clip_key(release, clip, settings)
             entry = entries.get(clip.id)
@@ -311,6 +320,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
             else:
                 entries.pop(clip.id, None)
                 todo.setdefault(clip.source_id, []).append(clip)
+        if json.dumps(entries, sort_keys=True) != recorded:
+            manifest.save()  # mtimes refreshed after a copy
         n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
         emit(BuildEvent("plan", total=n_work, done=len(report.results)))
         tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])], [c.id for c in frames_only.get(sid, [])],

@@ -116,6 +116,10 @@ def test_resume_skips_verified_clips(built, rel, cache):
     after = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and ".lock" not in p.name}
     assert after == before  # nothing rewritten
     assert missing_clips(out, rel, rel.clips) == []
+    video = out / "videos" / "tiny" / "a-plain.mp4"
+    os.utime(video, ns=(video.stat().st_atime_ns, video.stat().st_mtime_ns + 10**9))  # a copy without -p
+    again = build(rel, out, cache_dir=cache)
+    assert len(again.skipped) == 4  # same bytes: recognised by SHA-256, not re-rendered
 
 
 def test_filter_by_challenge_before_decoding(rel, cache, tmp_path):
