@@ -21,7 +21,10 @@ import yaml
 
 from orbit_dataset.errors import OrbitFileNotFoundError
 
-TEMPLATE = Path(__file__).resolve().parents[1] / "cards" / "orbit_card.md"
+#: Where the template is looked for: beside the package (an installed copy), then the source tree's cards/.
+TEMPLATE_CANDIDATES = (Path(__file__).resolve().parent / "cards" / "orbit_card.md",
+                       Path(__file__).resolve().parents[1] / "cards" / "orbit_card.md")
+TEMPLATE = next((p for p in TEMPLATE_CANDIDATES if p.is_file()), TEMPLATE_CANDIDATES[-1])
 
 
 def release_info(release) -> dict:
