@@ -12,5 +12,5 @@ from .errors import OrbitError
 
 __version__ = "0.1.0"
 
-__all__ = ["CONVENTIONS", "OrbitError", "__version__"]
+__all__ = ["CONVENTIONS", "OrbitError", "__version__", "load"]
 def load(*args, **kwargs): from .loading import load as _load; return _load(*args, **kwargs)  # noqa: E702,E704 - see orbit_dataset.loading.load

@@ -56,7 +56,8 @@ CONVENTIONS = """\
   at +0.5 (top-left pixel centre is (0.5, 0.5)), so cx_colmap = cx + 0.5 and
   cy_colmap = cy + 0.5.
 - OpenGL / nerfstudio / Blender cameras use +x right, +y up, +z backward:
-  world_from_camera_gl = world_from_camera @ diag(1, -1, -1, 1).
+  world_from_camera_gl = world_from_camera @ diag(1, -1, -1, 1). nerfstudio's
+  transforms.json takes COLMAP's principal point (pixel centres at +0.5).
 """
 
 #: Intrinsic Euler sequence for (yaw, pitch, roll), as scipy spells it.
