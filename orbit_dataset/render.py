@@ -199,24 +199,44 @@ def _wrap_x(map_x: np.ndarray, src_w: int, lo: float | None = None, hi: float | 
     return map_x
 
 
-def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height) -> SampleMaps:
-    """Maps at every pixel from the coarse grid (samples every ``step`` px, one block of padding)."""
+class _Buffers:
+    """Arrays reused from frame to frame. A fresh multi-megabyte array per frame costs
+    page faults (glibc hands large blocks back to the kernel) that exceed the work."""
+
+    def __init__(self):
+        self._arrays: dict = {}
+
+    def get(self, key, shape, dtype) -> np.ndarray:
+        a = self._arrays.get(key)
+        if a is None or a.shape != tuple(shape) or a.dtype != dtype:
+            a = self._arrays[key] = np.empty(shape, dtype)
+        return a
+
+
+def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height,
+              pool: _Buffers | None = None) -> SampleMaps:
+    """Maps at every pixel from the coarse grid (samples every ``step`` px, one block of padding).
+
+    With ``pool`` the maps live in its reused buffers (valid until the next call).
+    """
     size = (cx.shape[1] * step, cx.shape[0] * step)
     crop = np.s_[step : step + height, step : step + width]
 
-    def up(grid):  # a row-strided view: cv2 reads it without a copy
-        return cv2.resize(grid.astype(np.float32), size, interpolation=cv2.INTER_LINEAR)[crop]
+    def up(grid, key):  # a row-strided view: cv2 reads it without a copy
+        dst = None if pool is None else pool.get(key, (size[1], size[0]), np.float32)
+        return cv2.resize(grid.astype(np.float32), size, dst=dst, interpolation=cv2.INTER_LINEAR)[crop]
 
     # Clamping y on the grid is exact here: no pole is near the view.
     # Linear interpolation stays within the grid's range, so the grid bounds the map.
-    map_x = _wrap_x(up(cx), src_width, float(cx.min()), float(cx.max()))
-    maps = SampleMaps(map_x, up(np.clip(cy, 0, src_height - 1)),
-                      float(lod_grid.min()), float(lod_grid.max()), False, lambda: up(lod_grid))
+    map_x = _wrap_x(up(cx, "x"), src_width, float(cx.min()), float(cx.max()))
+    maps = SampleMaps(map_x, up(np.clip(cy, 0, src_height - 1), "y"),
+                      float(lod_grid.min()), float(lod_grid.max()), False, lambda: up(lod_grid, "lod"))
     maps.coarse = (step, cx, cy, lod_grid)
     return maps
 
 
-def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int, factor: int = 2):
+def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int, factor: int = 2,
+                pool: _Buffers | None = None):
     """Maps of a 4:2:0 chroma view derived from luma maps' coarse grid, or None.
 
     Chroma pixel j sits at luma coordinate 2j + 0.5 (output and source alike). The
@@ -229,7 +249,7 @@ def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_h
         return None
     step, cx, cy, lod_grid = maps.coarse
     return _upsample(step // factor, (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid + math.log2(factor / 2),
-                     width, height, src_width, src_height)
+                     width, height, src_width, src_height, pool)
 
 
 class _Sampler:
@@ -256,6 +276,7 @@ class _Sampler:
                 rays = np.concatenate([pinhole_pixels_to_rays(g, K).reshape(-1, 3) for g in [corners, *checks]])
                 self._grids[step] = (rays, shapes)
         self._full_rays = None
+        self.pool = _Buffers()
 
     def _pole_in_view(self, R: np.ndarray, margin: float) -> bool:
         for pole in ((0.0, -1.0, 0.0), (0.0, 1.0, 0.0)):
@@ -309,7 +330,7 @@ class _Sampler:
         centre_shape = bad.shape
         for i, j in self._pole_cells(R, step, centre_shape):
             bad[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2] = True
-        maps = _upsample(step, cx, cy, np.log2(crho), self.width, self.height, src_width, src_height)
+        maps = _upsample(step, cx, cy, np.log2(crho), self.width, self.height, src_width, src_height, self.pool)
         if bad.any():
             # Cells where bilinear upsampling is not accurate enough (near a pole, or
             # across the longitude branch cut behind a pole): exact at each of their pixels.
@@ -340,8 +361,7 @@ class _Sampler:
         maps.coarse, maps.n_exact = None, int(mx.size)
         return maps
 
-    @staticmethod
-    def sample(src: "EquirectSource", maps: SampleMaps, bias: float | None = None, shrink: int = 1) -> np.ndarray:
+    def sample(self, src: "EquirectSource", maps: SampleMaps, bias: float | None = None, shrink: int = 1) -> np.ndarray:
         """Sample ``src`` at ``maps``.
 
         ``bias`` None: bilinear from level 0. Otherwise trilinear mip-mapping at
@@ -357,21 +377,23 @@ class _Sampler:
         lo = int(math.floor(min(max(maps.lod_min - bias, 0.0), top)))
         hi = int(math.ceil(min(max(maps.lod_max - bias, 0.0), top)))
 
-        def shrunk(img):
-            if shrink == 1:
-                return img
-            h, w = img.shape[0] // shrink, img.shape[1] // shrink
-            return cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+        def level_image(level):
+            if shrink == 1:  # a fresh array: it may be what the caller gets
+                return _sample(src.level(level), maps.map_x, maps.map_y, level)
+            img = src.level(level)
+            big = self.pool.get("remap", maps.map_x.shape + img.shape[2:], img.dtype)
+            _sample(img, maps.map_x, maps.map_y, level, big)
+            return cv2.resize(big, (big.shape[1] // shrink, big.shape[0] // shrink), interpolation=cv2.INTER_AREA)
 
-        out = shrunk(_sample(src.level(lo), maps.map_x, maps.map_y, lo))
+        out = level_image(lo)
         if hi == lo:
             return out
-        small_lod = shrunk(np.clip(maps.lod - np.float32(bias), 0.0, top))
+        lod = np.clip(maps.lod - np.float32(bias), 0.0, top)
+        small_lod = lod if shrink == 1 else cv2.resize(lod, (out.shape[1], out.shape[0]), interpolation=cv2.INTER_AREA)
         for level in range(lo + 1, hi + 1):
             # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
             w = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
-            nxt = shrunk(_sample(src.level(level), maps.map_x, maps.map_y, level))
-            out = cv2.blendLinear(out, nxt, 1.0 - w, w)
+            out = cv2.blendLinear(out, level_image(level), 1.0 - w, w)
         return out
 
 
@@ -409,7 +431,11 @@ class Projector:
 
     def maps(self, rig_from_view: np.ndarray, src_width: int, src_height: int) -> SampleMaps:
         """Sampling maps of the view at output resolution (``lod`` = log2 of source px per output px)."""
-        return self._direct.maps(check_rotation(rig_from_view, "rig_from_view"), src_width, src_height)
+        m = self._direct.maps(check_rotation(rig_from_view, "rig_from_view"), src_width, src_height)
+        # The sampler reuses its buffers from call to call: hand out copies.
+        out = SampleMaps(m.map_x.copy(), m.map_y.copy(), m.lod_min, m.lod_max, m.exact, m.lod.copy(), n_exact=m.n_exact)
+        out.coarse = m.coarse
+        return out
 
     def render(self, source, rig_from_view: np.ndarray) -> np.ndarray:
         """Render the view ``rig_from_view`` of ``source``.
@@ -446,13 +472,13 @@ class Projector:
         return self._direct.sample(source, maps)
 
 
-def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int) -> np.ndarray:
+def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int, dst=None) -> np.ndarray:
     """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around)."""
     if level:
         scale = 1.0 / (1 << level)
         map_x = cv2.multiply(map_x, scale)
         map_y = cv2.min(cv2.multiply(map_y, scale), float(image.shape[0] - 1))
-    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_WRAP)
 
 
 def render_perspective(
@@ -501,7 +527,7 @@ class YUV420Projector:
         # Chroma is never supersampled (trilinear mip-mapping at its own size when the
         # luma is); its maps come from the luma grid when possible (the usual case).
         chroma = self.chroma._direct
-        half = chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 4 if supersampled else 2)
+        half = chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 4 if supersampled else 2, chroma.pool)
         if half is None:
             half = chroma.maps(R, u.width, u.height)
         bias = LOD_BIAS if supersampled else None
