@@ -255,10 +255,11 @@ def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_h
 class _Sampler:
     """Sampling maps and mip-mapped sampling for one camera (K, width, height)."""
 
-    def __init__(self, K: np.ndarray, width: int, height: int, tolerance: float = MAP_TOLERANCE_PX):
+    def __init__(self, K: np.ndarray, width: int, height: int, tolerance: float = MAP_TOLERANCE_PX,
+                 steps: tuple[int, ...] = COARSE_STEPS):
         self.K, self.width, self.height, self.tolerance = K, width, height, tolerance
         self._grids = {}
-        for step in COARSE_STEPS:
+        for step in steps:
             if width % step == 0 and height % step == 0:
                 # Coarse samples at the centres of step x step blocks, one block of padding
                 # around the image, so that cv2.resize(x step) lands exactly on pixel centres.
@@ -421,8 +422,9 @@ class Projector:
         self._super = None
         if self.antialias:
             ss = SUPERSAMPLE
+            # Same tolerance and grid spacing in output pixels as the direct sampler.
             self._super = _Sampler(scale_intrinsics(self.K, ss), self.width * ss, self.height * ss,
-                                   tolerance=MAP_TOLERANCE_PX * ss)
+                                   tolerance=MAP_TOLERANCE_PX * ss, steps=tuple(st * ss for st in COARSE_STEPS))
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True) -> "Projector":
