@@ -279,17 +279,6 @@ class _Sampler:
         self._full_rays = None
         self.pool = _Buffers()
 
-    def _pole_in_view(self, R: np.ndarray, margin: float) -> bool:
-        for pole in ((0.0, -1.0, 0.0), (0.0, 1.0, 0.0)):
-            p = R.T @ np.asarray(pole)
-            if p[2] <= 1e-9:
-                continue
-            u = self.K[0, 0] * p[0] / p[2] + self.K[0, 2]
-            v = self.K[1, 1] * p[1] / p[2] + self.K[1, 2]
-            if -margin <= u <= self.width - 1 + margin and -margin <= v <= self.height - 1 + margin:
-                return True
-        return False
-
     def _rho(self, cos_theta: np.ndarray, cos_lat: np.ndarray, src_h: int) -> np.ndarray:
         """Source pixels per output pixel (largest direction) for rays at angle theta off-axis."""
         return (src_h / np.pi) * (cos_theta / self.K[0, 0]) / np.maximum(cos_lat, 1e-6)
