@@ -41,7 +41,7 @@ from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERS
 from .group import GroupTask, render_group, run_subprocess, video_rel
 from .progress import BuildEvent, reporter
 from .card import CARD_COLUMNS, ConfigCard, release_info, render_card
-from .state import FolderLock, Manifest, atomic_write_bytes, atomic_write_text, clean_partials, file_stat, state_dir
+from .state import FolderLock, Manifest, atomic_write_text, clean_partials, file_stat, state_dir
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
 RENDER_KEY_VERSION = 1
@@ -467,4 +467,3 @@ def stored_release(root: Path, name: str):
     return load_release(folder)
 
 
-_ = atomic_write_bytes  # re-exported for callers writing other state files

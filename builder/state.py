@@ -28,26 +28,10 @@ import time
 from pathlib import Path
 
 from orbit_dataset.errors import BuildLockedError, NotABuildError
+from orbit_dataset.files import atomic_write_bytes, atomic_write_text  # noqa: F401 - re-exported
 from orbit_dataset.loading import LAYOUT_VERSION, MANIFEST_NAME, STATE_DIR
 
 LOCK_NAME = ".lock"
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file, fsync, then ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    return atomic_write_bytes(path, text.encode("utf-8"))
 
 
 class FolderLock:

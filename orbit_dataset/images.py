@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from .errors import InvalidInputError, OrbitError, OrbitFileNotFoundError
+from .files import atomic_write_bytes
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
@@ -38,8 +38,4 @@ def write_image(path, rgb: np.ndarray, jpeg_quality: int = 95) -> Path:
     ok, buf = cv2.imencode(suffix, data, params)
     if not ok:
         raise OrbitError(f"OpenCV could not encode {p.name}")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.partial")
-    tmp.write_bytes(buf.tobytes())
-    os.replace(tmp, p)
-    return p
+    return atomic_write_bytes(p, buf.tobytes())

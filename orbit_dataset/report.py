@@ -36,6 +36,7 @@ import numpy as np
 
 from . import __version__
 from .errors import DegenerateTrajectoryError, InvalidInputError, OrbitError, OrbitFileNotFoundError
+from .files import atomic_write_bytes, atomic_write_text
 from .evaluation import (PAPER_THRESHOLDS, ClipMetrics, FailureSweep, FailureThresholds, GroupTable, Table1Row,
                          by_group, clip_set_signature, evaluate_clip, failure_sweep, summarize_methods)
 from .trajectory_io import DEFAULT_MAX_DIFF, Trajectory, detect_format, find_predictions, read_trajectory
@@ -383,28 +384,6 @@ def evaluate_predictions(release, predictions, *, data_dir=None, split: str | No
 
 
 # --------------------------------------------------------------------------- files
-
-
-def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary sibling file, fsync, then ``os.replace``:
-    a reader sees the old file or the whole new one, never half of it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def atomic_write_text(path, text: str) -> Path:
-    """:func:`atomic_write_bytes` of UTF-8 text."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def write_json(report: EvalReport, path) -> Path:

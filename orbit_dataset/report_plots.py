@@ -54,7 +54,7 @@ def _new_figure(size):
 
 
 def _save(fig, path) -> Path:
-    from .report import atomic_write_bytes
+    from .files import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
