@@ -70,15 +70,133 @@ class SyntheticURLError(InvalidInputError):
     of range; the message names the key or value and the accepted form."""
 
 
-class UnsupportedSourceError(InvalidInputError):
-    """A release names a source whose URL scheme this installation cannot fetch
-    yet (network sources: https://, YouTube, hf://); the message says how to
-    provide the file locally instead."""
+class SourceError(OrbitError):
+    """A source video could not be fetched, or is not the video the release describes.
+
+    ``status`` is the source's entry in a build's availability manifest
+    (:data:`SOURCE_STATUSES`); every subclass sets its own. ``source_id`` names the
+    source when the raiser knows it.
+    """
+
+    status = "error"
+
+    def __init__(self, message: str = "", *, source_id: str | None = None):
+        super().__init__(message)
+        self.source_id = source_id
 
 
-class SourceMismatchError(OrbitError, ValueError):
-    """A fetched source video does not match its release metadata (SHA-256, size
-    or frame fingerprints): it is another video or another encoding of it."""
+class UnsupportedSourceError(SourceError, InvalidInputError):
+    """A release names a source whose URL this installation cannot fetch (unknown
+    scheme, or a provider whose optional extra is missing); the message says how to
+    provide the file locally instead (``--source-dir``)."""
+
+    status = "unsupported"
+
+
+class SchemeNotAllowedError(UnsupportedSourceError):
+    """A source URL's kind is not in the build's allowed kinds (e.g. ``file://`` in a release
+    fetched from the Hub, or plain ``http://`` to a non-loopback host)."""
+
+    status = "not-allowed"
+
+
+class SourceUnavailableError(SourceError, OSError):
+    """A source could not be fetched. Subclasses say why; the message carries the
+    server's or downloader's own error text."""
+
+    status = "unavailable"
+
+
+class SourceRemovedError(SourceUnavailableError, FileNotFoundError):
+    """The source is gone: HTTP 404/410, a removed or terminated video, a missing Hub file."""
+
+    status = "removed"
+
+
+class SourcePrivateError(SourceUnavailableError, PermissionError):
+    """The source exists but needs an account: HTTP 401/403, a private or members-only video
+    (a cookies file may help: ``--cookies``)."""
+
+    status = "private"
+
+
+class GeoBlockedError(SourceUnavailableError, PermissionError):
+    """The source is not available from this country (HTTP 451, a geo-restricted video)."""
+
+    status = "geo-blocked"
+
+
+class RateLimitedError(SourceUnavailableError, ConnectionError):
+    """The host refused more requests for now (HTTP 429, a bot check); retry later, slower."""
+
+    status = "rate-limited"
+
+
+class NetworkError(SourceUnavailableError, ConnectionError):
+    """The host could not be reached or kept failing (refused, reset, 5xx) after every retry."""
+
+    status = "unreachable"
+
+
+class DownloadTimeoutError(NetworkError, TimeoutError):
+    """The host stopped sending data for longer than the timeout, after every retry."""
+
+    status = "timeout"
+
+
+class FormatUnavailableError(SourceUnavailableError, LookupError):
+    """The host offers no format of the source that the release can use (resolution, frame
+    rate or projection), or the one it offers does not cover the clips' times."""
+
+    status = "format-unavailable"
+
+
+class CorruptSourceError(SourceError, OSError):
+    """A fetched source file cannot be decoded (truncated, not a video, broken stream)."""
+
+    status = "corrupt"
+
+
+class DiskFullError(SourceError, OSError):
+    """Not enough free disk space for a download or a render; the message says how much is
+    needed and where (free space, or ``--cache-dir`` on another disk)."""
+
+    status = "disk-full"
+
+
+class SourceMismatchError(SourceError, ValueError):
+    """A fetched source video does not match its release metadata (frame fingerprints,
+    duration): it is another video, another edit, or offset by more than can be corrected."""
+
+    status = "mismatch"
+
+
+class ChecksumMismatchError(SourceMismatchError):
+    """A fetched file's SHA-256 is not the one the release gives."""
+
+    status = "checksum-mismatch"
+
+
+class WrongProjectionError(SourceMismatchError):
+    """A source is not a 2:1 equirectangular video and is no cubemap layout that can be
+    converted (the message names the size found and the layouts accepted)."""
+
+    status = "wrong-projection"
+
+
+#: Every availability status a build records for a source ("ok" plus each error's ``status``).
+SOURCE_STATUSES = ("ok", "error", "unsupported", "not-allowed", "unavailable", "removed", "private", "geo-blocked",
+                   "rate-limited", "unreachable", "timeout", "format-unavailable", "corrupt", "disk-full",
+                   "mismatch", "checksum-mismatch", "wrong-projection", "missing-local")
+
+
+def source_status(exc: BaseException) -> str:
+    """The availability status of a fetch error (``"missing-local"`` for a local file that is absent)."""
+    if isinstance(exc, SourceError):
+        return exc.status
+    if isinstance(exc, FileNotFoundError):
+        return "missing-local"
+    return "error"
 
 
 class ClipVerificationError(OrbitError, ValueError):
