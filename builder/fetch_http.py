@@ -74,7 +74,6 @@ __all__ = ["HttpOptions", "download_http", "check_url"]
 _DISK_ERRNOS = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC)}
 _REDIRECTS = (301, 302, 303, 307, 308)
 _CONTENT_RANGE = re.compile(r"^\s*bytes\s+(\d+)-(\d+)/(\d+|\*)\s*$", re.IGNORECASE)
-_CHUNK = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -373,7 +372,7 @@ def _attempt(client, url, part: Path, meta: Path, expected_size, options, progre
             raise NetworkError(f"{url}: TLS certificate not trusted ({exc}); if this host uses a private CA, "
                                "pass its PEM file as ca_bundle", source_id=source_id) from None
         raise _Retry("network", f"{type(exc).__name__}: {exc}") from None
-    with resp:
+    try:
         code = resp.status_code
         if code == 429:
             raise _Retry("rate", f"HTTP 429 ({_body_text(resp).strip()[:200]})",
@@ -414,7 +413,8 @@ def _attempt(client, url, part: Path, meta: Path, expected_size, options, progre
                            url, source_id)
         _stream(resp, part, append, offset if append else 0, total, url, progress, options, source_id)
         return total
-
+    finally:
+        resp.close()
 
 def _restart(part: Path, meta: Path, url: str, why: str, state: dict, source_id) -> int | None:
     """Drop a stale part and retry from byte 0 at once (at most twice per download)."""
@@ -430,7 +430,7 @@ def _stream(resp, part: Path, append: bool, done: int, total, url, progress, opt
     try:
         with _open_part(part, "ab" if append else "wb") as fh:
             try:
-                for chunk in resp.iter_raw(_CHUNK):
+                for chunk in resp.iter_raw():  # as received: a re-chunker would lose its buffer on a drop
                     _write_all(fh, chunk)
                     done += len(chunk)
                     now = time.monotonic()
