@@ -11,17 +11,20 @@
 * **Resume.** When a part exists (an earlier attempt, a killed build, a connection dropped in
   this call) the request carries ``Range: bytes=N-`` and ``If-Range`` with the recorded
   validator. ``206`` whose ``Content-Range`` starts at N with the recorded total: append.
-  ``200`` (range ignored, or the file changed): truncate and take the whole body. ``416``:
+  ``200`` (range ignored, or the file changed): truncate and take the whole body.
+  (Without a ``Content-Length``, a body cut short cannot be told from a whole one; the
+  SHA-256, when given, and the caller's verification catch it.) ``416``:
   the part is already complete when the server's total equals its size (finalised as is),
   otherwise it is stale and the download restarts from 0, once. A part without a sidecar,
   or with one for another URL, is discarded.
 * **Retries.** 5xx, 429, connection errors/resets, truncated bodies and read stalls are
   retried ``options.retries`` times with exponential backoff (``backoff * 2**k``, capped at
   ``max_backoff``); a ``Retry-After`` header (seconds or an HTTP date) replaces the computed
-  delay, capped the same way. *Progress rule:* an attempt that wrote at least
-  ``options.progress_bytes`` new bytes before failing resets the failure count, so a long
-  download over a flaky link keeps going as long as it advances; only consecutive attempts
-  that make no real progress use up the budget. 404/410, 401/403 and 451 are final at once.
+  delay, capped the same way. *Progress rule:* an attempt that failed after taking the part
+  at least ``options.progress_bytes`` beyond the furthest it had ever reached (its high-water
+  mark) resets the failure count, so a long download over a flaky link keeps going as long
+  as it advances; attempts that make no new progress (a server that drops early, or ignores
+  Range and drops at the same place each time) use up the budget. 404/410, 401/403 and 451 are final at once.
 * **Status mapping** (after retries): 404/410 -> :class:`SourceRemovedError`, 401/403 ->
   :class:`SourcePrivateError`, 451 -> :class:`GeoBlockedError`, 429 -> :class:`RateLimitedError`,
   5xx / connect errors / resets -> :class:`NetworkError`, stalls -> :class:`DownloadTimeoutError`,
@@ -107,6 +110,14 @@ class HttpOptions:
     progress_bytes: int = 1 << 16
     disk_margin: int = 16 << 20
     progress_every: int = 1 << 20
+
+    def __post_init__(self):
+        for name in ("connect_timeout", "read_timeout"):
+            if not getattr(self, name) > 0:
+                raise InvalidInputError(f"HttpOptions.{name} = {getattr(self, name)!r} must be > 0 seconds")
+        for name in ("retries", "max_redirects", "backoff", "max_backoff", "disk_margin"):
+            if not getattr(self, name) >= 0:
+                raise InvalidInputError(f"HttpOptions.{name} = {getattr(self, name)!r} must be >= 0")
 
 
 def check_url(url: str, options: HttpOptions = HttpOptions(), *, source_id: str | None = None) -> str:
@@ -236,7 +247,13 @@ def _open(client: httpx.Client, url: str, headers: dict, options: HttpOptions, s
             raise SchemeNotAllowedError(f"{url}: redirect from {current!r} to {location!r} changes the scheme "
                                         f"({old} -> {new}); refused (fetch the final URL directly if you trust it)",
                                         source_id=source_id)
-        check_url(location, options, source_id=source_id)
+        try:
+            check_url(location, options, source_id=source_id)
+        except SchemeNotAllowedError:
+            raise
+        except InvalidInputError as exc:
+            raise SourceUnavailableError(f"{url}: redirected to a malformed URL ({exc}); fetch it by hand and "
+                                         "pass --source-dir", source_id=source_id) from None
         current = location
     raise SourceUnavailableError(f"{url}: more than {options.max_redirects} redirects (last to {current!r}); "
                                  "the host is misconfigured, or use the final URL", source_id=source_id)
@@ -269,11 +286,17 @@ def _status_error(code: int, url: str, text: str, source_id):
                                   source_id=source_id)
 
 
-def _body_text(resp: httpx.Response) -> str:
+def _body_text(resp: httpx.Response, limit: int = 500) -> str:
+    """The start of an error response's body (the server's own words), read at most ``limit`` bytes."""
+    got = b""
     try:
-        return resp.read()[:500].decode("utf-8", "replace")
+        for chunk in resp.iter_raw():
+            got += chunk
+            if len(got) >= limit:
+                break
     except httpx.HTTPError:
-        return ""
+        pass
+    return got[:limit].decode("utf-8", "replace")
 
 
 def _check_space(dest_dir: Path, need: int, reclaim: int, url: str, options: HttpOptions, source_id) -> None:
@@ -325,20 +348,20 @@ def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_s
                             write=options.read_timeout, pool=options.connect_timeout)
     verify = _ssl_context(options) if urlsplit(url).scheme.lower() == "https" else True
     headers = {"User-Agent": options.user_agent, "Accept-Encoding": "identity"}
-    state = {"failures": 0, "attempts": 0, "restarts": 0}
+    state = {"failures": 0, "attempts": 0, "restarts": 0, "high": part.stat().st_size if part.exists() else 0}
     with httpx.Client(timeout=timeout, verify=verify, follow_redirects=False, headers=headers) as client:
         while True:
             state["attempts"] += 1
-            before = part.stat().st_size if part.exists() else 0
             try:
                 total = _attempt(client, url, part, meta, expected_size, options, progress, source_id, state)
                 break
             except _Retry as err:
                 if err.kind == "restart":
                     continue  # a stale part was dropped: refetch from 0 at once (bounded in _restart)
-                after = part.stat().st_size if part.exists() else 0
-                if after - before >= options.progress_bytes:
+                size = part.stat().st_size if part.exists() else 0
+                if size - state["high"] >= options.progress_bytes:
                     state["failures"] = 0  # the progress rule
+                state["high"] = max(state["high"], size)
                 state["failures"] += 1
                 if state["failures"] > options.retries:
                     raise _final_error(err, url, state["attempts"], source_id) from None
@@ -368,7 +391,8 @@ def _attempt(client, url, part: Path, meta: Path, expected_size, options, progre
         kind = "network" if isinstance(exc, (httpx.ConnectTimeout, httpx.PoolTimeout)) else "timeout"
         raise _Retry(kind, f"{type(exc).__name__}: {exc or 'timed out'}") from None
     except httpx.TransportError as exc:
-        if "CERTIFICATE_VERIFY_FAILED" in str(exc) or isinstance(exc.__context__, ssl.SSLCertVerificationError):
+        cause = exc.__cause__ or exc.__context__
+        if "CERTIFICATE_VERIFY_FAILED" in str(exc) or isinstance(cause, ssl.SSLCertVerificationError):
             raise NetworkError(f"{url}: TLS certificate not trusted ({exc}); if this host uses a private CA, "
                                "pass its PEM file as ca_bundle", source_id=source_id) from None
         raise _Retry("network", f"{type(exc).__name__}: {exc}") from None
@@ -420,12 +444,14 @@ def _restart(part: Path, meta: Path, url: str, why: str, state: dict, source_id)
     """Drop a stale part and retry from byte 0 at once (at most twice per download)."""
     _discard(part, meta)
     state["restarts"] += 1
+    state["high"] = 0
     if state["restarts"] > 2:
         raise NetworkError(f"{url}: the server keeps refusing to resume ({why}); retry later", source_id=source_id)
     raise _Retry("restart", f"stale partial download ({why}); restarted from byte 0")
 
 
 def _stream(resp, part: Path, append: bool, done: int, total, url, progress, options, source_id) -> None:
+    """Write the body to the part (appending, or from byte 0), calling ``progress`` as it goes."""
     last_bytes, last_time = done, time.monotonic()
     try:
         with _open_part(part, "ab" if append else "wb") as fh:

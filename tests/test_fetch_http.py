@@ -312,6 +312,20 @@ def test_progress_resets_the_failure_count(srv, tmp_path, fake_sleep):
     assert len(srv.gets("/w.mp4")) == 2
 
 
+def test_refetching_the_same_bytes_is_not_progress(srv, tmp_path, fake_sleep):
+    """A server that ignores Range and drops at the same place each time must not loop for ever."""
+    srv.add("/v.mp4", BODY, drop_after=[70_000] * 5, ranges=False)  # the 6th GET would succeed
+    with pytest.raises(NetworkError, match="connection"):
+        download_http(srv.url("/v.mp4"), tmp_path / "v.mp4", options=HttpOptions(retries=2), sleep=fake_sleep)
+    assert len(srv.gets("/v.mp4")) == 3 and fake_sleep.calls == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("bad", [{"read_timeout": 0}, {"connect_timeout": -1.0}, {"retries": -1}])
+def test_options_are_checked(bad):
+    with pytest.raises(InvalidInputError, match=next(iter(bad))):
+        HttpOptions(**bad)
+
+
 def test_connection_refused_is_a_network_error(tmp_path, fake_sleep):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -384,6 +398,10 @@ def test_redirects_followed_but_never_to_another_scheme(srv, tmp_path, fake_slee
         with pytest.raises(SchemeNotAllowedError) as info:
             download_http(srv.url("/evil.mp4"), tmp_path / "e.mp4", sleep=fake_sleep)
         assert target in str(info.value)
+    srv.add("/odd.mp4", b"", statuses=[(302, {"Location": "/a b.mp4"})])
+    with pytest.raises(SourceUnavailableError, match="malformed") as info:
+        download_http(srv.url("/odd.mp4"), tmp_path / "o.mp4", sleep=fake_sleep)
+    assert info.value.status == "unavailable"
     srv.add("/loop.mp4", b"", statuses=[(301, {"Location": "/loop.mp4"})] * 20)
     with pytest.raises(SourceUnavailableError, match="redirects"):
         download_http(srv.url("/loop.mp4"), tmp_path / "l.mp4", options=HttpOptions(max_redirects=3),
