@@ -86,7 +86,10 @@ class ClipResult:
 
 @dataclass
 class BuildReport:
-    """Summary of :func:`build`. ``render_fingerprint`` is the config's (in the card)."""
+    """Summary of :func:`build`. ``render_fingerprint`` is the config's (in the card);
+    ``sources`` holds the availability record of each source this build fetched (status
+    "ok" or why not, see :data:`orbit_dataset.errors.SOURCE_STATUSES`); ``origin`` says where
+    the release came from (``{"ref", "commit", "pinned"}`` for ``hf://``)."""
 
     out: Path
     config: str
@@ -96,6 +99,13 @@ class BuildReport:
     clip_frames: int = 0
     seconds: float = 0.0
     rows: int = 0
+    sources: dict = field(default_factory=dict)
+    origin: dict | None = None
+
+    @property
+    def unavailable(self) -> dict:
+        """Source id -> record, for the sources that could not be used."""
+        return {k: v for k, v in self.sources.items() if v.get("status") != "ok"}
 
     def _with(self, status):
         return [r for r in self.results if r.status == status]
@@ -121,7 +131,13 @@ class BuildReport:
                  f"{len(self._with('frames'))} image folders added, {len(self.failed)} failed; {self.rows} rows; "
                  f"{self.source_frames} source frames decoded, {self.clip_frames} clip frames written in "
                  f"{self.seconds:.1f} s; render fingerprint {self.render_fingerprint[:16]}"]
-        lines += [f"  FAILED {r.clip_id}: {r.error}" for r in self.failed]
+        if self.unavailable:
+            lines.append(f"  {len(self.unavailable)} of {len(self.sources)} sources fetched could not be used:")
+            lines += [f"    {sid}: {rec['status']}: {_first_line(rec.get('error'))}"
+                      for sid, rec in sorted(self.unavailable.items())]
+        bad_sources = set(self.unavailable)
+        lines += [f"  FAILED {r.clip_id}: {r.error}" for r in self.failed
+                  if not any(f"source {s} [" in (r.error or "") for s in bad_sources)]
         return "\n".join(lines)
 
     def raise_for_failures(self) -> None:
@@ -129,16 +145,39 @@ class BuildReport:
             raise BuildError(self.summary())
 
 
+def _first_line(text) -> str:
+    text = str(text or "")
+    return text.splitlines()[0] if text else ""
+
+
 # --------------------------------------------------------------------------- release and keys
 
 
 def resolve_release(release):
-    """A release object as is, or ``orbit_dataset.release.load_release(name_or_path)``."""
+    """A release object as is, or ``orbit_dataset.release.load_release(name_or_path)``
+    (``hf://ORG/REPO@REVISION[/folder]`` is fetched first: :func:`open_release`)."""
+    return open_release(release)[0]
+
+
+def open_release(release, *, hub_endpoint: str | None = None):
+    """(release, origin): ``origin`` is None for an object, an embedded name or a local folder
+    (``{"ref": folder}``), and ``{"ref", "repo_id", "commit", "pinned"}`` for a release fetched
+    from the Hub (:func:`orbit_builder.fetch_hub.fetch_release`, honouring ``HF_HUB_OFFLINE``)."""
     if hasattr(release, "clips") and hasattr(release, "sources"):
-        return release
+        return release, None
     from orbit_dataset.release import load_release
 
-    return load_release(release)
+    ref = str(release)
+    if ref.startswith("hf://"):
+        from .fetch_hub import fetch_release
+
+        hub = fetch_release(ref, endpoint=hub_endpoint)
+        origin = {"ref": ref, "repo_id": hub.repo_id, "commit": hub.commit_sha, "pinned": bool(hub.pinned),
+                  "folder": str(hub.folder)}
+        return load_release(hub.folder), origin
+    rel = load_release(ref)
+    folder = Path(ref)
+    return rel, ({"ref": str(folder.resolve())} if folder.is_dir() else None)
 
 
 def _digest(obj) -> str:
@@ -263,7 +302,8 @@ def default_workers(n_groups: int) -> int:
 def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str] | None = None,
           clip_ids: Iterable[str] | None = None, split: str | None = None, workers: int | None = None,
           format: str = "video", cache_dir=None, local_dir=None, settings: RenderSettings | None = None,
-          wait: bool = False, prune: bool = False, progress=None, decoder_threads: int = 0) -> BuildReport:
+          wait: bool = False, prune: bool = False, progress=None, decoder_threads: int = 0,
+          fetch=None) -> BuildReport:
     """Render the selected clips of ``release`` into the dataset folder ``out`` and (re)write its rows and card.
 
     Args:
@@ -279,13 +319,22 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         wait: wait for another build's lock instead of raising ``BuildLockedError``.
         prune: drop the clips of this release that are not selected (rows and files).
         progress: None, True (tqdm bars on stderr) or a callable taking :class:`BuildEvent`.
+        fetch: :class:`orbit_builder.sources.FetchOptions` (allowed URL kinds, keep_sources,
+            cookies, downloader settings). A release from ``hf://`` may not use ``file://``
+            sources unless ``fetch.allowed_kinds`` says so.
 
     Returns:
         :class:`BuildReport`; failed clips are listed there (``raise_for_failures()``), the
         others are built and in the rows.
     """
+    from .sources import REMOTE_RELEASE_KINDS, FetchOptions
+
     t0 = time.perf_counter()
-    release = resolve_release(release)
+    fetch = fetch or FetchOptions()
+    release, origin = open_release(release, hub_endpoint=fetch.hub_endpoint)
+    if origin and "commit" in origin and fetch.allowed_kinds is None:
+        fetch = dataclasses.replace(fetch, allowed_kinds=REMOTE_RELEASE_KINDS)
+    release_dir = origin.get("folder", origin["ref"]) if origin else None
     if format not in FORMATS:
         raise InvalidInputError(f"format must be one of {FORMATS}; got {format!r}")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
@@ -299,7 +348,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
     settings = settings or RenderSettings()
     emit = reporter(progress)
     cache_dir = Path(cache_dir) if cache_dir is not None else state_dir(root) / "sources"
-    report = BuildReport(out=root, config=release.name)
+    report = BuildReport(out=root, config=release.name, origin=origin)
+    _check_safe_names(release, selected)
     _check_folder(root)
     with FolderLock(root, wait=wait):
         clean_partials(root, release.name)
@@ -326,10 +376,20 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         emit(BuildEvent("plan", total=n_work, done=len(report.results)))
         tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])], [c.id for c in frames_only.get(sid, [])],
                            want_frames, settings.job_kwargs(), str(cache_dir),
-                           None if local_dir is None else str(local_dir), decoder_threads)
+                           None if local_dir is None else str(local_dir), decoder_threads, fetch.to_dict(),
+                           release_dir)
                  for sid in sorted(set(todo) | set(frames_only), key=lambda k: -_cost(release, k, todo.get(k, [])))]
 
+        if origin:
+            cfg["origin"] = {k: v for k, v in origin.items() if k != "folder"}
+        sources_rec = cfg.setdefault("sources", {})
+
         def on_done(group) -> None:
+            if group.source:
+                n_sel = sum(c.source_id == group.source_id for c in selected)
+                rec = {**group.source, "url": release.sources[group.source_id].url, "checked": _now(),
+                       "clips_selected": n_sel}
+                sources_rec[group.source_id] = report.sources[group.source_id] = rec
             report.source_frames += group.source_frames
             report.clip_frames += group.clip_frames
             for o in group.outcomes:
@@ -348,6 +408,24 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _check_safe_names(release, clips) -> None:
+    """Refuse ids that would put a file outside the dataset folder (a release object made in
+    code skips the checks ``load_release`` runs)."""
+    from orbit_dataset.errors import UnsafeIdError
+    from orbit_dataset.release_schema import id_problem
+
+    for what, value in [("release name", release.name)] + [("clip id", c.id) for c in clips] + \
+            [("source id", c.source_id) for c in clips]:
+        problem = id_problem(value)
+        if problem:
+            raise UnsafeIdError(f"{what} {value!r} {problem}; nothing was written", where=what, field="id",
+                                value=value, fix="use a safe id (orbit_dataset.release_schema.suggest_id)")
 
 
 #: Names a dataset folder may hold before its first build has recorded anything.
@@ -434,7 +512,8 @@ def write_card(root: Path, manifest: Manifest) -> Path:
         if not cfg.get("data_dir") or "info" not in cfg:
             continue
         files = {s: f"{cfg['data_dir']}/{s}-*.parquet" for s in cfg["splits"]}
-        cards.append(ConfigCard(cfg["info"], cfg["render_fingerprint"], files, cfg["card_rows"]))
+        unavailable = {k: v for k, v in cfg.get("sources", {}).items() if v.get("status") != "ok"}
+        cards.append(ConfigCard(cfg["info"], cfg["render_fingerprint"], files, cfg["card_rows"], unavailable))
     root = Path(root)
     return atomic_write_text(root / CARD_NAME, render_card(root.resolve().name, cards, __version__))
 

@@ -40,8 +40,8 @@ def release_info(release) -> dict:
 
 
 #: Row columns the card's statistics read (the manifest keeps these per clip).
-CARD_COLUMNS = ("split", "n_frames", "fps", "width", "height", "rotation_mode", "noise_level", "source_id",
-                "frames_dir")
+CARD_COLUMNS = ("clip_id", "split", "n_frames", "fps", "width", "height", "rotation_mode", "noise_level",
+                "source_id", "frames_dir")
 
 
 @dataclass
@@ -53,12 +53,15 @@ class ConfigCard:
         render_fingerprint: hex digest of everything built for it.
         data_files: {split: glob relative to the folder}.
         rows: per built clip, a dict with :data:`CARD_COLUMNS` and ``tags`` (list of names).
+        unavailable: source id -> availability record (``status``, ``error``) of the sources
+            the build could not use (their clips are missing from this folder).
     """
 
     info: dict
     render_fingerprint: str
     data_files: dict[str, str]
     rows: list[dict] = field(default_factory=list)
+    unavailable: dict = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -133,6 +136,18 @@ def _config_section(cfg: ConfigCard) -> str:
         f"- frame formats: {_counter_line(Counter(str(x['width']) + 'x' + str(x['height']) for x in rows))}",
         f"- with image folders: {sum(1 for x in rows if x.get('frames_dir'))}",
     ]
+    test_ids = [x["clip_id"] for x in rows if x["split"] == "test" and "clip_id" in x]
+    if test_ids:
+        from orbit_dataset.evaluation import clip_set_signature
+
+        lines.append(f"- clip-set signature of the built test clips (what `orbit eval --data` reports): "
+                     f"`{clip_set_signature(test_ids)}`")
+    if cfg.unavailable:
+        lines.append(f"- sources that could not be used when this folder was built ({len(cfg.unavailable)}; "
+                     "their clips are missing; `orbit status` shows the current state):")
+        for sid, rec in sorted(cfg.unavailable.items()):
+            error = _md((rec.get("error") or "").splitlines()[0] if rec.get("error") else "")
+            lines.append(f"  - `{sid}`: {rec.get('status')}: {error}")
     return "\n".join(lines)
 
 

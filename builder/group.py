@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from orbit_dataset.errors import ClipVerificationError, OrbitError
+from orbit_dataset.errors import ClipVerificationError, OrbitError, source_status
 from orbit_dataset.loading import FRAMES_DIR, STATE_DIR, VIDEO_DIR
 
 from .progress import BuildEvent
@@ -53,6 +53,8 @@ class GroupTask:
     cache_dir: str
     local_dir: str | None
     decoder_threads: int = 0
+    fetch: dict = field(default_factory=dict)  # FetchOptions.to_dict()
+    release_dir: str | None = None  # for file:// paths relative to the release folder
 
 
 @dataclass
@@ -72,10 +74,14 @@ class ClipOutcome:
 
 @dataclass
 class GroupOutcome:
+    """A source group's result; ``source`` is its availability record (``status``, ``error``,
+    ``provider``, and what the check found: projection, size, fps, time offset, warnings)."""
+
     source_id: str
     outcomes: list[ClipOutcome] = field(default_factory=list)
     source_frames: int = 0
     clip_frames: int = 0
+    source: dict = field(default_factory=dict)
 
 
 def _check_and_publish(root: Path, config: str, clip, video: Path, want_frames: bool) -> tuple[ClipCheck, str | None]:
@@ -108,8 +114,7 @@ def _reject(root: Path, config: str, video: Path) -> None:
 def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
     """Fetch ``task.source_id``, render ``task.todo`` in one decode pass, verify them (and the
     ``frames_only`` clips' videos), and return every clip's :class:`ClipOutcome`."""
-    from .pipeline import ClipJob, render_source
-    from .sources import fetch_source, sha256_file
+    from .sources import FetchOptions, acquire_source, discard_source, source_lease
 
     t0 = time.perf_counter()
     root, config, sid = Path(task.root), release.name, task.source_id
@@ -117,16 +122,55 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     todo = [release.clip(c) for c in task.todo]
     frames_only = [release.clip(c) for c in task.frames_only]
     fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
+    options = FetchOptions.from_dict(task.fetch)
+    source = release.sources[sid]
     emit(BuildEvent("fetch", source_id=sid))
+    needed = max((float(c.source_times[-1]) for c in todo), default=None)
+
+    def on_bytes(done, total):
+        emit(BuildEvent("download", source_id=sid, done=int(done), total=total))
+
     try:
-        path = fetch_source(release.sources[sid], Path(task.cache_dir), local_dir=task.local_dir)
-    except OrbitError as exc:
-        fail(todo + frames_only, f"source {sid}: {exc}")
+        fetched = acquire_source(source, Path(task.cache_dir), local_dir=task.local_dir, options=options,
+                                 needed_until_s=needed, release_dir=task.release_dir, progress=on_bytes)
+    except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
+        if not isinstance(exc, OrbitError):
+            exc = OrbitError(f"{type(exc).__name__}: {exc} (unexpected; please report it)")
+        out.source = {"status": source_status(exc), "error": str(exc), "provider": _provider_or_none(source)}
+        emit(BuildEvent("unavailable", source_id=sid, status=out.source["status"], message=str(exc)))
+        fail(todo + frames_only, f"source {sid} [{out.source['status']}]: {exc}")
         return out
+    out.source = fetched.record()
+    with source_lease(fetched):
+        _render_and_verify(release, task, fetched, todo, frames_only, out, emit, t0)
+    if fetched.downloaded and not options.keep_sources and all(o.status != "failed" for o in out.outcomes):
+        out.source["deleted"] = discard_source(fetched)
+    return out
+
+
+def _provider_or_none(source) -> str | None:
+    from .sources import provider_for
+
+    try:
+        return provider_for(source)
+    except OrbitError:
+        return None
+
+
+def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out: GroupOutcome, emit, t0) -> None:
+    """Render ``todo`` from the fetched source in one decode pass (times shifted by the detected
+    offset), then decode-verify every clip (and the ``frames_only`` clips' videos)."""
+    from .pipeline import ClipJob, render_source
+    from .sources import sha256_file
+
+    root, config, sid = Path(task.root), release.name, task.source_id
+    fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
+    path, offset = fetched.path, fetched.time_offset_s
     jobs, clips = [], []
     for clip in todo:
         try:
-            jobs.append(ClipJob(root / video_rel(config, clip.id), clip.K, clip.width, clip.height, clip.source_times,
+            jobs.append(ClipJob(root / video_rel(config, clip.id), clip.K, clip.width, clip.height,
+                                clip.source_times + offset,
                                 clip.rig_from_view(), fps=clip.fps, **task.job_kwargs))
             clips.append(clip)
         except OrbitError as exc:
@@ -138,8 +182,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
 
         def on_frame(_written):
             decoded[0] += 1
-            if decoded[0] % 10 == 0 or decoded[0] == n_unique:
-                emit(BuildEvent("frames", source_id=sid, done=decoded[0]))
+            emit(BuildEvent("frames", source_id=sid, done=decoded[0]))
 
         try:
             stats = render_source(path, jobs, decoder_threads=task.decoder_threads, on_frame=on_frame)
@@ -147,7 +190,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
         except OrbitError as exc:
             emit(BuildEvent("source_done", source_id=sid))
             fail(clips + frames_only, f"rendering from source {sid}: {exc}")
-            return out
+            return
         emit(BuildEvent("source_done", source_id=sid))
     for clip, status in [(c, "rendered") for c in clips] + [(c, "frames") for c in frames_only]:
         video = root / video_rel(config, clip.id)
@@ -165,7 +208,6 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
             _reject(root, config, video)
             out.outcomes.append(ClipOutcome(clip.id, "failed", str(ClipVerificationError(f"clip {clip.id}: {error}"))))
         emit(BuildEvent("clip", clip_id=clip.id, status=out.outcomes[-1].status))
-    return out
 
 
 # --------------------------------------------------------------------------- worker processes
@@ -207,7 +249,7 @@ def outcome_from_json(data: dict) -> GroupOutcome:
         o = dict(o)
         o["check"] = ClipCheck(**o["check"]) if o["check"] else None
         outcomes.append(ClipOutcome(**o))
-    return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"])
+    return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"], data.get("source", {}))
 
 
 def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:

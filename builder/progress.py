@@ -10,9 +10,10 @@ from typing import Callable
 @dataclass
 class BuildEvent:
     """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
-    "fetch" (a source is being fetched or rendered), "source" (its clips start: total = source frames to decode), "frames" (done = frames
-    decoded so far), "clip" (a clip finished: status rendered/failed/frames), "source_done",
-    "write" (shards and card)."""
+    "fetch" (a source is being fetched or rendered), "download" (done = bytes so far, total = bytes
+    or None), "unavailable" (the source could not be used: status, message), "source" (its clips
+    start: total = source frames to decode), "frames" (done = frames decoded so far), "clip" (a
+    clip finished: status rendered/failed/frames), "source_done", "write" (shards and card)."""
 
     kind: str
     source_id: str | None = None
@@ -32,6 +33,7 @@ class TqdmProgress:
         self._tqdm = tqdm
         self._clips = None
         self._sources: dict[str, object] = {}
+        self._downloads: dict[str, object] = {}
         self._lock = threading.Lock()
 
     def __call__(self, ev: BuildEvent) -> None:
@@ -40,7 +42,20 @@ class TqdmProgress:
                 self._clips = self._tqdm(total=ev.total, desc="clips", unit="clip", position=0)
             elif ev.kind == "fetch" and self._clips is not None:
                 self._clips.set_postfix_str(f"fetching source {ev.source_id}")
+            elif ev.kind == "download":
+                bar = self._downloads.get(ev.source_id)
+                if bar is None:
+                    bar = self._downloads[ev.source_id] = self._tqdm(
+                        total=ev.total, desc=f"download {ev.source_id}", unit="B", unit_scale=True,
+                        unit_divisor=1024, leave=False)
+                if ev.total and bar.total != ev.total:
+                    bar.total = ev.total
+                bar.update(ev.done - bar.n)
+            elif ev.kind == "unavailable":
+                self._close_download(ev.source_id)
+                self._tqdm.write(f"source {ev.source_id}: {ev.status}: {ev.message}")
             elif ev.kind == "source":
+                self._close_download(ev.source_id)
                 self._sources[ev.source_id] = self._tqdm(total=ev.total, desc=f"source {ev.source_id}",
                                                          unit="frame", leave=False)
             elif ev.kind == "frames" and ev.source_id in self._sources:
@@ -53,6 +68,12 @@ class TqdmProgress:
                 self._sources.pop(ev.source_id).close()
             elif ev.kind == "write" and self._clips is not None:
                 self._clips.close()
+
+
+    def _close_download(self, source_id) -> None:
+        bar = self._downloads.pop(source_id, None)
+        if bar is not None:
+            bar.close()
 
 
 def reporter(progress) -> Callable[[BuildEvent], None]:

@@ -1,33 +1,135 @@
-"""Fetch the 360° source videos a release names, into a local cache, and check them.
+"""Get the 360° source video a release names into a local file, and prove it is the right one.
 
-Schemes handled here: ``synthetic://`` (rendered with
-:func:`orbit_dataset.synthetic.render_video`, cached by URL), ``file://`` and
-plain local paths. Network sources (``https://``, YouTube, ``hf://``) come with
-their own issue; until then they raise :class:`UnsupportedSourceError`, and a
-file downloaded by hand can be used through ``local_dir`` (``<source id>.<ext>``).
+One provider per kind of URL (:func:`provider_for`):
 
-Every file handed out is checked against the release: its SHA-256 when the
-release gives one, and the frame fingerprints at ``fingerprint_times`` (decoded
-by timestamp; a few seeks). A successful check is remembered in the cache
-(``verified/``, keyed by path, size and mtime), so it runs once per file.
-Writes into the cache are atomic (temporary name + rename) and serialised by a
-per-entry lock, so concurrent builds sharing a cache render a source once.
+====================  ===========  =============================================
+URL                   provider     module
+====================  ===========  =============================================
+``synthetic://...``   synthetic    :func:`orbit_dataset.synthetic.render_video` (cached by URL)
+``file://`` / a path  local        the file itself (never copied, never deleted)
+``--source-dir DIR``  source-dir   ``DIR/<source id>.<ext>``, the URL's file name, or a
+                                   yt-dlp style ``... [<youtube id>].<ext>``: used first
+``https://.../x.mp4`` http         :mod:`orbit_builder.fetch_http` (resume, retries, checksum)
+YouTube, other pages  yt-dlp       :mod:`orbit_builder.fetch_ytdlp` (``orbit-dataset[download]``)
+``hf://...``          hub          :mod:`orbit_builder.fetch_hub` (``huggingface_hub``)
+====================  ===========  =============================================
+
+An ``https://`` URL whose path ends in a video suffix (``.mp4``, ``.mkv``, ...) is a direct
+download; any other page (Vimeo, a host's player page) goes to yt-dlp, which knows those
+hosts. Plain ``http://`` is accepted only for loopback hosts (local mirrors, tests).
+
+Every file handed out is checked against the release by
+:func:`orbit_builder.source_check.check_source` (SHA-256 when given, decodability, projection
+— an equi-angular cubemap is converted —, frame rate, duration, frame fingerprints and a
+constant time offset of a few frames). A passed check is remembered in the cache
+(``verified/``, keyed by path, size, mtime and the release's expectations), so it runs once
+per file. Downloads land in ``cache_dir/downloads/`` under an exclusive per-entry lock, so
+concurrent builds sharing a cache fetch a source once; a build renders from a source while
+holding a shared lock on it, and :func:`discard_source` deletes a downloaded source (after
+its clips are built, unless ``keep_sources``) only when no other build holds it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import errno
 import fcntl
 import hashlib
 import json
 import os
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
-from urllib.parse import unquote, urlparse
+from typing import Callable
+from urllib.parse import unquote, urlsplit
 
-from orbit_dataset.errors import OrbitFileNotFoundError, SourceMismatchError, UnsupportedSourceError
+from orbit_dataset.errors import OrbitFileNotFoundError, SchemeNotAllowedError, UnsupportedSourceError
 
-VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi")
-NETWORK_SCHEMES = ("http", "https", "hf", "youtube", "yt", "s3", "gs")
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi", ".m4v")
+#: Providers whose files live in the cache and may be deleted after use.
+DOWNLOADING = ("http", "yt-dlp", "hub")
+#: Every URL kind (``orbit_dataset.release_schema.URL_KINDS``); ``allowed_kinds`` picks from these.
+ALL_KINDS = ("https", "youtube", "hf", "file", "synthetic")
+#: Kinds a release fetched from the Hub may use: a remote release may not name files on this machine.
+REMOTE_RELEASE_KINDS = ("https", "youtube", "hf", "synthetic")
+
+
+@dataclass(frozen=True)
+class FetchOptions:
+    """How sources are fetched (JSON-able: it travels to worker processes).
+
+    Attributes:
+        allowed_kinds: URL kinds a source may use (None: all of :data:`ALL_KINDS`); a source of
+            another kind fails with :class:`SchemeNotAllowedError`.
+        keep_sources: keep downloaded sources after their clips are built (default: delete them,
+            so a full build needs the disk of ``workers`` sources at a time, not of all 77).
+        cookies: a Netscape cookies.txt for yt-dlp (members-only or age-gated videos).
+        http: keyword arguments of :class:`orbit_builder.fetch_http.HttpOptions`.
+        ytdlp: keyword arguments of :class:`orbit_builder.fetch_ytdlp.YtdlpOptions`.
+        hub_endpoint: Hugging Face endpoint (default: ``HF_ENDPOINT`` or huggingface.co).
+        max_offset_frames: largest constant time offset (in frames) corrected between a
+            download and the release.
+    """
+
+    allowed_kinds: tuple[str, ...] | None = None
+    keep_sources: bool = False
+    cookies: str | None = None
+    http: dict = field(default_factory=dict)
+    ytdlp: dict = field(default_factory=dict)
+    hub_endpoint: str | None = None
+    max_offset_frames: int = 5
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["allowed_kinds"] = None if self.allowed_kinds is None else list(self.allowed_kinds)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "FetchOptions":
+        d = dict(d or {})
+        if d.get("allowed_kinds") is not None:
+            d["allowed_kinds"] = tuple(d["allowed_kinds"])
+        return cls(**d)
+
+
+@dataclass
+class FetchedSource:
+    """A local, verified copy of a source.
+
+    Attributes:
+        source_id: the release's source id.
+        path: the 2:1 equirectangular video to render from.
+        provider: ``synthetic``, ``local``, ``source-dir``, ``http``, ``yt-dlp`` or ``hub``.
+        check: what :func:`~orbit_builder.source_check.check_source` found (None: not verified).
+        files: cache files that belong to this source (the download, a converted copy);
+            :func:`discard_source` deletes them.
+    """
+
+    source_id: str
+    path: Path
+    provider: str
+    check: object | None = None
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def time_offset_s(self) -> float:
+        """Download time minus release time (add it to the clips' source times)."""
+        return float(self.check.time_offset_s) if self.check is not None else 0.0
+
+    @property
+    def downloaded(self) -> bool:
+        return self.provider in DOWNLOADING
+
+    def record(self) -> dict:
+        """The availability-manifest fields of a fetched source (status "ok")."""
+        rec = {"status": "ok", "error": None, "provider": self.provider}
+        if self.check is not None:
+            c = self.check
+            rec.update({"projection": c.projection, "width": int(c.width), "height": int(c.height),
+                        "fps": float(c.fps), "duration_s": float(c.duration_s),
+                        "time_offset_s": float(c.time_offset_s), "max_distance": int(c.max_distance),
+                        "warnings": list(c.warnings)})
+        return rec
 
 
 def _scheme(url: str) -> str:
@@ -35,10 +137,10 @@ def _scheme(url: str) -> str:
 
 
 @contextmanager
-def _locked(path: Path):
+def _locked(path: Path, shared: bool = False):
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
+        fcntl.flock(fh, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
         try:
             yield
         finally:
@@ -60,66 +162,218 @@ def synthetic_cache_path(source, cache_dir: Path) -> Path:
     return Path(cache_dir) / "synthetic" / f"{source.id}-{key}.mp4"
 
 
-def local_path(url: str) -> Path:
-    """The path of a ``file://`` URL or plain path (``~`` expanded)."""
+def download_path(source, cache_dir: Path) -> Path:
+    """Where a downloaded source lives in ``cache_dir`` (keyed by id and URL; the container
+    format is read from the bytes, whatever the suffix)."""
+    key = hashlib.sha256(source.url.encode()).hexdigest()[:16]
+    return Path(cache_dir) / "downloads" / f"{source.id}-{key}.mp4"
+
+
+def local_path(url: str, base_dir: Path | None = None) -> Path:
+    """The path of a ``file://`` URL or plain path (``~`` expanded; relative paths are taken
+    relative to ``base_dir``, the release folder, when given)."""
     if _scheme(url) == "file":
-        parsed = urlparse(url)
-        return Path(unquote((parsed.netloc or "") + parsed.path)).expanduser()
-    return Path(url).expanduser()
+        parts = urlsplit(url)
+        path = Path(unquote((parts.netloc or "") + parts.path)).expanduser()
+    else:
+        path = Path(url).expanduser()
+    return path if path.is_absolute() or base_dir is None else Path(base_dir) / path
 
 
-def _from_local_dir(source, local_dir) -> Path | None:
+def url_kind_of(source) -> str:
+    """The URL kind of a source (plain paths count as ``file``).
+
+    Raises:
+        UnsupportedSourceError: the URL is of no kind this package fetches.
+    """
+    if "://" not in source.url:
+        return "file"
+    from orbit_dataset.release_schema import url_kind
+
+    try:
+        return url_kind(source.url)
+    except ValueError as exc:
+        raise UnsupportedSourceError(f"source {source.id!r}: URL {source.url!r} {exc}", source_id=source.id) from None
+
+
+def provider_for(source) -> str:
+    """Which provider fetches ``source`` (see the module docstring)."""
+    kind = url_kind_of(source)
+    if kind == "https":
+        suffix = Path(unquote(urlsplit(source.url).path)).suffix.lower()
+        return "http" if suffix in VIDEO_SUFFIXES else "yt-dlp"
+    return {"youtube": "yt-dlp", "hf": "hub", "file": "local", "synthetic": "synthetic"}[kind]
+
+
+def _youtube_id(url: str) -> str | None:
+    from orbit_dataset.release_schema import url_kind
+
+    try:
+        if url_kind(url) != "youtube":
+            return None
+    except ValueError:
+        return None
+    parts = urlsplit(url)
+    if parts.scheme == "youtube":
+        return url.split("://", 1)[1]
+    if parts.hostname == "youtu.be":
+        return parts.path.lstrip("/")
+    from urllib.parse import parse_qs
+
+    return parse_qs(parts.query)["v"][0]
+
+
+def source_dir_candidates(source) -> list[str]:
+    """File names :func:`find_in_source_dir` accepts for ``source``, most specific first:
+    ``<source id><suffix>``, then the URL's own file name (``https``, ``hf``, ``file``)."""
+    names = [f"{source.id}{s}" for s in VIDEO_SUFFIXES]
+    if "://" in source.url and _scheme(source.url) not in ("synthetic", "youtube"):
+        base = Path(unquote(urlsplit(source.url).path)).name
+        if base and not base.startswith(".") and Path(base).suffix.lower() in VIDEO_SUFFIXES:
+            names.append(base)
+    return names
+
+
+def find_in_source_dir(source, local_dir) -> Path | None:
+    """A file in ``local_dir`` that stands for ``source``: one of :func:`source_dir_candidates`,
+    or for a YouTube source a file named like yt-dlp's default ``<title> [<video id>].<ext>``
+    (or ``<video id>.<ext>``). Only files directly inside ``local_dir`` are considered."""
     if local_dir is None:
         return None
-    for suffix in VIDEO_SUFFIXES:
-        candidate = Path(local_dir) / f"{source.id}{suffix}"
-        if candidate.is_file():
-            return candidate
+    folder = Path(local_dir)
+    if not folder.is_dir():
+        raise OrbitFileNotFoundError(f"--source-dir {str(folder)!r} is not a folder")
+    for name in source_dir_candidates(source):
+        if (folder / name).is_file():
+            return folder / name
+    vid = _youtube_id(source.url)
+    if vid:
+        for p in sorted(folder.iterdir()):
+            if p.suffix.lower() in VIDEO_SUFFIXES and p.is_file() and (p.stem == vid or p.stem.endswith(f"[{vid}]")):
+                return p
     return None
 
 
-def fetch_source(source, cache_dir, *, local_dir=None, verify: bool = True) -> Path:
-    """Return a local video file of ``source`` (a release ``Source``), fetching it if needed.
-
-    Args:
-        source: the release's source entry (``url``, ``id``, ``sha256``, fingerprints).
-        cache_dir: folder for rendered/downloaded sources (created when missing).
-        local_dir: optional folder holding ``<source.id>.mp4`` (or .mkv, .mov, .webm),
-            used instead of the URL (e.g. a video downloaded by hand).
-        verify: check SHA-256 (when given) and frame fingerprints (once per file).
+def check_allowed(source, options: FetchOptions) -> str:
+    """The source's URL kind, after checking it against ``options.allowed_kinds``.
 
     Raises:
-        UnsupportedSourceError: a network URL (issue 7) with no file in ``local_dir``.
-        OrbitFileNotFoundError: a local path that does not exist.
-        SourceMismatchError: the file is not the video the release describes.
+        SchemeNotAllowedError: the kind is not allowed in this build.
     """
-    cache_dir = Path(cache_dir)
-    path = _from_local_dir(source, local_dir)
-    scheme = _scheme(source.url)
-    if path is None:
-        if scheme == "synthetic":
-            path = synthetic_cache_path(source, cache_dir)
-            with _locked(path.with_name(path.name + ".lock")):
-                if not path.is_file():
-                    from orbit_dataset.synthetic import render_video
+    kind = url_kind_of(source)
+    allowed = options.allowed_kinds
+    if allowed is not None and kind not in allowed:
+        raise SchemeNotAllowedError(
+            f"source {source.id!r}: URL {source.url!r} is of kind {kind!r}, which this build does not allow "
+            f"(allowed: {', '.join(allowed)}); a release fetched from the Hub may not name local files. Put the "
+            f"video in a folder as {source.id}.mp4 and pass it with --source-dir", source_id=source.id)
+    return kind
 
-                    render_video(source.url, path)  # VideoWriter writes a temporary name, then renames
-        elif scheme in ("", "file"):
-            path = local_path(source.url)
+
+def _download(source, provider: str, dest: Path, options: FetchOptions, progress) -> None:
+    if provider == "http":
+        from .fetch_http import HttpOptions, download_http
+
+        download_http(source.url, dest, sha256=source.sha256, options=HttpOptions(**options.http),
+                      progress=progress, source_id=source.id)
+    elif provider == "yt-dlp":
+        from .fetch_ytdlp import YtdlpOptions, download_ytdlp
+
+        yopts = dict(options.ytdlp)
+        if options.cookies:
+            yopts["cookies"] = options.cookies
+        download_ytdlp(source.url, dest, width=int(source.width), height=int(source.height), fps=float(source.fps),
+                       options=YtdlpOptions(**yopts), progress=progress, source_id=source.id)
+    elif provider == "hub":
+        from .fetch_hub import download_hub_file
+
+        download_hub_file(source.url, dest, endpoint=options.hub_endpoint, progress=progress, source_id=source.id)
+    else:  # pragma: no cover - provider_for returns one of the above
+        raise UnsupportedSourceError(f"source {source.id!r}: no provider {provider!r}", source_id=source.id)
+
+
+def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
+                   needed_until_s: float | None = None, release_dir=None,
+                   progress: Callable[[int, int | None], None] | None = None) -> FetchedSource:
+    """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
+
+    Args:
+        source: the release's source entry.
+        cache_dir: folder for rendered, downloaded and converted sources (created when missing).
+        local_dir: ``--source-dir``: a folder of files the user already has, tried first
+            (:func:`find_in_source_dir`).
+        verify: check the file against the release (:func:`~orbit_builder.source_check.check_source`).
+        options: :class:`FetchOptions` (allowed URL kinds, downloader settings).
+        needed_until_s: the last source time a clip needs (checked to decode).
+        release_dir: folder of the release, for ``file://`` paths relative to it.
+        progress: ``(bytes done, total or None)`` while downloading.
+
+    Raises:
+        SchemeNotAllowedError / UnsupportedSourceError: a URL this build will not or cannot fetch.
+        OrbitFileNotFoundError: a local path that does not exist.
+        SourceError subclasses: the download failed (removed, private, rate-limited, ...) or the
+            file is not the video the release describes (each with its ``status``).
+    """
+    options = options or FetchOptions()
+    cache_dir = Path(cache_dir)
+    path = find_in_source_dir(source, local_dir)
+    if path is not None:
+        provider = "source-dir"
+    else:
+        check_allowed(source, options)
+        provider = provider_for(source)
+    files: list[Path] = []
+    if provider == "synthetic":
+        path = synthetic_cache_path(source, cache_dir)
+        with _locked(path.with_name(path.name + ".lock")):
             if not path.is_file():
-                raise OrbitFileNotFoundError(
-                    f"source {source.id!r}: local file {str(path)!r} (from {source.url!r}) does not exist; "
-                    "put the video there or pass a folder holding "
-                    f"{source.id}.mp4 as local_dir (`orbit build --source-dir`)")
-        else:
-            hint = (f"put the video at <dir>/{source.id}.mp4 and pass local_dir=<dir> "
-                    "(`orbit build --source-dir <dir>`)")
-            raise UnsupportedSourceError(
-                f"source {source.id!r} has URL {source.url!r}: fetching {scheme}:// sources is not implemented "
-                f"yet (network sources come in their own issue); {hint}")
+                from orbit_dataset.synthetic import render_video
+
+                render_video(source.url, path)  # VideoWriter writes a temporary name, then renames
+    elif provider == "local":
+        path = local_path(source.url, release_dir)
+        if not path.is_file():
+            raise OrbitFileNotFoundError(
+                f"source {source.id!r}: local file {str(path)!r} (from {source.url!r}) does not exist; "
+                f"put the video there or pass a folder holding {source.id}.mp4 as local_dir (`orbit build "
+                "--source-dir`)")
+    elif provider in DOWNLOADING:
+        path = download_path(source, cache_dir)
+        files.append(path)
+        with _locked(path.with_name(path.name + ".lock")):
+            if not path.is_file():
+                _guard_disk(lambda: _download(source, provider, path, options, progress), source, path)
+    fetched = FetchedSource(source.id, path, provider, files=files)
     if verify:
-        verify_source(source, path, cache_dir)
-    return path
+        fetched.check = _checked(source, path, cache_dir, needed_until_s, options)
+        converted = Path(fetched.check.path)
+        if converted != path:
+            fetched.path = converted
+            fetched.files.append(converted)
+    return fetched
+
+
+def fetch_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
+                 release_dir=None) -> Path:
+    """:func:`acquire_source`, returning only the path to render from."""
+    return acquire_source(source, cache_dir, local_dir=local_dir, verify=verify, options=options,
+                          release_dir=release_dir).path
+
+
+def _guard_disk(fn, source, path: Path) -> None:
+    """Run a download; turn a full disk into :class:`DiskFullError` naming the folder."""
+    from orbit_dataset.errors import DiskFullError
+
+    try:
+        fn()
+    except OSError as exc:
+        if getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG) and not isinstance(exc, DiskFullError):
+            raise DiskFullError(f"source {source.id!r}: the disk holding {path.parent} is full ({exc}); free space "
+                                "or put the cache on another disk (--cache-dir)", source_id=source.id) from exc
+        raise
+
+
+# --------------------------------------------------------------------------- verification, cached
 
 
 def _marker(path: Path, cache_dir: Path) -> Path:
@@ -127,54 +381,70 @@ def _marker(path: Path, cache_dir: Path) -> Path:
     return Path(cache_dir) / "verified" / f"{key}.json"
 
 
-def _stat_key(path: Path) -> dict:
+def _expectations(source, path: Path, needed_until_s, options: FetchOptions) -> dict:
     st = path.stat()
-    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
+    return {"url": source.url, "sha256": source.sha256, "times": list(source.fingerprint_times),
+            "fingerprints": list(source.fingerprints), "width": source.width, "height": source.height,
+            "fps": source.fps, "duration_s": source.duration_s, "needed_until_s": needed_until_s,
+            "max_offset_frames": options.max_offset_frames, "size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+
+def _checked(source, path: Path, cache_dir: Path, needed_until_s, options: FetchOptions):
+    from .source_check import SourceCheck, check_source
+
+    path = Path(path)
+    expected = _expectations(source, path, needed_until_s, options)
+    marker = _marker(path, cache_dir)
+    try:
+        saved = json.loads(marker.read_text())
+        if saved["expected"] == expected:
+            check = SourceCheck.from_dict(saved["check"])
+            if Path(check.path).is_file():
+                return check
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    work = Path(cache_dir) / "converted"
+    check = check_source(source, path, work_dir=work, needed_until_s=needed_until_s,
+                         max_offset_frames=options.max_offset_frames)
+    from orbit_dataset.files import atomic_write_text
+
+    atomic_write_text(marker, json.dumps({"expected": expected, "check": check.to_dict()}))
+    return check
 
 
 def verify_source(source, path: Path, cache_dir) -> None:
-    """Check ``path`` against ``source.sha256`` and ``source.fingerprints``.
+    """Check ``path`` against ``source`` (cached); see :func:`acquire_source`."""
+    _checked(source, Path(path), Path(cache_dir), None, FetchOptions())
 
-    A passed check is remembered in ``cache_dir/verified/`` (keyed by the file's path,
-    size and mtime, and the release's expectations), so it runs once per file.
 
-    Raises:
-        SourceMismatchError: naming the first fingerprint time that does not match, or the hash.
-    """
-    from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, fingerprint_distance, frame_fingerprint
-    from orbit_dataset.video import VideoReader
+# --------------------------------------------------------------------------- leases and clean-up
 
-    path = Path(path)
-    expected = {"url": source.url, "sha256": source.sha256, "times": list(source.fingerprint_times),
-                "fingerprints": list(source.fingerprints), **_stat_key(path)}
-    marker = _marker(path, cache_dir)
-    try:
-        if json.loads(marker.read_text()) == expected:
-            return
-    except (OSError, ValueError):
-        pass
-    if source.sha256:
-        actual = sha256_file(path)
-        if actual != source.sha256.lower():
-            raise SourceMismatchError(
-                f"source {source.id!r}: {path} has SHA-256 {actual}, the release expects {source.sha256}; "
-                "it is another file (delete it to fetch it again)")
-    if len(source.fingerprint_times) != len(source.fingerprints):
-        raise SourceMismatchError(f"source {source.id!r}: {len(source.fingerprint_times)} fingerprint times but "
-                                  f"{len(source.fingerprints)} fingerprints in the release")
-    if source.fingerprints:
-        with VideoReader(path) as reader:
-            tol = 0.5 / float(source.fps) if source.fps else None
-            for t, want in zip(source.fingerprint_times, source.fingerprints):
-                frame = next(reader.frames_at([float(t)], tolerance=tol, format="rgb24"))
-                got = frame_fingerprint(frame.data)
-                dist = fingerprint_distance(got, want)
-                if dist > FINGERPRINT_MATCH_BITS:
-                    raise SourceMismatchError(
-                        f"source {source.id!r}: frame at t = {float(t):.3f} s of {path} has fingerprint {got}, "
-                        f"{dist} bits from the release's {want} (at most {FINGERPRINT_MATCH_BITS} allowed): "
-                        "another video, edit or time offset")
-    marker.parent.mkdir(parents=True, exist_ok=True)
-    tmp = marker.with_name(marker.name + f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(expected))
-    os.replace(tmp, marker)
+
+@contextmanager
+def source_lease(fetched: FetchedSource):
+    """Hold a shared lock on a downloaded source while rendering from it (no-op for others), so
+    that another build's :func:`discard_source` leaves it alone."""
+    if not fetched.files:
+        yield
+        return
+    with _locked(fetched.files[0].with_name(fetched.files[0].name + ".lock"), shared=True):
+        yield
+
+
+def discard_source(fetched: FetchedSource) -> bool:
+    """Delete a downloaded source's cache files unless another build holds them; returns whether
+    they were deleted. Local files and ``source-dir`` files are never touched."""
+    if not fetched.downloaded or not fetched.files:
+        return False
+    lock = fetched.files[0].with_name(fetched.files[0].name + ".lock")
+    with open(lock, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False  # another build renders from it
+        try:
+            for f in fetched.files:
+                Path(f).unlink(missing_ok=True)
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+    return True

@@ -57,6 +57,8 @@ SHA256_RE = re.compile(r"^[0-9a-f]{64}$")
 
 #: URL kinds a source may use (``url_kind`` maps a URL to one of them).
 URL_KINDS = ("https", "youtube", "hf", "file", "synthetic")
+#: Hosts plain ``http://`` URLs may name (a local mirror, the tests' servers); they count as kind "https".
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 _YOUTUBE_HOSTS = {"www.youtube.com", "youtube.com", "m.youtube.com", "youtu.be"}
 _YOUTUBE_ID_RE = re.compile(r"^[A-Za-z0-9_-]{11}$")
 
@@ -93,7 +95,8 @@ def url_kind(url: str) -> str:
       ``https://youtu.be/<id>``: a YouTube video (downloaded with yt-dlp);
     * ``hf://<repo id>/<path>`` (optionally ``hf://datasets/...``): a file on the Hugging Face Hub;
     * ``file://<path>``: a local file (absolute, or relative to the release folder);
-    * ``https://<host>/<path>``: any other download.
+    * ``https://<host>/<path>``: any other download (a video file, or a page yt-dlp knows);
+      plain ``http://`` only from :data:`LOOPBACK_HOSTS` (a local mirror), also kind "https".
 
     Raises:
         ValueError: the scheme is none of these, or the URL is malformed (the
@@ -138,7 +141,12 @@ def url_kind(url: str) -> str:
             raise ValueError("https URL names no file")
         return "https"
     if scheme == "http":
-        raise ValueError("plain http is not accepted; use the https:// URL")
+        parts = urlsplit(url)
+        if (parts.hostname or "").lower() not in LOOPBACK_HOSTS:
+            raise ValueError("plain http is accepted only from loopback hosts (a local mirror); use the https:// URL")
+        if not parts.path or parts.path == "/":
+            raise ValueError("http URL names no file")
+        return "https"
     raise ValueError(f"scheme {scheme!r} is not supported; use one of {', '.join(k + '://' for k in URL_KINDS)}")
 
 

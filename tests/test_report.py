@@ -353,15 +353,18 @@ def test_real_build_with_an_unavailable_source_reports_the_reduced_subset(tmp_pa
     from tiny_release import make_release, synthetic_clip, synthetic_source, with_fingerprints
 
     src = synthetic_source("street", "synthetic://street?seed=9&w=256&h=128&fps=30&frames=14&tags=none", n_prints=2)
-    remote = dataclasses.replace(src, id="remote", url="https://example.com/orbit/remote.mp4")
+    remote = dataclasses.replace(src, id="remote", url="http://127.0.0.1:9/orbit/remote.mp4")  # nothing listens
     local_clips = [synthetic_clip("s0", src, range(0, 8), 1),
                    synthetic_clip("s1", src, range(6, 14), 2, tags=("crowd",))]
     remote_clip = dataclasses.replace(synthetic_clip("r0", src, range(0, 8), 3, tags=("crowd",)), source_id="remote")
     measured = with_fingerprints(make_release("partial", [src, remote], local_clips), tmp_path / "auth",
                                  tmp_path / "cache")
     rel = make_release("partial", [src, remote], [*measured.clips, remote_clip])
-    report = build(rel, tmp_path / "orbit", cache_dir=tmp_path / "cache")
+    from orbit_builder.sources import FetchOptions
+
+    report = build(rel, tmp_path / "orbit", cache_dir=tmp_path / "cache", fetch=FetchOptions(http={"retries": 0}))
     assert [r.clip_id for r in report.failed] == ["r0"] and len(report.rendered) == 2
+    assert report.unavailable["remote"]["status"] == "unreachable"
     preds = tmp_path / "preds" / "exact"
     preds.mkdir(parents=True)
     from orbit_dataset.trajectory_io import write_tum

@@ -7,8 +7,10 @@ import shutil
 
 import pytest
 
-from orbit_builder.sources import fetch_source, local_path, synthetic_cache_path
-from orbit_dataset.errors import OrbitFileNotFoundError, SourceMismatchError, UnsupportedSourceError
+from orbit_builder.sources import (FetchOptions, fetch_source, find_in_source_dir, local_path, provider_for,
+                                   synthetic_cache_path)
+from orbit_dataset.errors import (OrbitFileNotFoundError, SchemeNotAllowedError, SourceMismatchError,
+                                  UnsupportedSourceError)
 from tiny_release import tiny
 
 
@@ -42,12 +44,49 @@ def test_local_files_and_source_dir(source, tmp_path):
     assert fetch_source(web, tmp_path / "c", local_dir=tmp_path / "dl") == tmp_path / "dl" / "street-a.mp4"
 
 
-def test_unsupported_and_missing(source, tmp_path):
+def test_unsupported_not_allowed_and_missing(source, tmp_path):
     src, _ = source
-    with pytest.raises(UnsupportedSourceError, match="--source-dir"):
-        fetch_source(dataclasses.replace(src, url="https://example.org/v.mp4"), tmp_path)
+    with pytest.raises(UnsupportedSourceError, match="ftp"):
+        fetch_source(dataclasses.replace(src, url="ftp://example.org/v.mp4"), tmp_path)
+    with pytest.raises(UnsupportedSourceError, match="loopback"):  # plain http to another host
+        fetch_source(dataclasses.replace(src, url="http://example.org/v.mp4"), tmp_path)
+    only_web = FetchOptions(allowed_kinds=("https", "youtube", "hf"))
+    with pytest.raises(SchemeNotAllowedError, match="synthetic") as info:
+        fetch_source(src, tmp_path, options=only_web)
+    assert info.value.status == "not-allowed" and info.value.source_id == src.id
     with pytest.raises(OrbitFileNotFoundError, match="does not exist"):
         fetch_source(dataclasses.replace(src, url=f"file://{tmp_path}/none.mp4"), tmp_path)
+
+
+def test_providers_by_url():
+    rel, _ = tiny()
+    src = rel.sources["street-a"]
+    cases = {"https://example.org/a/v.mp4": "http", "https://example.org/v.MKV": "http",
+             "https://vimeo.com/123456": "yt-dlp", "https://www.youtube.com/watch?v=abcdefghijk": "yt-dlp",
+             "youtube://abcdefghijk": "yt-dlp", "hf://datasets/org/repo/v.mp4": "hub", "file:///a.mp4": "local",
+             "/data/a.mp4": "local", "http://127.0.0.1:8000/v.mp4": "http"}
+    for url, provider in cases.items():
+        assert provider_for(dataclasses.replace(src, url=url)) == provider, url
+
+
+def test_source_dir_by_id_url_name_or_youtube_id(source, tmp_path):
+    src, cache = source
+    video = fetch_source(src, cache)
+    d = tmp_path / "mine"
+    d.mkdir()
+    web = dataclasses.replace(src, url="https://example.org/videos/Beach%20Walk.mp4")
+    shutil.copy(video, d / "Beach Walk.mp4")  # the URL's own file name
+    assert find_in_source_dir(web, d) == d / "Beach Walk.mp4"
+    yt = dataclasses.replace(src, url="https://youtu.be/abcdefghijk")
+    assert find_in_source_dir(yt, d) is None
+    shutil.copy(video, d / "A walk on the beach [abcdefghijk].webm")  # yt-dlp's default name
+    assert find_in_source_dir(yt, d) == d / "A walk on the beach [abcdefghijk].webm"
+    shutil.copy(video, d / f"{src.id}.mkv")  # the source id wins
+    assert find_in_source_dir(yt, d) == d / f"{src.id}.mkv"
+    dotted = dataclasses.replace(src, id="other", url="https://example.org/x/..mp4")
+    assert find_in_source_dir(dotted, d) is None  # no hidden or dot names from a URL
+    with pytest.raises(OrbitFileNotFoundError, match="not a folder"):
+        find_in_source_dir(src, tmp_path / "nope")
 
 
 def test_mismatching_file_is_refused(source, tmp_path):

@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import OrbitError
 
 #: Subcommand modules, in the order ``orbit --help`` lists them.
-SUBCOMMANDS = ["build", "verify", "export", "eval", "release", "view", "rotations", "metrics"]
+SUBCOMMANDS = ["build", "status", "verify", "export", "eval", "release", "view", "rotations", "metrics"]
 
 EPILOG = """\
 Conventions: poses are world_from_camera (OpenCV axes: x right, y down, z forward),

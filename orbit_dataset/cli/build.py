@@ -14,9 +14,23 @@ dataset folder: videos/, parquet rows in data/, and a dataset card README.md who
 YAML `configs` names one config per release. Only the selected clips are rendered:
 --challenges / --clips / --split filter the metadata before any pixel is decoded.
 
+Sources come from their URLs: direct https downloads (resumed, retried), YouTube
+and other video pages through yt-dlp (pip install 'orbit-dataset[download]'),
+hf:// files on the Hugging Face Hub, the built-in synthetic:// world, or files you
+already have (--source-dir). Each is checked against the release before rendering
+(checksum, projection — an equi-angular cubemap is converted —, frame rate,
+duration, frame fingerprints, a time offset of a few frames is corrected). A source
+that cannot be fetched or checked is recorded with its reason (removed, private,
+geo-blocked, rate-limited, ...); the build goes on with the others and says what is
+missing: `orbit status DIR` shows it again later. Downloads are deleted once their
+clips are built (--keep-sources keeps them).
+
+RELEASE may be hf://ORG/REPO@REVISION[/folder] (release metadata on the Hub; pin the
+revision to a commit for a reproducible build; HF_HUB_OFFLINE=1 uses the cache only).
+
 Re-running skips clips that are complete and verified, and finishes what a killed
-build left (no partial clip is ever visible). A second build on the same folder
-fails at once with "locked" (or waits, with --wait).
+build left (no partial clip is ever visible; a killed download resumes). A second
+build on the same folder fails at once with "locked" (or waits, with --wait).
 
 Load the result with:  datasets.load_dataset("DIR", "RELEASE", split="test")
 """
@@ -26,13 +40,15 @@ examples:
   orbit build mini
   orbit build mini --challenges crowd,fluid --out /data/orbit
   orbit build ./my-release --clips clip-001 clip-007 --format frames --workers 2
+  orbit build hf://org/orbit-release@3f2c1e0 --source-dir ~/videos --cookies cookies.txt
 """
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("build", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("release", metavar="RELEASE", help="embedded release name (mini) or a release folder")
+    p.add_argument("release", metavar="RELEASE",
+                   help="embedded release name (mini), a release folder, or hf://ORG/REPO@REVISION[/folder]")
     p.add_argument("--out", default="orbit", metavar="DIR", help="dataset folder (default ./orbit)")
     p.add_argument("--challenges", default=None, metavar="TAGS",
                    help="comma-separated tags; keep clips with any of them (e.g. crowd,fluid)")
@@ -44,7 +60,17 @@ def register(subparsers) -> None:
                    help="video (default), or frames: also a PNG folder per clip (COLMAP, SLAM)")
     p.add_argument("--cache-dir", default=None, metavar="DIR", help="source cache (default OUT/.orbit/sources)")
     p.add_argument("--source-dir", default=None, metavar="DIR",
-                   help="folder of <source_id>.mp4 files to use instead of the sources' URLs")
+                   help="folder of videos you already have, used before any URL: <source_id>.mp4, the URL's "
+                        "file name, or yt-dlp's '<title> [<youtube id>].mp4'")
+    p.add_argument("--keep-sources", action="store_true",
+                   help="keep downloaded sources in the cache after their clips are built")
+    p.add_argument("--cookies", default=None, metavar="FILE",
+                   help="Netscape cookies.txt for yt-dlp (members-only or age-gated videos)")
+    p.add_argument("--allow", default=None, metavar="KINDS",
+                   help="comma-separated URL kinds sources may use: https,youtube,hf,file,synthetic "
+                        "(default all; a release from hf:// may not use file:// unless listed here)")
+    p.add_argument("--max-offset-frames", type=int, default=5, metavar="N",
+                   help="largest constant time offset (frames) corrected between a download and the release")
     p.add_argument("--wait", action="store_true", help="wait for another build of OUT instead of failing")
     p.add_argument("--prune", action="store_true", help="drop this release's built clips that are not selected")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -53,14 +79,29 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from orbit_builder.build import build
+    from orbit_builder.sources import ALL_KINDS, FetchOptions
+    from orbit_dataset.errors import InvalidInputError
 
     challenges = [t.strip() for t in args.challenges.split(",") if t.strip()] if args.challenges else None
+    allowed = None
+    if args.allow:
+        allowed = tuple(k.strip() for k in args.allow.split(",") if k.strip())
+        bad = [k for k in allowed if k not in ALL_KINDS]
+        if bad:
+            raise InvalidInputError(f"--allow: unknown URL kind(s) {', '.join(bad)}; use {','.join(ALL_KINDS)}")
+    fetch = FetchOptions(allowed_kinds=allowed, keep_sources=args.keep_sources, cookies=args.cookies,
+                         max_offset_frames=args.max_offset_frames)
     report = build(args.release, args.out, challenges=challenges, clip_ids=args.clips, split=args.split,
                    workers=args.workers, format=args.format, cache_dir=args.cache_dir, local_dir=args.source_dir,
-                   wait=args.wait, prune=args.prune, progress=None if args.quiet else True)
+                   wait=args.wait, prune=args.prune, progress=None if args.quiet else True, fetch=fetch)
+    if report.origin and report.origin.get("commit"):
+        o = report.origin
+        print(f"release {o['repo_id']} at commit {o['commit']}" +
+              ("" if o["pinned"] else f" (unpinned: rebuild exactly with {o['ref'].split('@')[0]}@{o['commit']})"))
     print(report.summary())
     if report.ok:
         print(f'load it: datasets.load_dataset("{args.out}", "{report.config}", split="test")')
         return 0
-    print(f"orbit build: {len(report.failed)} clip(s) failed; re-run to retry them", file=sys.stderr)
+    hint = f"; `orbit status {args.out}` lists them" if report.unavailable else ""
+    print(f"orbit build: {len(report.failed)} clip(s) failed; re-run to retry them{hint}", file=sys.stderr)
     return 1

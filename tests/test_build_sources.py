@@ -1,0 +1,249 @@
+"""orbit build with real (network) sources, end to end against servers on 127.0.0.1.
+
+Sources are tiny synthetic 360° videos rendered by the test and served over HTTP with
+injected faults (tests/loopback.py); the release is made the way an author makes one
+(fingerprints measured on renders), then its URLs are pointed at the server.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from loopback import LoopbackServer
+from orbit_builder.build import build
+from orbit_builder.sources import FetchOptions, download_path, fetch_source
+from orbit_builder.verify import verify_folder
+from orbit_dataset.cli import main
+from orbit_dataset.errors import UnsafeIdError
+from orbit_dataset.evaluation import clip_set_signature
+from orbit_dataset.release import write_release
+from orbit_dataset.trajectory_io import Trajectory, write_tum
+from tiny_release import make_release, synthetic_clip, synthetic_source, with_fingerprints
+
+REPO = Path(__file__).resolve().parents[1]
+#: Quick retries for the tests (the defaults back off for seconds).
+FAST = FetchOptions(http={"retries": 2, "backoff": 0.01, "max_backoff": 0.02, "read_timeout": 5.0})
+NAMES = ("north", "east", "south", "west")
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    """Four synthetic sources (one clip each), their video bytes, and the measured release."""
+    work = tmp_path_factory.mktemp("world")
+    sources, clips = [], []
+    for k, name in enumerate(NAMES):
+        src = synthetic_source(name, f"synthetic://street?seed={20 + k}&w=256&h=128&fps=30&frames=12&tags=none",
+                               n_prints=2)
+        sources.append(src)
+        clips.append(synthetic_clip(f"{name}-0", src, range(2, 10), 40 + k, tags=("crowd",) if k % 2 else ()))
+    rel = with_fingerprints(make_release("net", sources, clips), work / "auth", work / "cache")
+    data = {s.id: fetch_source(s, work / "cache", verify=False).read_bytes() for s in sources}
+    return rel, data
+
+
+def served(rel, srv: LoopbackServer, urls: dict[str, str]):
+    """``rel`` with each source's URL replaced by ``urls[id]`` (a path on ``srv``)."""
+    sources = [dataclasses.replace(s, url=srv.url(urls[s.id])) for s in rel.sources.values()]
+    return dataclasses.replace(rel, sources={s.id: s for s in sources})
+
+
+def _exact_predictions(rel, folder: Path) -> Path:
+    folder.mkdir(parents=True)
+    for clip in rel.clips:
+        write_tum(folder / f"{clip.id}.txt", Trajectory(clip.timestamps, clip.world_from_camera()))
+    return folder
+
+
+def test_two_of_four_sources_unavailable(world, tmp_path, capsys):
+    """The build renders the two sources it can get (one after a dropped connection, one after a
+    500), records the other two with their reasons, and status/eval report the reduced subset."""
+    rel, data = world
+    with LoopbackServer() as srv:
+        srv.add("/north.mp4", data["north"], drop_after=[len(data["north"]) // 3])
+        srv.add("/east.mp4", data["east"], statuses=[500])
+        srv.add("/west.mp4", data["west"], statuses=[403] * 10)
+        # /south.mp4 is not served: 404
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        out = tmp_path / "orbit"
+        report = build(net, out, cache_dir=tmp_path / "cache", fetch=FAST, workers=1)
+        ranges = [h.get("Range") for h in srv.gets("/north.mp4")]
+    assert sorted(r.clip_id for r in report.rendered) == ["east-0", "north-0"]
+    assert {k: v["status"] for k, v in report.unavailable.items()} == {"south": "removed", "west": "private"}
+    assert "404" in report.unavailable["south"]["error"] and "403" in report.unavailable["west"]["error"]
+    assert ranges[0] is None and ranges[1].startswith("bytes=") and int(ranges[1][6:-1]) > 0  # resumed
+    assert "south: removed" in report.summary() and "west: private" in report.summary()
+    assert all(v.ok for v in verify_folder(out))
+    # downloads are deleted once their clips are built (no --keep-sources)
+    assert not download_path(net.sources["north"], tmp_path / "cache").exists()
+    card = (out / "README.md").read_text()
+    assert "`south`: removed" in card and clip_set_signature(["east-0", "north-0"]) in card
+
+    assert main(["status", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "2 of 4 clips of test built" in text
+    assert clip_set_signature(["east-0", "north-0"]) in text and clip_set_signature(c.id for c in rel.clips) in text
+    assert "south-0: source south removed" in text and "west-0: source west private" in text
+    assert main(["status", str(out), "--json"]) == 1
+    st = json.loads(capsys.readouterr().out)[0]
+    assert {s["source_id"]: s["status"] for s in st["sources"]} == {"north": "ok", "east": "ok", "south": "removed",
+                                                                     "west": "private"}
+
+    preds = _exact_predictions(rel, tmp_path / "preds" / "exact")
+    assert main(["eval", str(preds), "--release", str(write_release(net, tmp_path / "rel")), "--data", str(out),
+                 "--out", str(tmp_path / "report")]) == 0
+    rep = json.loads((tmp_path / "report" / "report.json").read_text())["clips"]
+    assert rep["signature"] == clip_set_signature(["east-0", "north-0"]) != rep["selected_signature"]
+    assert rep["no_local_render_ids"] == {"south-0": "not_built", "west-0": "not_built"}
+
+
+def test_source_dir_overrides_urls_and_unsafe_ids_are_refused(world, tmp_path):
+    rel, data = world
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "north.mp4").write_bytes(data["north"])
+    with LoopbackServer() as srv:  # nothing served: only the source-dir copy can be used
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        report = build(net, tmp_path / "orbit", clip_ids=["north-0"], cache_dir=tmp_path / "cache", fetch=FAST,
+                       local_dir=mine)
+        assert report.ok and report.sources["north"]["provider"] == "source-dir" and srv.requests == []
+    evil = dataclasses.replace(rel.clips[0], id="../../evil")
+    with pytest.raises(UnsafeIdError, match="evil"):
+        build(dataclasses.replace(rel, clips=(evil,)), tmp_path / "other", cache_dir=tmp_path / "cache")
+    assert not (tmp_path / "other").exists() and not (tmp_path / "evil.mp4").exists()
+
+
+def test_concurrent_builds_share_one_download(world, tmp_path):
+    rel, data = world
+    with LoopbackServer() as srv:
+        srv.add("/east.mp4", data["east"], rate=200_000)
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        keep = dataclasses.replace(FAST, keep_sources=True)
+        reports = {}
+
+        def run(k):
+            reports[k] = build(net, tmp_path / f"orbit{k}", clip_ids=["east-0"], cache_dir=tmp_path / "cache",
+                               fetch=keep)
+
+        threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(120)
+        assert len(srv.gets("/east.mp4")) == 1  # the second build waited for the first's download
+    assert all(r.ok and len(r.rendered) == 1 for r in reports.values()), [r.summary() for r in reports.values()]
+    assert download_path(net.sources["east"], tmp_path / "cache").is_file()  # --keep-sources
+
+
+def test_disk_full_is_recorded_and_nothing_built_is_damaged(world, tmp_path, monkeypatch):
+    rel, data = world
+    import shutil as shutil_mod
+
+    with LoopbackServer() as srv:
+        for n in NAMES:
+            srv.add(f"/{n}.mp4", data[n])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        out = tmp_path / "orbit"
+        first = build(net, out, clip_ids=["north-0"], cache_dir=tmp_path / "cache", fetch=FAST)
+        assert first.ok
+        before = (out / "videos" / "net" / "north-0.mp4").read_bytes()
+        real = shutil_mod.disk_usage
+        monkeypatch.setattr(shutil_mod, "disk_usage",
+                            lambda p: real(p)._replace(free=1000))  # every disk is nearly full
+        report = build(net, out, clip_ids=["north-0", "east-0"], cache_dir=tmp_path / "cache", fetch=FAST)
+    assert report.unavailable["east"]["status"] == "disk-full" and "--cache-dir" in report.unavailable["east"]["error"]
+    assert [r.clip_id for r in report.skipped] == ["north-0"]
+    assert (out / "videos" / "net" / "north-0.mp4").read_bytes() == before
+    assert all(v.ok for v in verify_folder(out))
+
+
+KILL_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from orbit_builder.build import build
+    from orbit_builder.sources import FetchOptions
+    release, out, cache, marker, phase = sys.argv[1:6]
+    def slow(ev):
+        if phase == "render" and ev.kind == "frames":
+            Path(marker).touch()
+            time.sleep(0.5)
+    build(release, out, cache_dir=cache, progress=slow, workers=1,
+          fetch=FetchOptions(http={"retries": 0}))
+""")
+
+
+@pytest.mark.parametrize("phase", ["download", "render"])
+def test_kill_9_then_resume(world, tmp_path, phase):
+    """kill -9 mid-download (the next build resumes the part with a Range request) or mid-render
+    (no partial clip visible); the resumed build verifies."""
+    rel, data = world
+    script = tmp_path / "kill_me.py"
+    script.write_text(KILL_SCRIPT)
+    out, cache, marker = tmp_path / "orbit", tmp_path / "cache", tmp_path / "marker"
+    with LoopbackServer() as srv:
+        body = data["south"]
+        srv.add("/south.mp4", body, rate=len(body) / 4 if phase == "download" else None)
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        net = dataclasses.replace(net, clips=tuple(c for c in net.clips if c.source_id == "south"))
+        folder = write_release(net, tmp_path / "release")
+        part = download_path(net.sources["south"], cache).with_name(
+            download_path(net.sources["south"], cache).name + ".part")
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        proc = subprocess.Popen([sys.executable, str(script), str(folder), str(out), str(cache), str(marker), phase],
+                                env=env)
+        try:
+            deadline = time.monotonic() + 60
+            ready = (lambda: part.is_file() and part.stat().st_size > 0) if phase == "download" else marker.exists
+            while not ready() and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert ready(), f"the build never reached the {phase}"
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert not (out / "videos" / "net" / "south-0.mp4").exists()
+        srv.routes["/south.mp4"].rate = None
+        report = build(folder, out, cache_dir=cache, fetch=FAST)
+        ranges = [h.get("Range") for h in srv.gets("/south.mp4")]
+    assert report.ok and [r.clip_id for r in report.rendered] == ["south-0"]
+    if phase == "download":
+        assert len(ranges) == 2 and ranges[1] and int(ranges[1][6:-1]) > 0  # resumed, not restarted
+    else:
+        assert len(ranges) == 1  # the download had finished: not fetched again
+    assert all(v.ok for v in verify_folder(out))
+
+
+def test_a_video_page_is_fetched_through_yt_dlp(world, tmp_path):
+    """A source URL that is a page (not a video file) goes to yt-dlp's extractors; here yt-dlp's
+    generic extractor reads an HTML5 <video> page on loopback and picks the release's size."""
+    pytest.importorskip("yt_dlp")
+    rel, data = world
+    page = ('<html><head><title>north 360</title></head><body><video controls>'
+            '<source src="/north-small.mp4" type="video/mp4" width="128" height="64" label="64p">'
+            '<source src="/north.mp4" type="video/mp4" width="256" height="128" label="128p">'
+            '</video></body></html>').encode()
+    quick = dataclasses.replace(FAST, ytdlp={"sleep_requests": 0, "sleep_interval": 0, "max_sleep_interval": 0,
+                                             "retries": 1, "extractor_retries": 0, "cache_dir": False})
+    with LoopbackServer() as srv:
+        srv.add("/watch/north", page, content_type="text/html; charset=utf-8")
+        srv.add("/north.mp4", data["north"])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        north = dataclasses.replace(net.sources["north"], url=srv.url("/watch/north"))
+        net = dataclasses.replace(net, sources={**net.sources, "north": north})
+        report = build(net, tmp_path / "orbit", clip_ids=["north-0"], cache_dir=tmp_path / "cache", fetch=quick)
+        agents = {h.get("User-Agent") for _, p, h in srv.requests if p.startswith("/watch")}
+        small = srv.gets("/north-small.mp4")
+    assert report.ok and report.sources["north"]["provider"] == "yt-dlp"
+    assert small == [] and agents <= {None, ""}  # the closest format, asked for with the empty user agent
+    assert all(v.ok for v in verify_folder(tmp_path / "orbit"))
