@@ -11,12 +11,12 @@
 * **Resume.** When a part exists (an earlier attempt, a killed build, a connection dropped in
   this call) the request carries ``Range: bytes=N-`` and ``If-Range`` with the recorded
   validator. ``206`` whose ``Content-Range`` starts at N with the recorded total: append.
-  ``200`` (range ignored, or the file changed): truncate and take the whole body.
-  (Without a ``Content-Length``, a body cut short cannot be told from a whole one; the
-  SHA-256, when given, and the caller's verification catch it.) ``416``:
+  ``200`` (range ignored, or the file changed): truncate and take the whole body. ``416``:
   the part is already complete when the server's total equals its size (finalised as is),
-  otherwise it is stale and the download restarts from 0, once. A part without a sidecar,
-  or with one for another URL, is discarded.
+  otherwise it is stale and the download restarts from 0 at once (a 206 with another start
+  or total likewise; at most twice per call). A part without a sidecar, or with one for
+  another URL, is discarded. Without a ``Content-Length`` a body cut short cannot be told
+  from a whole one; the SHA-256 (when given) and the caller's verification catch it.
 * **Retries.** 5xx, 429, connection errors/resets, truncated bodies and read stalls are
   retried ``options.retries`` times with exponential backoff (``backoff * 2**k``, capped at
   ``max_backoff``); a ``Retry-After`` header (seconds or an HTTP date) replaces the computed
@@ -24,7 +24,8 @@
   at least ``options.progress_bytes`` beyond the furthest it had ever reached (its high-water
   mark) resets the failure count, so a long download over a flaky link keeps going as long
   as it advances; attempts that make no new progress (a server that drops early, or ignores
-  Range and drops at the same place each time) use up the budget. 404/410, 401/403 and 451 are final at once.
+  Range and drops at the same place each time) use up the budget. 404/410, 401/403 and 451
+  are final at once.
 * **Status mapping** (after retries): 404/410 -> :class:`SourceRemovedError`, 401/403 ->
   :class:`SourcePrivateError`, 451 -> :class:`GeoBlockedError`, 429 -> :class:`RateLimitedError`,
   5xx / connect errors / resets -> :class:`NetworkError`, stalls -> :class:`DownloadTimeoutError`,
