@@ -148,9 +148,9 @@ def test_truncated_stream_that_still_opens_says_where_it_stops(media, tmp_path):
     cut.write_bytes(data[: int(len(data) * 0.6)])
     decodes_to = _decode_times(cut)
     assert 0.5 < decodes_to < 2.5  # evidence: the cut file really stops early
-    with pytest.raises(CorruptSourceError, match=r"truncated at t = \d+\.\d+ s") as info:
+    with pytest.raises(CorruptSourceError, match="the container says 3.000 s") as info:
         _check(media, cut, tmp_path, needed_until_s=2.9)
-    assert f"{decodes_to:.3f}" in str(info.value) or "truncated" in str(info.value)
+    assert f"truncated at t = {decodes_to:.3f} s" in str(info.value)
 
 
 def _decode_times(path) -> float:
