@@ -30,7 +30,7 @@ passed): only the cache is used, and nothing cached raises :class:`NetworkError`
 Offline without a revision uses the cached ``refs/main`` (still unpinned).
 
 Disk use of videos: :func:`download_hub_file` lets ``huggingface_hub`` download into a private
-cache folder beside ``dest`` (``.<name>.hub-<pid>/``, same file system), then *renames* the blob
+cache folder beside ``dest`` (``.<name>.hub-<host>-<pid>/``, same file system), then *renames* the blob
 to ``dest`` and deletes that folder: the video is never on disk twice and no Hub cache of videos
 is left behind (the build's own source cache is the cache). ``huggingface_hub`` 2.x resumes a
 dropped connection within one call (HTTP Range); its partial files are private to one process,
@@ -55,6 +55,7 @@ import hashlib
 import os
 import re
 import shutil
+import socket
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
@@ -89,7 +90,8 @@ _SHA256_RE = re.compile(r"^[0-9a-f]{64}$")
 _FORMS = ("hf://OWNER/REPO[@REV][/PATH] (a dataset repo), hf://datasets/OWNER/REPO[@REV][/PATH], "
           "hf://models/OWNER/REPO[@REV][/PATH] or hf://spaces/OWNER/REPO[@REV][/PATH]; REV is a branch, tag or "
           "commit sha of letters, digits and . _ - (%2F for a slash)")
-_LOGIN = "log in with `huggingface-cli login` (or set HF_TOKEN) with an account that has access"
+_LOGIN = ("log in with an account that has access: `hf auth login` (`huggingface-cli login` before "
+          "huggingface_hub 1.0) or set HF_TOKEN")
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,8 @@ class HubRelease:
         commit_sha: the 40-hex commit the files come from.
         pinned: the caller named a revision (without one, pin with ``ref.at(commit_sha).url()``).
         from_cache: served from the cache only (``HF_HUB_OFFLINE``), without asking the Hub.
+        pinned_url: the ``hf://`` URL of exactly this release: the same repo and folder ``@commit_sha``
+            (what to tell a user who gave no revision).
     """
 
     folder: Path
@@ -141,6 +145,7 @@ class HubRelease:
     commit_sha: str
     pinned: bool
     from_cache: bool = False
+    pinned_url: str = ""
 
 
 def _bad(url, why: str) -> InvalidInputError:
@@ -322,7 +327,7 @@ def _translate(exc: BaseException, *, what: str, ref: HubRef, release: bool, off
                 return GeoBlockedError(f"{what}: not available from here (HTTP 451) ({text})", **kw)
             if status == 429:
                 return RateLimitedError(f"{what}: the Hub rate-limited this client (HTTP 429) ({text}); retry "
-                                        f"later, or {_LOGIN} for a higher limit", **kw)
+                                        f"later; logged-in users get a higher limit (`hf auth login` / `huggingface-cli login`, or HF_TOKEN)", **kw)
             return NetworkError(f"{what}: the Hub answered HTTP {status} ({text}); retry later", **kw)
         if isinstance(e, errors.OfflineModeIsEnabled) or (offline and isinstance(e, errors.LocalEntryNotFoundError)):
             where = f"the Hub cache {cache_dir}" if cache_dir else "the Hub cache (HF_HUB_CACHE)"
@@ -378,9 +383,11 @@ def fetch_release(ref: str, *, cache_dir: str | Path | None = None, endpoint: st
         DiskFullError: no space left for the cache.
     """
     hub_ref = parse_hf_url(ref)
+    if hub_ref.path == "release.json" or hub_ref.path.endswith("/release.json"):  # the file, not its folder
+        hub_ref = replace(hub_ref, path=hub_ref.path[:-len("release.json")].rstrip("/"))
     offline = hub_offline()
-    sub = hub_ref.path.strip("/")
-    prefix = f"{sub}/" if sub else ""
+    sub = hub_ref.path
+    prefix = glob_escape(f"{sub}/") if sub else ""
     what = f"release {hub_ref.url()}"
     hh = _hub()
     try:
@@ -406,7 +413,7 @@ def fetch_release(ref: str, *, cache_dir: str | Path | None = None, endpoint: st
             f"{what}: path {sub or '(repo root)'!r} holds no release.json at commit {sha}; {fix}",
             where=what, field="path", value=sub or "", fix=fix)
     return HubRelease(folder=release_dir, repo_id=hub_ref.repo_id, revision=hub_ref.revision, commit_sha=sha,
-                      pinned=hub_ref.revision is not None, from_cache=offline)
+                      pinned=hub_ref.revision is not None, from_cache=offline, pinned_url=hub_ref.at(sha).url())
 
 
 # -- source files -------------------------------------------------------------------------------------
@@ -420,12 +427,19 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _work_tag() -> str:
+    host = re.sub(r"[^A-Za-z0-9]+", "", socket.gethostname())[:32] or "host"
+    return f"{host}-{os.getpid()}"
+
+
 def _remove_stale_work_dirs(dest: Path) -> None:
-    """Delete ``.<name>.hub-<pid>`` folders beside ``dest`` left by processes that died (kill -9)."""
+    """Delete ``.<name>.hub-<host>-<pid>`` folders beside ``dest`` left by processes of this host that
+    died (kill -9); folders of other hosts (a shared disk) are left alone."""
     stem = f".{dest.name}.hub-"
+    host, _, _ = _work_tag().rpartition("-")
     for entry in dest.parent.glob(f"{glob_escape(stem)}*"):
-        pid = entry.name[len(stem):]
-        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+        other_host, _, pid = entry.name[len(stem):].rpartition("-")
+        if other_host == host and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
             shutil.rmtree(entry, ignore_errors=True)
 
 
@@ -447,7 +461,7 @@ def download_hub_file(url: str, dest: Path, *, endpoint: str | None = None, toke
                       sha256: str | None = None) -> Path:
     """Download the file an ``hf://`` URL names to ``dest``, atomically.
 
-    Design (see the module docstring): huggingface_hub downloads into ``.<dest name>.hub-<pid>/``
+    Design (see the module docstring): huggingface_hub downloads into ``.<dest name>.hub-<host>-<pid>/``
     beside ``dest``; the blob is checked (the Hub's SHA-256 for LFS files, and ``sha256`` when
     given), renamed to ``dest`` (``os.replace``: a reader sees the old file or the whole new one),
     and the folder is deleted. The file is always downloaded: caching is the caller's.
@@ -491,7 +505,7 @@ def download_hub_file(url: str, dest: Path, *, endpoint: str | None = None, toke
                             source_id=source_id)
         raise (mapped or exc) from exc
     _remove_stale_work_dirs(dest)
-    work = dest.parent / f".{dest.name}.hub-{os.getpid()}"
+    work = dest.parent / f".{dest.name}.hub-{_work_tag()}"
     shutil.rmtree(work, ignore_errors=True)
     hh = _hub()
     try:

@@ -20,6 +20,7 @@ from hub_server import FakeHub
 from orbit_builder.fetch_hub import (
     HubRef,
     _translate,
+    _work_tag,
     download_hub_file,
     fetch_release,
     parse_hf_url,
@@ -128,6 +129,7 @@ def test_second_commit_pinned_keeps_old_unpinned_follows_main(hub, cache, mini_f
     assert (new.folder / "SUMMARY.md").read_bytes() == b"# changed summary\n"
     assert (old.commit_sha, old.pinned) == (sha1, True)
     assert (new.commit_sha, new.pinned, new.revision) == (sha2, False, None)
+    assert new.pinned_url == f"hf://{REPO}@{sha2}" and old.pinned_url == f"hf://{REPO}@{sha1}"
     # a tag resolves through the Hub and counts as pinned
     hub.tag(REPO, "v1.0", sha1)
     tagged = fetch_release(f"hf://datasets/{REPO}@v1.0", cache_dir=cache, endpoint=hub.endpoint, token=False)
@@ -142,6 +144,10 @@ def test_subfolder_release(hub, cache, mini_files, mini_fingerprint):
     assert rel.folder.parts[-2:] == ("releases", "mini") and rel.commit_sha == sha
     assert load_release(rel.folder).fingerprint() == mini_fingerprint
     assert not (rel.folder.parent.parent / "release.json").exists()
+    assert rel.pinned_url == f"hf://{REPO}@{sha}/releases/mini"
+    by_file = fetch_release(f"hf://{REPO}@{sha}/releases/mini/release.json", cache_dir=cache, endpoint=hub.endpoint,
+                            token=False)  # naming the release.json itself means its folder
+    assert by_file.folder == rel.folder
     with pytest.raises(ReleaseNotFoundError) as err:  # a folder without release.json
         fetch_release(f"hf://{REPO}@{sha}/releases", cache_dir=cache, endpoint=hub.endpoint, token=False)
     assert err.value.field == "path" and "releases" in str(err.value)
@@ -211,7 +217,30 @@ def test_unreachable_hub(cache):
     with pytest.raises(NetworkError) as err:
         fetch_release(f"hf://{REPO}", cache_dir=cache, endpoint=f"http://127.0.0.1:{port}", token=False)
     assert "ConnectError" in str(err.value) and err.value.status == "unreachable"
-    # (download_hub_file maps the same error, after huggingface_hub's own ~20 s of backoff: not run here)
+
+
+def test_unreachable_hub_download(tmp_path, monkeypatch):
+    import time as real_time
+
+    import huggingface_hub.utils._http as hf_http
+
+    class _NoSleep:  # huggingface_hub backs off ~20 s before giving up; skip the waiting, keep the retries
+        def __getattr__(self, name):
+            return getattr(real_time, name)
+
+        @staticmethod
+        def sleep(seconds):
+            pass
+
+    monkeypatch.setattr(hf_http, "time", _NoSleep())
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(NetworkError) as err:
+        download_hub_file(f"hf://{REPO}/a.mp4", tmp_path / "a.mp4", endpoint=f"http://127.0.0.1:{port}",
+                          token=False, source_id="src-a")
+    assert err.value.status == "unreachable" and err.value.source_id == "src-a"
+    assert os.listdir(tmp_path) == []
 
 
 # -- source files ------------------------------------------------------------------------------------------
@@ -293,13 +322,16 @@ def test_wrong_bytes_and_checksums(hub, tmp_path):
 def test_leftovers_of_a_killed_download_are_removed(hub, tmp_path):
     sha = hub.commit("org/videos", {"a.mp4": b"v" * 5000})
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    stale = tmp_path / f".a.mp4.hub-{int(dead.stdout)}"
+    host = _work_tag().rpartition("-")[0]
+    stale = tmp_path / f".a.mp4.hub-{host}-{int(dead.stdout)}"
     (stale / "blobs").mkdir(parents=True)
     (stale / "blobs" / "x.incomplete").write_bytes(b"partial")
-    alive = tmp_path / f".a.mp4.hub-{os.getppid()}"  # a live process's folder is left alone
+    alive = tmp_path / f".a.mp4.hub-{host}-{os.getppid()}"  # a live process's folder is left alone
+    other_host = tmp_path / f".a.mp4.hub-elsewhere-{int(dead.stdout)}"  # so is one of another host
     alive.mkdir()
+    other_host.mkdir()
     download_hub_file(f"hf://org/videos@{sha}/a.mp4", tmp_path / "a.mp4", endpoint=hub.endpoint, token=False)
-    assert sorted(os.listdir(tmp_path)) == sorted(["a.mp4", alive.name])
+    assert sorted(os.listdir(tmp_path)) == sorted(["a.mp4", alive.name, other_host.name])
 
 
 def test_disk_full_and_os_errors_map_to_disk_full():
