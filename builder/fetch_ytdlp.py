@@ -50,16 +50,18 @@ import math
 import os
 import re
 import shutil
+from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import partialmethod
 from pathlib import Path
 from typing import Callable
 from urllib.parse import parse_qs, urlparse
 
 from orbit_dataset.errors import (DiskFullError, DownloadTimeoutError, FormatUnavailableError, GeoBlockedError,
                                   InvalidInputError, MissingDependencyError, NetworkError, OrbitFileNotFoundError,
-                                  RateLimitedError, SourcePrivateError, SourceRemovedError, SourceUnavailableError,
-                                  UnsupportedSourceError)
+                                  RateLimitedError, SourceError, SourcePrivateError, SourceRemovedError,
+                                  SourceUnavailableError, UnsupportedSourceError)
 
 INSTALL_HINT = "pip install 'orbit-dataset[download]'"
 _YT_ID = re.compile(r"[A-Za-z0-9_-]{11}")
@@ -87,6 +89,10 @@ class YtdlpOptions:
         rate_limit: download rate cap in bytes/s (None: unlimited).
         socket_timeout: seconds without data before a request times out.
         cache_dir: yt-dlp's cache folder (YouTube player code); None: yt-dlp's default, False: none.
+        js_runtimes: JavaScript runtimes yt-dlp may use for YouTube's player challenges (e.g.
+            ``("deno",)``, ``("node",)``); empty: yt-dlp's default (deno). Without a runtime (and the
+            yt-dlp-ejs package) YouTube offers few or no formats: :class:`FormatUnavailableError`
+            carrying yt-dlp's warnings.
     """
 
     cookies: str | None = None
@@ -101,6 +107,7 @@ class YtdlpOptions:
     rate_limit: int | None = None
     socket_timeout: float = 30.0
     cache_dir: str | bool | None = None
+    js_runtimes: tuple[str, ...] = ()
 
 
 # --------------------------------------------------------------------------- URLs
@@ -323,8 +330,22 @@ def classify_ytdlp_error(message: str) -> type:
     return SourceUnavailableError
 
 
-def _translate(exc: BaseException, url: str, source_id: str | None, log: "_Log") -> Exception:
-    """Our typed error for a yt-dlp exception (its ``exc_info`` first, then its message)."""
+def translate_ytdlp_error(exc: BaseException, *, url: str, source_id: str | None = None,
+                          warnings: list[str] | tuple = ()) -> SourceError:
+    """Our typed error for a yt-dlp exception.
+
+    The original exception is looked at first (following ``exc_info``: a ``GeoRestrictedError``,
+    an ``OSError`` with ENOSPC, a timeout, an HTTP error's ``status``), then the message
+    (:func:`classify_ytdlp_error`).
+
+    Args:
+        exc: a ``yt_dlp.utils.YoutubeDLError`` (usually a ``DownloadError``).
+        url: the URL fetched (named in the message); source_id: the release's source id.
+        warnings: yt-dlp's last warnings, appended to the message.
+
+    Returns:
+        The error (not raised), carrying yt-dlp's text, ``source_id`` and what to do.
+    """
     from yt_dlp.utils import GeoRestrictedError as YtGeo
 
     text = str(exc).strip()
@@ -359,7 +380,6 @@ def _translate(exc: BaseException, url: str, source_id: str | None, log: "_Log")
         NetworkError: "check the connection and build again (the download resumes)",
         UnsupportedSourceError: "yt-dlp does not know this site; download the video yourself (--source-dir)",
     }.get(cls, "update yt-dlp (pip install -U yt-dlp) or pass the file with --source-dir")
-    warnings = log.recent_warnings()
     extra = f" (yt-dlp warnings: {' | '.join(warnings)})" if warnings else ""
     return cls(f"source {source_id or url!r}: yt-dlp could not fetch {url}: {text}{extra}; {hint}",
                source_id=source_id)
@@ -368,31 +388,19 @@ def _translate(exc: BaseException, url: str, source_id: str | None, log: "_Log")
 # --------------------------------------------------------------------------- download
 
 class _Log:
-    """A yt-dlp ``logger``: keeps messages instead of printing them."""
+    """A yt-dlp ``logger``: keeps the last messages instead of printing them."""
 
     def __init__(self, limit: int = 200):
-        self.messages: list[tuple[str, str]] = []
-        self.limit = limit
+        self.messages: deque[tuple[str, str]] = deque(maxlen=limit)
 
-    def _add(self, level: str, msg: str) -> None:
+    def _add(self, level: str, msg) -> None:
         self.messages.append((level, str(msg)))
-        del self.messages[:-self.limit]
 
-    def debug(self, msg):
-        self._add("debug", msg)
-
-    def info(self, msg):
-        self._add("info", msg)
-
-    def warning(self, msg):
-        self._add("warning", msg)
-
-    def error(self, msg):
-        self._add("error", msg)
+    debug, info = partialmethod(_add, "debug"), partialmethod(_add, "info")
+    warning, error = partialmethod(_add, "warning"), partialmethod(_add, "error")
 
     def recent_warnings(self, n: int = 3) -> list[str]:
-        seen = [m for lvl, m in self.messages if lvl == "warning" and "generic information extractor" not in m]
-        return seen[-n:]
+        return [m for lvl, m in self.messages if lvl == "warning" and "generic information extractor" not in m][-n:]
 
 
 def _import_ytdlp():
@@ -425,6 +433,20 @@ def read_ytdlp_info(dest) -> dict:
         return json.loads(path.read_text())
     except FileNotFoundError as exc:
         raise OrbitFileNotFoundError(f"no yt-dlp record {path} for {dest}") from exc
+
+
+@contextmanager
+def _translated(yt_dlp, watch: str, source_id: str | None, log: _Log, where: Path):
+    """Raise yt-dlp's errors, and a full disk, as our typed errors."""
+    try:
+        yield
+    except yt_dlp.utils.YoutubeDLError as exc:
+        raise translate_ytdlp_error(exc, url=watch, source_id=source_id, warnings=log.recent_warnings()) from exc
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise DiskFullError(f"source {source_id or watch!r}: disk full writing into {where}: {exc}; free space "
+                                "or use --cache-dir on another disk", source_id=source_id) from exc
+        raise
 
 
 @contextmanager
@@ -473,6 +495,8 @@ def _params(options: YtdlpOptions, log: _Log) -> dict:
         if not cookies.is_file():
             raise OrbitFileNotFoundError(f"cookies file {str(cookies)!r} does not exist (a Netscape cookies.txt)")
         params["cookiefile"] = str(cookies)
+    if options.js_runtimes:
+        params["js_runtimes"] = {str(name).lower(): {} for name in options.js_runtimes}
     if options.cache_dir is not None:
         params["cachedir"] = options.cache_dir if options.cache_dir is False else str(options.cache_dir)
     return params
@@ -533,11 +557,8 @@ def download_ytdlp(url: str, dest, *, width: int, height: int, fps: float,
     with _locked(dest.with_name(f".{dest.name}.ytdlp.lock")):
         if not overwrite and dest.is_file() and info_path.is_file():
             return dest
-        try:
-            with yt_dlp.YoutubeDL(params) as ydl:
-                info = ydl.extract_info(watch, download=False)
-        except yt_dlp.utils.YoutubeDLError as exc:
-            raise _translate(exc, watch, source_id, log) from exc
+        with _translated(yt_dlp, watch, source_id, log, dest.parent), yt_dlp.YoutubeDL(params) as ydl:
+            info = ydl.extract_info(watch, download=False)
         if info is None or info.get("_type", "video") != "video":
             raise UnsupportedSourceError(f"source {source_id or url!r}: {watch} is a {info and info.get('_type')}, "
                                          "not one video; give the URL of the video itself", source_id=source_id)
@@ -557,18 +578,10 @@ def download_ytdlp(url: str, dest, *, width: int, height: int, fps: float,
                 progress(int(d.get("downloaded_bytes") or 0), d.get("total_bytes") or d.get("total_bytes_estimate"))
 
         dl_params = dict(params, format=str(fmt["format_id"]), progress_hooks=[hook],
-                         outtmpl={"default": str(work / "source.%(format_id)s.%(ext)s")},
+                         outtmpl={"default": "source.%(format_id)s.%(ext)s"},
                          paths={"home": str(work), "temp": str(work)})
-        try:
-            with yt_dlp.YoutubeDL(dl_params) as ydl:
-                done = ydl.process_ie_result(info, download=True)
-        except yt_dlp.utils.YoutubeDLError as exc:
-            raise _translate(exc, watch, source_id, log) from exc
-        except OSError as exc:
-            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-                raise DiskFullError(f"source {source_id or url!r}: disk full writing into {work}: {exc}; free space "
-                                    "or use --cache-dir on another disk", source_id=source_id) from exc
-            raise
+        with _translated(yt_dlp, watch, source_id, log, work), yt_dlp.YoutubeDL(dl_params) as ydl:
+            done = ydl.process_ie_result(info, download=True)
         got = [Path(d["filepath"]) for d in (done or {}).get("requested_downloads") or [] if d.get("filepath")]
         if len(got) != 1 or not got[0].is_file():
             raise SourceUnavailableError(f"source {source_id or url!r}: yt-dlp reported no downloaded file for "
@@ -583,14 +596,11 @@ def download_ytdlp(url: str, dest, *, width: int, height: int, fps: float,
         }
         tmp = info_path.with_name(f".{info_path.name}.{os.getpid()}.partial")
         try:
-            tmp.write_text(json.dumps(record, indent=1, default=str))
-            os.replace(tmp, info_path)
-            os.replace(got[0], dest)
-        except OSError as exc:
+            with _translated(yt_dlp, watch, source_id, log, dest.parent):
+                tmp.write_text(json.dumps(record, indent=1, default=str))
+                os.replace(tmp, info_path)
+                os.replace(got[0], dest)  # the record first: a dest in place always has its record
+        finally:
             tmp.unlink(missing_ok=True)
-            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-                raise DiskFullError(f"source {source_id or url!r}: disk full writing {info_path}: {exc}",
-                                    source_id=source_id) from exc
-            raise
         shutil.rmtree(work, ignore_errors=True)
     return dest

@@ -15,13 +15,18 @@ networking errors), copied from yt-dlp's source and its issue tracker.
 
 from __future__ import annotations
 
+import errno
+import io
 import sys
+import threading
 
 import numpy as np
 import pytest
 
+import orbit_builder.fetch_ytdlp as fy
 from orbit_builder.fetch_ytdlp import (YtdlpOptions, check_url, choose_format, classify_ytdlp_error, download_ytdlp,
-                                       read_ytdlp_info, youtube_watch_url, ytdlp_info_path, ytdlp_work_dir)
+                                       read_ytdlp_info, translate_ytdlp_error, youtube_watch_url, ytdlp_info_path,
+                                       ytdlp_work_dir)
 from orbit_dataset.errors import (DiskFullError, DownloadTimeoutError, FormatUnavailableError, GeoBlockedError,
                                   InvalidInputError, MissingDependencyError, NetworkError, RateLimitedError,
                                   SourceError, SourcePrivateError, SourceRemovedError, SourceUnavailableError,
@@ -177,15 +182,20 @@ def test_500_then_ok_is_retried(videos, tmp_path):
     assert dest.read_bytes() == videos[key]
 
 
-def test_stalled_server_times_out_and_keeps_no_file(videos, tmp_path):
+def test_stalled_server_times_out_then_the_next_call_resumes(videos, tmp_path):
     key = (128, 64, 30)  # the loopback server writes 16 KiB blocks: the stall comes after the first
     opts = YtdlpOptions(**{**FAST.__dict__, "socket_timeout": 0.5, "retries": 0})
     with LoopbackServer() as srv:
         url = _serve(srv, videos, {key: {"stall_after": 10_000, "stall_seconds": 3.0}})
         with pytest.raises((DownloadTimeoutError, NetworkError)) as err:
             download_ytdlp(url, tmp_path / "a.mp4", width=128, height=64, fps=30, options=opts)
-    assert isinstance(err.value, DownloadTimeoutError), str(err.value)
-    assert not (tmp_path / "a.mp4").exists()
+        assert isinstance(err.value, DownloadTimeoutError), str(err.value)
+        assert "timed out" in str(err.value) and not (tmp_path / "a.mp4").exists()
+        # The next build resumes the partial file (the stall is served once).
+        dest = download_ytdlp(url, tmp_path / "a.mp4", width=128, height=64, fps=30, options=opts)
+        ranges = [g.get("Range") for g in srv.gets(_path_of(key))]
+    assert dest.read_bytes() == videos[key]
+    assert ranges[0] is None and ranges[1].startswith("bytes=") and int(ranges[1][6:-1]) > 0
 
 
 def test_existing_download_is_returned_without_network(videos, tmp_path):
@@ -197,6 +207,60 @@ def test_existing_download_is_returned_without_network(videos, tmp_path):
         assert len(srv.requests) == n
         download_ytdlp(url, dest, width=64, height=32, fps=30, options=FAST, overwrite=True)
         assert len(srv.requests) == n + 2
+
+
+def test_concurrent_downloads_of_one_dest_fetch_it_once(videos, tmp_path):
+    key = (128, 64, 30)
+    with LoopbackServer() as srv:
+        url = _serve(srv, videos, {key: {"rate": 200_000}})  # ~0.2 s: the second caller waits on the lock
+        errors = []
+
+        def run():
+            try:
+                download_ytdlp(url, tmp_path / "a.mp4", width=128, height=64, fps=30, options=FAST)
+            except Exception as exc:  # noqa: BLE001 - reported below
+                errors.append(exc)
+
+        threads = [threading.Thread(target=run) for _ in range(2)]
+        [t.start() for t in threads]
+        [t.join(30) for t in threads]
+        assert not errors and len(srv.gets(_path_of(key))) == 1
+    assert (tmp_path / "a.mp4").read_bytes() == videos[key]
+
+
+def test_too_little_disk_space_is_refused_before_downloading(videos, tmp_path, monkeypatch):
+    real = fy.choose_format
+    monkeypatch.setattr(fy, "choose_format", lambda formats, **kw: dict(real(formats, **kw), filesize=10 ** 15))
+    key = (64, 32, 30)
+    with LoopbackServer() as srv:
+        url = _serve(srv, videos)
+        with pytest.raises(DiskFullError, match="MB free") as err:
+            download_ytdlp(url, tmp_path / "a.mp4", width=64, height=32, fps=30, options=FAST, source_id="big")
+        assert srv.gets(_path_of(key)) == [] and err.value.source_id == "big"
+
+
+def test_translate_looks_at_the_original_exception():
+    from yt_dlp.networking.common import Response
+    from yt_dlp.networking.exceptions import HTTPError
+    from yt_dlp.utils import DownloadError, ExtractorError, GeoRestrictedError
+
+    def wrapped(inner, text="ERROR: something went wrong"):
+        return DownloadError(text, exc_info=(type(inner), inner, None))
+
+    geo = GeoRestrictedError("Sorry.", countries=["US"])
+    got = translate_ytdlp_error(wrapped(geo), url="https://x.org/v", source_id="s1")
+    assert isinstance(got, GeoBlockedError) and got.source_id == "s1" and "something went wrong" in str(got)
+    gone = HTTPError(Response(io.BytesIO(b""), "https://x.org/v", {}, status=410, reason="Gone"))
+    try:
+        raise gone
+    except HTTPError:
+        chained = ExtractorError("Unable to download webpage", expected=True)  # keeps sys.exc_info()
+    assert isinstance(translate_ytdlp_error(wrapped(chained), url="u"), SourceRemovedError)
+    full = OSError(errno.ENOSPC, "No room")
+    assert isinstance(translate_ytdlp_error(wrapped(full), url="u"), DiskFullError)
+    warned = translate_ytdlp_error(DownloadError("ERROR: No video formats found!"), url="u",
+                                   warnings=["n challenge solving failed"])
+    assert isinstance(warned, FormatUnavailableError) and "n challenge solving failed" in str(warned)
 
 
 def test_no_usable_format_lists_what_was_offered(tmp_path):
@@ -237,14 +301,16 @@ def test_option_like_and_foreign_urls_are_refused_before_any_request(url, tmp_pa
 def test_youtube_watch_url():
     want = "https://www.youtube.com/watch?v=dQw4w9WgXcQ"
     for url in ("youtube://dQw4w9WgXcQ", "yt://dQw4w9WgXcQ", "https://youtu.be/dQw4w9WgXcQ?t=42",
-                "https://www.youtube.com/watch?v=dQw4w9WgXcQ&list=PL123&index=2", "http://m.youtube.com/watch?v=dQw4w9WgXcQ",
+                "https://www.youtube.com/watch?v=dQw4w9WgXcQ&list=PL123&index=2",
+                "http://m.youtube.com/watch?v=dQw4w9WgXcQ",
                 "https://youtube.com/shorts/dQw4w9WgXcQ", "https://www.youtube.com/embed/dQw4w9WgXcQ",
                 "https://www.youtube-nocookie.com/embed/dQw4w9WgXcQ"):
         assert youtube_watch_url(url) == want, url
     assert youtube_watch_url("youtube://-abc_DEF123") == "https://www.youtube.com/watch?v=-abc_DEF123"
     assert youtube_watch_url("https://vimeo.com/76979871") == "https://vimeo.com/76979871"
     assert youtube_watch_url("https://www.youtube.com/@channel") == "https://www.youtube.com/@channel"
-    for bad in ("youtube://dQw4w9WgXc", "youtube://dQw4w9WgXcQ/x", "https://youtu.be/", "https://youtube.com/watch?x=1"):
+    for bad in ("youtube://dQw4w9WgXc", "youtube://dQw4w9WgXcQ/x", "https://youtu.be/",
+                "https://youtube.com/watch?x=1"):
         with pytest.raises(InvalidInputError):
             youtube_watch_url(bad)
     assert check_url("youtube://-abc_DEF123").startswith("https://")  # an id may start with '-'
@@ -260,7 +326,8 @@ def _yt(fid, w, h, fps, vcodec, ext="mp4", acodec="none", protocol="https", **kw
 
 YOUTUBE_360 = [
     {"format_id": "sb0", "format_note": "storyboard", "ext": "mhtml", "protocol": "mhtml", "vcodec": "none",
-     "acodec": "none", "width": 160, "height": 80, "fps": 0.5, "url": "https://i.ytimg.com/sb/x/storyboard3_L3/M$M.jpg"},
+     "acodec": "none", "width": 160, "height": 80, "fps": 0.5,
+     "url": "https://i.ytimg.com/sb/x/storyboard3_L3/M$M.jpg"},
     _yt("251", None, None, None, "none", ext="webm", acodec="opus", abr=129.5),
     _yt("140", None, None, None, "none", ext="m4a", acodec="mp4a.40.2", abr=129.5),
     _yt("18", 640, 320, 30, "avc1.42001E", acodec="mp4a.40.2", tbr=500),
@@ -306,7 +373,8 @@ def test_choose_format_refuses_when_nothing_is_usable():
 # --------------------------------------------------------------------------- error messages
 
 REAL_MESSAGES = [
-    ("ERROR: [youtube] Xy3Ffz8sGQo: Video unavailable. This video has been removed by the uploader", SourceRemovedError),
+    ("ERROR: [youtube] Xy3Ffz8sGQo: Video unavailable. This video has been removed by the uploader",
+     SourceRemovedError),
     ("ERROR: [youtube] m0b5hBKvmTM: Video unavailable. This video is no longer available because the YouTube "
      "account associated with this video has been terminated.", SourceRemovedError),
     ("ERROR: [youtube] Gw9v2hZ0Qxk: Video unavailable. This video is no longer available due to a copyright claim "
@@ -347,7 +415,8 @@ REAL_MESSAGES = [
     ("ERROR: [download] Got error: The read operation timed out. Giving up after 3 retries", DownloadTimeoutError),
     ("ERROR: unable to write data: [Errno 28] No space left on device", DiskFullError),
     ("ERROR: Unsupported URL: https://example.org/page", UnsupportedSourceError),
-    ("ERROR: [youtube] abcdefghijk: Unable to extract yt initial data; please report this issue", SourceUnavailableError),
+    ("ERROR: [youtube] abcdefghijk: Unable to extract yt initial data; please report this issue",
+     SourceUnavailableError),
 ]
 
 
