@@ -43,11 +43,13 @@ from pathlib import Path
 from typing import Callable
 from urllib.parse import unquote, urlsplit
 
-from orbit_dataset.errors import OrbitFileNotFoundError, SchemeNotAllowedError, UnsupportedSourceError
+from orbit_dataset.errors import OrbitFileNotFoundError, SchemeNotAllowedError, SourceError, UnsupportedSourceError
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi", ".m4v")
 #: Providers whose files live in the cache and may be deleted after use.
 DOWNLOADING = ("http", "yt-dlp", "hub")
+#: Check failures after which a downloaded file is deleted (a new download may be fine).
+REFETCH_STATUSES = ("corrupt", "checksum-mismatch", "mismatch")
 #: Every URL kind (``orbit_dataset.release_schema.URL_KINDS``); ``allowed_kinds`` picks from these.
 ALL_KINDS = ("https", "youtube", "hf", "file", "synthetic")
 #: Kinds a release fetched from the Hub may use: a remote release may not name files on this machine.
@@ -345,7 +347,14 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
                 _guard_disk(lambda: _download(source, provider, path, options, progress), source, path)
     fetched = FetchedSource(source.id, path, provider, files=files)
     if verify:
-        fetched.check = _checked(source, path, cache_dir, needed_until_s, options)
+        try:
+            fetched.check = _checked(source, path, cache_dir, needed_until_s, options)
+        except SourceError as exc:
+            if provider in DOWNLOADING and exc.status in REFETCH_STATUSES:
+                discard_source(fetched)  # a rerun downloads it again instead of failing on the same bytes
+                raise type(exc)(f"{exc} (the download was deleted; a rerun fetches it again)",
+                                source_id=source.id) from exc
+            raise
         converted = Path(fetched.check.path)
         if converted != path:
             fetched.path = converted

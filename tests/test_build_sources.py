@@ -247,3 +247,80 @@ def test_a_video_page_is_fetched_through_yt_dlp(world, tmp_path):
     assert report.ok and report.sources["north"]["provider"] == "yt-dlp"
     assert small == [] and agents <= {None, ""}  # the closest format, asked for with the empty user agent
     assert all(v.ok for v in verify_folder(tmp_path / "orbit"))
+
+
+def _decoded(data: bytes, tmp: Path) -> list:
+    from orbit_dataset.video import VideoReader
+
+    tmp.write_bytes(data)
+    with VideoReader(tmp) as reader:
+        return [f.data.copy() for f in reader.frames(format="rgb24")]
+
+
+def _encoded(frames, path: Path, fps: float = 30) -> bytes:
+    from orbit_dataset.video import VideoWriter
+
+    h, w = frames[0].shape[:2]
+    with VideoWriter(path, w, h, fps) as writer:
+        for f in frames:
+            writer.write_rgb(f)
+    return path.read_bytes()
+
+
+def _ffmpeg_eac(frame, face: int):
+    """FFmpeg's own equirectangular -> EAC 3x2 conversion (its v360 filter) of one RGB frame."""
+    from fractions import Fraction
+
+    import av
+    import numpy as np
+
+    graph = av.filter.Graph()
+    src = graph.add_buffer(width=frame.shape[1], height=frame.shape[0], format="rgb24", time_base=Fraction(1, 30))
+    v360 = graph.add("v360", f"input=e:output=eac:w={3 * face}:h={2 * face}")
+    sink = graph.add("buffersink")
+    src.link_to(v360)
+    v360.link_to(sink)
+    graph.configure()
+    vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
+    vf.pts = 0
+    src.push(vf)
+    return sink.pull().to_ndarray(format="rgb24")
+
+
+@pytest.mark.parametrize("variant", ["offset", "eac"])
+def test_offset_and_cubemap_downloads_are_corrected_then_clips_verify(world, tmp_path, variant):
+    """A re-upload with three extra frames at its start is detected (+3 frames) and the clip is
+    rendered from the shifted times; an equi-angular cubemap download (made by FFmpeg) is
+    converted to equirectangular first. Either way the clip's per-frame fingerprints match."""
+    rel, data = world
+    frames = _decoded(data["west"], tmp_path / "orig.mp4")
+    if variant == "offset":
+        body = _encoded([frames[0]] * 3 + frames, tmp_path / "shifted.mp4")
+    else:
+        body = _encoded([_ffmpeg_eac(f, 96) for f in frames], tmp_path / "eac.mp4")  # 288x192: YouTube's 3:2
+    with LoopbackServer() as srv:
+        srv.add("/west.mp4", body)
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        report = build(net, tmp_path / "orbit", clip_ids=["west-0"], cache_dir=tmp_path / "cache", fetch=FAST)
+    rec = report.sources["west"]
+    assert report.ok, report.summary()
+    if variant == "offset":
+        assert rec["time_offset_s"] == pytest.approx(3 / 30) and rec["projection"] == "equirectangular"
+    else:
+        assert rec["projection"] == "eac-3x2" and rec["time_offset_s"] == 0
+        assert not list((tmp_path / "cache" / "converted").glob("*.mp4"))  # deleted with the download
+    assert all(v.ok for v in verify_folder(tmp_path / "orbit"))
+
+
+def test_truncated_download_is_corrupt(world, tmp_path):
+    rel, data = world
+    with LoopbackServer() as srv:
+        srv.add("/east.mp4", data["east"][: len(data["east"]) // 2])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        report = build(net, tmp_path / "orbit", clip_ids=["east-0"], cache_dir=tmp_path / "cache", fetch=FAST)
+        assert report.unavailable["east"]["status"] == "corrupt", report.summary()
+        assert "a rerun fetches it again" in report.unavailable["east"]["error"]
+        assert not download_path(net.sources["east"], tmp_path / "cache").exists()
+        srv.routes["/east.mp4"].body = data["east"]  # the host serves the whole file again
+        again = build(net, tmp_path / "orbit", clip_ids=["east-0"], cache_dir=tmp_path / "cache", fetch=FAST)
+    assert again.ok and again.sources["east"]["status"] == "ok"

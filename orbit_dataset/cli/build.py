@@ -66,6 +66,9 @@ def register(subparsers) -> None:
                    help="keep downloaded sources in the cache after their clips are built")
     p.add_argument("--cookies", default=None, metavar="FILE",
                    help="Netscape cookies.txt for yt-dlp (members-only or age-gated videos)")
+    p.add_argument("--ca-bundle", default=None, metavar="PEM",
+                   help="extra CA certificates for https downloads (a mirror with its own CA); proxies come "
+                        "from HTTPS_PROXY / NO_PROXY")
     p.add_argument("--allow", default=None, metavar="KINDS",
                    help="comma-separated URL kinds sources may use: https,youtube,hf,file,synthetic "
                         "(default all; a release from hf:// may not use file:// unless listed here)")
@@ -90,7 +93,8 @@ def run(args) -> int:
         if bad:
             raise InvalidInputError(f"--allow: unknown URL kind(s) {', '.join(bad)}; use {','.join(ALL_KINDS)}")
     fetch = FetchOptions(allowed_kinds=allowed, keep_sources=args.keep_sources, cookies=args.cookies,
-                         max_offset_frames=args.max_offset_frames)
+                         max_offset_frames=args.max_offset_frames,
+                         http={"ca_bundle": args.ca_bundle} if args.ca_bundle else {})
     report = build(args.release, args.out, challenges=challenges, clip_ids=args.clips, split=args.split,
                    workers=args.workers, format=args.format, cache_dir=args.cache_dir, local_dir=args.source_dir,
                    wait=args.wait, prune=args.prune, progress=None if args.quiet else True, fetch=fetch)
