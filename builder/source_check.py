@@ -76,7 +76,6 @@ import bisect
 import fcntl
 import hashlib
 import math
-import os
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
@@ -86,7 +85,8 @@ from pathlib import Path
 import numpy as np
 
 from orbit_dataset.errors import (ChecksumMismatchError, CorruptSourceError, FormatUnavailableError,
-                                  OrbitFileNotFoundError, SourceMismatchError, VideoError, WrongProjectionError)
+                                  InvalidInputError, OrbitFileNotFoundError, SourceMismatchError, VideoError,
+                                  WrongProjectionError)
 from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, fingerprint_distance, frame_fingerprint
 
 #: Relative frame-rate difference taken as metadata rounding (rule 4).
@@ -516,7 +516,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
     if not path.is_file():
         raise OrbitFileNotFoundError(f"source {sid!r}: {path} does not exist (fetch the source first)")
     if int(max_offset_frames) < 0:
-        raise ValueError(f"max_offset_frames must be >= 0; got {max_offset_frames!r}")
+        raise InvalidInputError(f"max_offset_frames must be an integer >= 0; got {max_offset_frames!r}")
     max_k = int(max_offset_frames)
     if source.sha256:
         actual = _sha256(path)
@@ -548,7 +548,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
     span = float(needed_until_s) if needed_until_s is not None else max(float(source.duration_s), need)
     if not rate_usable(fps, release_fps, span):
         n, e, drift = rate_drift(fps, release_fps, span)
-        how = (f"lower than the release's" if n < 1 else
+        how = ("lower than the release's" if n < 1 else
                f"{e * 100:.3f} % off {'the release rate' if n == 1 else f'{n} x the release rate'}, drifting "
                f"{drift:.3f} s over the {span:.1f} s the clips use (at most half a frame, "
                f"{0.5 / release_fps:.3f} s, allowed)")
@@ -566,7 +566,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
     if (eq_w, eq_h) != (int(source.width), int(source.height)):
         warnings.append(f"resolution {eq_w}x{eq_h} differs from the release's {source.width}x{source.height} "
                         "(renders still match: K is in output pixels)")
-    if fps != release_fps:
+    if abs(fps / release_fps - 1.0) > RATE_ROUNDING:
         warnings.append(f"frame rate {fps:g} differs from the release's {release_fps:g} frames/s (frames are "
                         "matched by timestamp)")
 
@@ -591,7 +591,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
             f"match). It is another video, another edit, or shifted by more than {max_k} frames; "
             f"{_refetch(path)}", source_id=sid)
     k = search.offset
-    offset_s = k * dt
+    offset_s = k / fps
     if not any(e != FLAT_FINGERPRINT for e in expected):
         warnings.append("the release gives no verifiable fingerprints: the video's identity and time offset "
                         "are not checked")
@@ -607,7 +607,6 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
     last_seen = decoded.times[-1] if decoded.times else None
     if need_dl > 0 and decoded.nearest(need_dl, 0.5 / release_fps) is None and \
             (last_seen is None or last_seen < need_dl - 0.5 / release_fps):
-        tail = _Decoded()
         tail = _decode_windows(render_path, [(max(0.0, need_dl - 0.5 / release_fps),
                                               need_dl + 0.5 / release_fps + 1e-6)])
         if tail.error is not None or not tail.times:
