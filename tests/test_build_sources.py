@@ -324,3 +324,42 @@ def test_truncated_download_is_corrupt(world, tmp_path):
         srv.routes["/east.mp4"].body = data["east"]  # the host serves the whole file again
         again = build(net, tmp_path / "orbit", clip_ids=["east-0"], cache_dir=tmp_path / "cache", fetch=FAST)
     assert again.ok and again.sources["east"]["status"] == "ok"
+
+
+def test_release_and_sources_from_the_hub_pinned_and_offline(world, tmp_path, monkeypatch, capsys):
+    """`orbit build hf://ORG/REPO@SHA`: the release metadata and its hf:// sources come from a
+    (fake, loopback) Hub at a pinned commit; file:// sources of a Hub release are refused; with
+    HF_HUB_OFFLINE=1 the build runs from the cache without a request."""
+    from hub_server import FakeHub
+
+    for var in ("HF_HUB_OFFLINE", "HF_TOKEN", "HUGGING_FACE_HUB_TOKEN"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf-home"))
+    rel, data = world
+    with FakeHub() as hub:
+        vids = hub.commit("org/videos", {f"360/{n}.mp4": data[n] for n in ("north", "east")})
+        sources = {n: dataclasses.replace(rel.sources[n], url=f"hf://datasets/org/videos@{vids}/360/{n}.mp4")
+                   for n in ("north", "east")}
+        sources["south"] = dataclasses.replace(rel.sources["south"], url=f"file://{tmp_path}/south.mp4")
+        (tmp_path / "south.mp4").write_bytes(data["south"])
+        hub_rel = dataclasses.replace(rel, name="hubrel", sources=sources,
+                                      clips=tuple(c for c in rel.clips if c.source_id in sources))
+        folder = write_release(hub_rel, tmp_path / "publish")
+        meta = hub.commit("org/meta", {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()})
+        fetch = dataclasses.replace(FAST, hub_endpoint=hub.endpoint)
+        out = tmp_path / "orbit"
+        report = build(f"hf://org/meta@{meta}", out, cache_dir=tmp_path / "cache", fetch=fetch)
+        assert report.origin["commit"] == meta and report.origin["pinned"]
+        assert sorted(r.clip_id for r in report.rendered) == ["east-0", "north-0"]
+        assert report.unavailable["south"]["status"] == "not-allowed"  # a Hub release may not read local files
+        assert main(["status", str(out)]) == 1
+        assert f"at commit {meta}" in capsys.readouterr().out
+        # the same folder again, offline: metadata from the cache, nothing re-fetched, nothing asked
+        n = len(hub.requests)
+        monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+        again = build(f"hf://org/meta@{meta}", out, cache_dir=tmp_path / "cache",
+                      fetch=dataclasses.replace(fetch, allowed_kinds=("hf", "file")))
+        assert len(hub.requests) == n
+    assert sorted(r.clip_id for r in again.skipped) == ["east-0", "north-0"]
+    assert [r.clip_id for r in again.rendered] == ["south-0"]  # allowed explicitly this time
+    assert all(v.ok for v in verify_folder(out))
