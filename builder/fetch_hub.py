@@ -30,7 +30,7 @@ passed): only the cache is used, and nothing cached raises :class:`NetworkError`
 Offline without a revision uses the cached ``refs/main`` (still unpinned).
 
 Disk use of videos: :func:`download_hub_file` lets ``huggingface_hub`` download into a private
-cache folder beside ``dest`` (``.<name>.hub-<host>-<pid>/``, same file system), then *renames* the blob
+cache folder beside ``dest`` (``.<name>.hub-<host>-<pid>-<random>/``, same file system), then *renames* the blob
 to ``dest`` and deletes that folder: the video is never on disk twice and no Hub cache of videos
 is left behind (the build's own source cache is the cache). ``huggingface_hub`` 2.x resumes a
 dropped connection within one call (HTTP Range); its partial files are private to one process,
@@ -56,26 +56,14 @@ import os
 import re
 import shutil
 import socket
+import uuid
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
-from urllib.parse import unquote
 
-from orbit_dataset.errors import (
-    CorruptSourceError,
-    ChecksumMismatchError,
-    DiskFullError,
-    DownloadTimeoutError,
-    GeoBlockedError,
-    InvalidInputError,
-    MissingDependencyError,
-    NetworkError,
-    OrbitError,
-    RateLimitedError,
-    ReleaseNotFoundError,
-    SourcePrivateError,
-    SourceRemovedError,
-)
+from orbit_dataset.errors import (ChecksumMismatchError, CorruptSourceError, DiskFullError, DownloadTimeoutError,
+                                  GeoBlockedError, InvalidInputError, MissingDependencyError, NetworkError, OrbitError,
+                                  RateLimitedError, ReleaseNotFoundError, SourcePrivateError, SourceRemovedError)
 
 #: ``hf://<prefix>/...`` -> huggingface_hub's repo_type.
 REPO_TYPE_PREFIXES = {"datasets": "dataset", "models": "model", "spaces": "space"}
@@ -224,15 +212,12 @@ class _Bar:
         if self._progress is not None:
             self._progress(int(self.n), int(self.total) if self.total else None)
 
-    def update_transfer(self, n=1):
-        pass
-
     format_dict: dict = {}
 
     def refresh(self, *a, **k):
         pass
 
-    close = reset = set_description = set_description_str = set_postfix_str = refresh
+    close = reset = set_description = set_description_str = set_postfix_str = update_transfer = refresh
 
     def __enter__(self):
         return self
@@ -266,24 +251,18 @@ def _text(exc: BaseException) -> str:
 
 
 def _status_code(exc) -> int | None:
-    response = getattr(exc, "response", None)
-    return getattr(response, "status_code", None)
+    return getattr(getattr(exc, "response", None), "status_code", None)
 
 
 def _error_code(exc) -> str | None:
-    response = getattr(exc, "response", None)
-    headers = getattr(response, "headers", None) or {}
-    try:
-        return headers.get("X-Error-Code")
-    except AttributeError:  # pragma: no cover
-        return None
+    return (getattr(getattr(exc, "response", None), "headers", None) or {}).get("X-Error-Code")
 
 
 def _translate(exc: BaseException, *, what: str, ref: HubRef, release: bool, offline: bool, cache_dir,
                source_id: str | None) -> OrbitError | None:
     """Our error for a huggingface_hub / network / OS error, or None to let it propagate."""
-    hh = _hub()
-    errors = hh.errors
+    _hub()
+    from huggingface_hub import errors
     kw = {"source_id": source_id}
 
     def removed(field: str, value, problem: str, fix: str, hub_text: str):
@@ -340,7 +319,7 @@ def _translate(exc: BaseException, *, what: str, ref: HubRef, release: bool, off
             return DownloadTimeoutError(f"{what}: the Hub stopped answering ({name}: {text}); retry later", **kw)
         if isinstance(e, ConnectionError) or name in ("ConnectError", "RemoteProtocolError", "ReadError",
                                                        "WriteError", "NetworkError", "ProxyError", "ProtocolError"):
-            return NetworkError(f"{what}: cannot reach the Hub at {_endpoint_text()} ({name}: {text})", **kw)
+            return NetworkError(f"{what}: cannot reach the Hub ({name}: {text})", **kw)
         if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
             return DiskFullError(f"{what}: no space left on the disk ({text}); free space or use a cache folder "
                                  "on another disk (--cache-dir)", **kw)
@@ -349,14 +328,6 @@ def _translate(exc: BaseException, *, what: str, ref: HubRef, release: bool, off
     if isinstance(exc, getattr(errors, "LocalEntryNotFoundError", ())):
         return NetworkError(f"{what}: the Hub could not be reached and nothing is cached ({_text(exc)})", **kw)
     return None
-
-
-def _endpoint_text() -> str:
-    try:
-        from huggingface_hub import constants
-        return constants.ENDPOINT
-    except ImportError:  # pragma: no cover
-        return "the Hub"
 
 
 # -- releases -----------------------------------------------------------------------------------------
@@ -387,7 +358,7 @@ def fetch_release(ref: str, *, cache_dir: str | Path | None = None, endpoint: st
         hub_ref = replace(hub_ref, path=hub_ref.path[:-len("release.json")].rstrip("/"))
     offline = hub_offline()
     sub = hub_ref.path
-    prefix = glob_escape(f"{sub}/") if sub else ""
+    prefix = _glob_escape(f"{sub}/") if sub else ""
     what = f"release {hub_ref.url()}"
     hh = _hub()
     try:
@@ -427,23 +398,26 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _work_tag() -> str:
-    host = re.sub(r"[^A-Za-z0-9]+", "", socket.gethostname())[:32] or "host"
-    return f"{host}-{os.getpid()}"
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "", socket.gethostname())[:32] or "host"
+
+
+def _work_dir(dest: Path) -> Path:
+    """A folder beside ``dest`` private to this call: ``.<name>.hub-<host>-<pid>-<random>``."""
+    return dest.parent / f".{dest.name}.hub-{_host()}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
 
 
 def _remove_stale_work_dirs(dest: Path) -> None:
-    """Delete ``.<name>.hub-<host>-<pid>`` folders beside ``dest`` left by processes of this host that
-    died (kill -9); folders of other hosts (a shared disk) are left alone."""
+    """Delete the work folders beside ``dest`` left by processes of this host that died (kill -9);
+    those of live processes and of other hosts (a shared disk) are left alone."""
     stem = f".{dest.name}.hub-"
-    host, _, _ = _work_tag().rpartition("-")
-    for entry in dest.parent.glob(f"{glob_escape(stem)}*"):
-        other_host, _, pid = entry.name[len(stem):].rpartition("-")
-        if other_host == host and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+    for entry in dest.parent.glob(f"{_glob_escape(stem)}*"):
+        host, pid, _token = (entry.name[len(stem):].rsplit("-", 2) + ["", ""])[:3]
+        if host == _host() and pid.isdigit() and not _pid_alive(int(pid)):
             shutil.rmtree(entry, ignore_errors=True)
 
 
-def glob_escape(text: str) -> str:
+def _glob_escape(text: str) -> str:
     """``text`` with glob metacharacters escaped (for ``Path.glob``)."""
     return re.sub(r"([*?\[])", r"[\1]", text)
 
@@ -461,7 +435,7 @@ def download_hub_file(url: str, dest: Path, *, endpoint: str | None = None, toke
                       sha256: str | None = None) -> Path:
     """Download the file an ``hf://`` URL names to ``dest``, atomically.
 
-    Design (see the module docstring): huggingface_hub downloads into ``.<dest name>.hub-<host>-<pid>/``
+    Design (see the module docstring): huggingface_hub downloads into ``.<dest name>.hub-<host>-<pid>-<random>/``
     beside ``dest``; the blob is checked (the Hub's SHA-256 for LFS files, and ``sha256`` when
     given), renamed to ``dest`` (``os.replace``: a reader sees the old file or the whole new one),
     and the folder is deleted. The file is always downloaded: caching is the caller's.
@@ -505,8 +479,7 @@ def download_hub_file(url: str, dest: Path, *, endpoint: str | None = None, toke
                             source_id=source_id)
         raise (mapped or exc) from exc
     _remove_stale_work_dirs(dest)
-    work = dest.parent / f".{dest.name}.hub-{_work_tag()}"
-    shutil.rmtree(work, ignore_errors=True)
+    work = _work_dir(dest)
     hh = _hub()
     try:
         try:

@@ -20,7 +20,7 @@ from hub_server import FakeHub
 from orbit_builder.fetch_hub import (
     HubRef,
     _translate,
-    _work_tag,
+    _work_dir,
     download_hub_file,
     fetch_release,
     parse_hf_url,
@@ -262,6 +262,18 @@ def test_download_is_byte_identical_and_atomic(hub, tmp_path):
     assert [d for d, _, _ in seen] == sorted(d for d, _, _ in seen)
 
 
+def test_concurrent_downloads_of_one_file(hub, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    video = _video_bytes(seed=11)
+    sha = hub.commit("org/videos", {"a.mp4": video})
+    dest = tmp_path / "a.mp4"
+    with ThreadPoolExecutor(3) as pool:
+        outs = list(pool.map(lambda _: download_hub_file(f"hf://org/videos@{sha}/a.mp4", dest,
+                                                         endpoint=hub.endpoint, token=False), range(3)))
+    assert outs == [dest] * 3 and dest.read_bytes() == video and os.listdir(tmp_path) == ["a.mp4"]
+
+
 def test_model_repo_and_small_file(hub, tmp_path):
     sha = hub.commit("org/m", {"weights.bin": b"w" * 1000, "notes.txt": b"hello"}, repo_type="model")
     assert download_hub_file("hf://models/org/m/weights.bin", tmp_path / "w.bin", endpoint=hub.endpoint,
@@ -322,12 +334,12 @@ def test_wrong_bytes_and_checksums(hub, tmp_path):
 def test_leftovers_of_a_killed_download_are_removed(hub, tmp_path):
     sha = hub.commit("org/videos", {"a.mp4": b"v" * 5000})
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    host = _work_tag().rpartition("-")[0]
-    stale = tmp_path / f".a.mp4.hub-{host}-{int(dead.stdout)}"
+    host = _work_dir(tmp_path / "a.mp4").name.split("-")[1]
+    stale = tmp_path / f".a.mp4.hub-{host}-{int(dead.stdout)}-0a1b2c3d"
     (stale / "blobs").mkdir(parents=True)
     (stale / "blobs" / "x.incomplete").write_bytes(b"partial")
-    alive = tmp_path / f".a.mp4.hub-{host}-{os.getppid()}"  # a live process's folder is left alone
-    other_host = tmp_path / f".a.mp4.hub-elsewhere-{int(dead.stdout)}"  # so is one of another host
+    alive = tmp_path / f".a.mp4.hub-{host}-{os.getppid()}-0a1b2c3d"  # a live process's folder is left alone
+    other_host = tmp_path / f".a.mp4.hub-elsewhere-{int(dead.stdout)}-0a1b2c3d"  # so is one of another host
     alive.mkdir()
     other_host.mkdir()
     download_hub_file(f"hf://org/videos@{sha}/a.mp4", tmp_path / "a.mp4", endpoint=hub.endpoint, token=False)
