@@ -17,8 +17,13 @@ from __future__ import annotations
 
 import errno
 import io
+import os
+import signal
+import subprocess
 import sys
 import threading
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,6 +176,39 @@ def test_part_file_left_by_a_killed_build_is_resumed(videos, tmp_path):
         gets = srv.gets(_path_of(key))
     assert [g.get("Range") for g in gets] == ["bytes=12345-"]
     assert dest.read_bytes() == videos[key] and not work.exists()
+
+
+_CHILD = """
+import sys
+from orbit_builder.fetch_ytdlp import YtdlpOptions, download_ytdlp
+opts = YtdlpOptions(sleep_requests=0, sleep_interval=0, max_sleep_interval=0, retry_backoff=0, cache_dir=False)
+download_ytdlp(sys.argv[1], sys.argv[2], width=128, height=64, fps=30, options=opts)
+"""
+
+
+def test_kill_9_during_download_then_the_rerun_resumes(videos, tmp_path):
+    key = (128, 64, 30)
+    dest = tmp_path / "a.mp4"
+    part = ytdlp_work_dir(dest) / f"source.r{key[0]}x{key[1]}p{key[2]}.mp4.part"
+    with LoopbackServer() as srv:
+        url = _serve(srv, videos, {key: {"rate": 8_000}})  # ~5 s in full: killed long before the end
+        env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+        child = subprocess.Popen([sys.executable, "-c", _CHILD, url, str(dest)], env=env)
+        try:
+            deadline = time.monotonic() + 30
+            while not (part.is_file() and part.stat().st_size >= 8_000) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            os.kill(child.pid, signal.SIGKILL)
+        finally:
+            child.wait(10)
+        assert child.returncode == -signal.SIGKILL
+        have = part.stat().st_size
+        assert 0 < have < len(videos[key]) and not dest.exists()
+        srv.routes[_path_of(key)].rate = None
+        download_ytdlp(url, dest, width=128, height=64, fps=30, options=FAST)
+        ranges = [g.get("Range") for g in srv.gets(_path_of(key))]
+    assert ranges[0] is None and ranges[-1] == f"bytes={have}-"
+    assert dest.read_bytes() == videos[key] and probe(dest).width == 128
 
 
 def test_500_then_ok_is_retried(videos, tmp_path):
