@@ -226,28 +226,25 @@ def _format_key(f: dict, width: int, height: int, fps: float) -> tuple:
     """Sort key (smaller is better) of a usable format."""
     f_fps = f.get("fps")
     if not f_fps:
-        fps_rank = (1, 0.0)  # unknown: may well be right
+        fps_rank, fps_extra = 1, 0.0  # unknown: may well be right
     elif abs(f_fps - fps) <= 0.01 * fps:
-        fps_rank = (0, 0.0)
+        fps_rank, fps_extra = 0, 0.0
     elif f_fps > fps and abs(f_fps / fps - round(f_fps / fps)) < 0.01:
-        fps_rank = (2, math.log(f_fps / fps))  # a multiple holds every wanted frame time
+        fps_rank, fps_extra = 0, math.log(f_fps / fps)  # a multiple holds every frame time: size decides first
     else:
-        fps_rank = (3, abs(math.log(f_fps / fps)))
+        fps_rank, fps_extra = 2, abs(math.log(f_fps / fps))
+    def err(got, want):  # log-scale distance; too small loses detail: twice as bad as too large
+        r = math.log(got / want)
+        return r if r >= 0 else -2.0 * r
+
     w, h = f.get("width"), f.get("height")
-    if w and h:
-        def err(got, want):
-            r = math.log(got / want)
-            return r if r >= 0 else -2.0 * r  # too small loses detail: twice as bad as too large
-        size_rank = (0, err(h, height) + err(w, width))
-    elif h:
-        size_rank = (0, 2 * (math.log(h / height) if h >= height else -2.0 * math.log(h / height)))
-    else:
-        size_rank = (1, 0.0)
+    size = round(err(h, height) + (err(w, width) if w else err(h, height)), 6) if h else math.inf
     vcodec = (f.get("vcodec") or "").lower()
     codec_rank = 0 if vcodec.startswith(_PREFERRED_VCODECS) else (1 if vcodec else 2)
     hdr = 0 if (f.get("dynamic_range") or "SDR").upper() == "SDR" else 1
-    return (_aspect_rank(f), hdr, fps_rank, round(size_rank[1], 6) if size_rank[0] == 0 else math.inf,
-            codec_rank, -(f.get("tbr") or 0))
+    if fps_rank == 2:
+        return (_aspect_rank(f), hdr, fps_rank, fps_extra, size, codec_rank, -(f.get("tbr") or 0))
+    return (_aspect_rank(f), hdr, fps_rank, size, fps_extra, codec_rank, -(f.get("tbr") or 0))
 
 
 def choose_format(formats: list[dict], *, width: int, height: int, fps: float) -> dict:
@@ -256,10 +253,10 @@ def choose_format(formats: list[dict], *, width: int, height: int, fps: float) -
     Pure. Formats without video (audio-only), storyboards (mhtml), DRM, formats that need an
     ffmpeg merge or an external downloader, and codecs PyAV cannot decode are skipped. Of the
     rest the order is: 2:1 frames (equirectangular) before unknown size before 3:2 (the EAC
-    layout) before others; SDR before HDR; the release's fps exactly, then unknown fps, then
-    integer multiples of it, then the nearest; the size nearest in log scale (a smaller frame
-    counts twice as much as a larger one); avc1/vp9/av01 before other decodable codecs; then
-    the higher bitrate.
+    layout) before others; SDR before HDR; the release's fps or an integer multiple of it (which
+    holds every frame time), then unknown fps, then the nearest other fps; the size nearest in
+    log scale (a smaller frame counts twice as much as a larger one); the exact fps before a
+    multiple; avc1/vp9/av01 before other decodable codecs; then the higher bitrate.
 
     Args:
         formats: yt-dlp format dicts (``format_id``, ``url``, ``width``, ``height``, ``fps``,

@@ -387,6 +387,11 @@ def test_choose_format_on_youtube_like_formats():
     assert pick(width=3000, height=1500, fps=30) == "313"  # rather larger than smaller
     assert pick(width=640, height=320, fps=30) == "18"  # muxed single file is fine
     assert pick(width=1920, height=960, fps=60) == "400"  # the only 60 fps one
+    # A multiple of the fps keeps every frame time: full size at 60 beats a quarter size at 30.
+    by_id = {f["format_id"]: f for f in YOUTUBE_360}
+    assert choose_format([by_id["18"], by_id["400"]], width=2560, height=1280, fps=30)["format_id"] == "400"
+    assert choose_format([by_id["18"], by_id["400"]], width=640, height=320, fps=30)["format_id"] == "18"
+    assert choose_format([by_id["400"], by_id["271"]], width=1920, height=960, fps=25)["format_id"] == "271"
     # EAC only when no 2:1 is offered; HDR only when no SDR is.
     eac = [f for f in YOUTUBE_360 if f["format_id"] in ("315", "251", "sb0")]
     assert choose_format(eac, width=3840, height=1920, fps=30)["format_id"] == "315"
