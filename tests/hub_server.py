@@ -26,6 +26,7 @@ with one). As on the Hub, a gated repo's metadata (info, tree) stays public; its
         hub.inject("/revision/", 500)                # the next matching request gets 500 (once)
         hub.drop("/cdn/", after=10_000)              # the next matching GET closes after 10 kB
         hub.corrupt("/cdn/")                         # matching GETs serve flipped bytes (same length)
+        hub.throttle("/cdn/", 100_000)               # matching GETs at 100 kB/s (None: full speed)
 
 Each commit is a full snapshot of the repo's files (``{path: bytes}``); its sha is 40 hex digits
 derived from the parent and the content, and the branch (``main`` by default) moves to it.
@@ -37,6 +38,7 @@ import hashlib
 import json
 import socket
 import threading
+import time
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import unquote, urlsplit
@@ -218,6 +220,13 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         if head:
             return
+        rate = hub._take("rate", path, consume=False)
+        if drop is None and rate:
+            for i in range(0, len(body), 16384):
+                self.wfile.write(body[i:i + 16384])
+                self.wfile.flush()
+                time.sleep(16384 / rate)
+            return
         if drop is None:
             self.wfile.write(body)
             return
@@ -306,6 +315,13 @@ class FakeHub:
         """Serve every matching body with each byte inverted (same length, wrong content)."""
         with self._lock:
             self._faults.append(["corrupt", match, True])
+
+    def throttle(self, match: str, rate: float | None) -> None:
+        """Serve matching bodies at ``rate`` bytes per second (None: full speed again)."""
+        with self._lock:
+            self._faults = [f for f in self._faults if not (f[0] == "rate" and f[1] == match)]
+            if rate:
+                self._faults.append(["rate", match, float(rate)])
 
     def _take(self, kind: str, path: str, consume: bool = True):
         with self._lock:

@@ -346,6 +346,34 @@ def test_leftovers_of_a_killed_download_are_removed(hub, tmp_path):
     assert sorted(os.listdir(tmp_path)) == sorted(["a.mp4", alive.name, other_host.name])
 
 
+def test_kill_9_during_download_then_a_fresh_download(hub, tmp_path):
+    import signal
+    import time
+
+    video = _video_bytes(2_000_000, seed=13)
+    sha = hub.commit("org/videos", {"a.mp4": video})
+    hub.throttle("/cdn/", 200_000)  # 10 s for the whole file: the kill lands mid-download
+    dest = tmp_path / "a.mp4"
+    code = ("import sys; from orbit_builder.fetch_hub import download_hub_file; "
+            "download_hub_file(sys.argv[1], sys.argv[2], endpoint=sys.argv[3], token=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code, f"hf://org/videos@{sha}/a.mp4", str(dest), hub.endpoint])
+    try:
+        deadline = time.monotonic() + 30
+        while not (hub.count("/cdn/") and any(tmp_path.rglob("*.incomplete"))):
+            assert time.monotonic() < deadline and proc.poll() is None, "the download never started"
+            time.sleep(0.05)
+        time.sleep(0.5)  # ~100 kB in flight
+        assert proc.poll() is None
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert not dest.exists() and [p.name.startswith(".a.mp4.hub-") for p in tmp_path.iterdir()] == [True]
+    hub.throttle("/cdn/", None)
+    assert download_hub_file(f"hf://org/videos@{sha}/a.mp4", dest, endpoint=hub.endpoint,
+                             token=False).read_bytes() == video
+    assert os.listdir(tmp_path) == ["a.mp4"]  # the dead process's partial download is gone
+
+
 def test_disk_full_and_os_errors_map_to_disk_full():
     ref = parse_hf_url("hf://org/videos/a.mp4")
     err = _translate(OSError(errno.ENOSPC, "No space left on device"), what="source 'a'", ref=ref, release=False,
