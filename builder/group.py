@@ -117,7 +117,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     from .sources import FetchOptions, acquire_source, discard_source, source_lease
 
     t0 = time.perf_counter()
-    root, config, sid = Path(task.root), release.name, task.source_id
+    sid = task.source_id
     out = GroupOutcome(sid)
     todo = [release.clip(c) for c in task.todo]
     frames_only = [release.clip(c) for c in task.frames_only]

@@ -73,13 +73,9 @@ Library code: nothing is printed. PyAV is used only through :mod:`orbit_dataset.
 from __future__ import annotations
 
 import bisect
-import fcntl
-import hashlib
 import math
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -87,17 +83,16 @@ import numpy as np
 from orbit_dataset.errors import (ChecksumMismatchError, CorruptSourceError, FormatUnavailableError,
                                   InvalidInputError, OrbitFileNotFoundError, SourceMismatchError, VideoError,
                                   WrongProjectionError)
-from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, fingerprint_distance, frame_fingerprint
+from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, frame_fingerprint
+
+from .convert_eac import convert_eac, refetch_hint
+from .source_offset import choose_offset
+from .sources import sha256_file
 
 #: Relative frame-rate difference taken as metadata rounding (rule 4).
 RATE_ROUNDING = 1e-4
 #: Fingerprint windows closer than this (seconds) are decoded in one pass.
 MERGE_GAP_S = 1.0
-#: x264 settings of the EAC -> equirectangular conversion (visually lossless).
-CONVERT_CRF = 16
-CONVERT_PRESET = "veryfast"
-#: Bumped when the conversion's output changes (part of the converted file's name).
-CONVERT_VERSION = 1
 
 PROJECTIONS = ("equirectangular", "eac-3x2")
 _ACCEPTED = "2:1 equirectangular, or 3:2 equi-angular cubemap (YouTube's EAC 3x2 layout, converted)"
@@ -147,108 +142,7 @@ class SourceCheck:
                    warnings=[str(w) for w in d.get("warnings", [])])
 
 
-@dataclass
-class OffsetSearch:
-    """Result of :func:`choose_offset`.
-
-    Attributes:
-        offset: the chosen offset in frames, or None when none is accepted.
-        totals: offset -> summed distance (None where a frame was missing).
-        distances: offset -> (N,) distances per fingerprint time (None where missing).
-        valid: offsets whose every distance is within the match threshold.
-        problem: why no offset was accepted ("mismatch", "ambiguous", "beyond-range"), or None.
-        detail: a sentence saying so.
-    """
-
-    offset: int | None
-    totals: dict[int, int | None]
-    distances: dict[int, np.ndarray | None]
-    valid: list[int]
-    problem: str | None = None
-    detail: str = ""
-
-
-# ----------------------------------------------------------------------------- offset choice
-
-
-def choose_offset(expected: Sequence[str], measured: dict[int, Sequence[str | None]], max_offset_frames: int,
-                  match_bits: int = FINGERPRINT_MATCH_BITS) -> OffsetSearch:
-    """Choose the frame offset between a download and the release (module docstring, rule 5).
-
-    Args:
-        expected: the release's N fingerprints (``FLAT_FINGERPRINT`` matches anything).
-        measured: offset k -> N fingerprints of the download's frames at ``t_i + k / fps``
-            (None where there is no such frame); keys should cover ``|k| <= max_offset_frames + 1``.
-        max_offset_frames: the largest ``|k|`` that may be chosen.
-        match_bits: per-frame match threshold.
-
-    Returns:
-        An :class:`OffsetSearch` (``offset`` None and ``problem`` set when refused).
-    """
-    expected = list(expected)
-    verifiable = [i for i, e in enumerate(expected) if e != FLAT_FINGERPRINT]
-    totals: dict[int, int | None] = {}
-    dists: dict[int, np.ndarray | None] = {}
-    for k in sorted(measured):
-        fps_k = list(measured[k])
-        if any(fps_k[i] is None for i in verifiable):
-            totals[k], dists[k] = None, None
-            continue
-        d = np.array([0 if i not in verifiable else fingerprint_distance(expected[i], fps_k[i])
-                      for i in range(len(expected))], dtype=np.int64)
-        totals[k], dists[k] = int(d.sum()), d
-    if not verifiable:
-        return OffsetSearch(0 if 0 in totals else None, totals, dists, [0] if 0 in totals else [],
-                            None if 0 in totals else "mismatch", "no verifiable fingerprints")
-    valid = [k for k in sorted(totals) if abs(k) <= max_offset_frames and dists[k] is not None
-             and int(dists[k].max()) <= match_bits]
-    if not valid:
-        return OffsetSearch(None, totals, dists, valid, "mismatch",
-                            f"no offset within ±{max_offset_frames} frames matches every fingerprint")
-    margin = max(2, len(verifiable))
-    if 0 in valid and all(totals[k] >= totals[0] - margin for k in valid):
-        return OffsetSearch(0, totals, dists, valid)
-    best_total = min(totals[k] for k in valid)
-    tied = sorted(k for k in valid if totals[k] == best_total)
-    if len(tied) > 1 and (tied[-1] - tied[0] != len(tied) - 1 or (tied[0] < 0 < tied[-1])):
-        return OffsetSearch(None, totals, dists, valid, "ambiguous",
-                            f"offsets {tied} frames match equally well (total {best_total} bits): a static or "
-                            "repeating shot cannot be placed in time")
-    best = min(tied, key=abs)
-    if abs(best) == max_offset_frames:
-        beyond = best + (1 if best > 0 else -1)
-        if totals.get(beyond) is not None and totals[beyond] < totals[best]:
-            return OffsetSearch(None, totals, dists, valid, "beyond-range",
-                                f"the best offset {best:+d} frames is at the edge of the search range and "
-                                f"{beyond:+d} matches better ({totals[beyond]} vs {totals[best]} bits): the "
-                                f"download is shifted by more than {max_offset_frames} frames")
-    return OffsetSearch(best, totals, dists, valid)
-
-
 # ----------------------------------------------------------------------------- helpers
-
-
-def _sha256(path: Path, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            h.update(block)
-    return h.hexdigest()
-
-
-@contextmanager
-def _locked(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def _refetch(path: Path) -> str:
-    return f"delete {path} so that the build fetches it again"
 
 
 def _ratio(w: int, h: int) -> str:
@@ -281,97 +175,6 @@ def rate_usable(fps: float, release_fps: float, span_s: float) -> bool:
     """Whether frames of a ``fps`` download land on a ``release_fps`` release over ``span_s`` (rule 4)."""
     n, e, drift = rate_drift(fps, release_fps, span_s)
     return n >= 1 and (e <= RATE_ROUNDING or drift <= 0.5 / float(release_fps))
-
-
-# ----------------------------------------------------------------------------- EAC conversion
-
-
-def converted_path(path: Path, work_dir: Path) -> Path:
-    """Where the equirectangular conversion of the EAC file ``path`` goes in ``work_dir``
-    (named by the file's resolved path, size and mtime, and the conversion's version)."""
-    path = Path(path)
-    st = path.stat()
-    ident = f"{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|v{CONVERT_VERSION}"
-    key = hashlib.sha256(ident.encode()).hexdigest()[:16]
-    return Path(work_dir) / f"{path.stem}.equirect-{key}.mp4"
-
-
-def convert_eac(path: Path, work_dir: Path, *, source_id: str | None = None,
-                progress: Callable[[str], None] | None = None) -> Path:
-    """Convert an EAC 3x2 video (3F x 2F) to a 4F x 2F equirectangular H.264 video in ``work_dir``.
-
-    Runs once per input file (the output is named by its identity; a lock serialises
-    concurrent builds); the output appears atomically. Frame ``n`` of the output (time
-    ``n / fps``) is the input frame whose timestamp rounds to it.
-
-    Args:
-        path: the EAC video. work_dir: output folder (created).
-        source_id: named in errors. progress: called with a message now and then.
-
-    Returns:
-        The converted file's path.
-
-    Raises:
-        CorruptSourceError: the input stops decoding (the message says where).
-        WrongProjectionError: the input is not 3:2.
-    """
-    from orbit_dataset.cubemap import eac_face_size, eac_maps
-    from orbit_dataset.video import VideoReader, VideoWriter, probe
-
-    import cv2
-
-    path = Path(path)
-    out = converted_path(path, work_dir)
-    with _locked(out.with_name(out.name + ".lock")):
-        if out.is_file():
-            return out
-        info = probe(path)
-        face = eac_face_size(info.width, info.height)
-        if face is None:
-            raise WrongProjectionError(f"source {source_id!r}: {path} is {info.width}x{info.height}, not an EAC "
-                                       "3x2 frame (3F x 2F)", source_id=source_id)
-        if not info.fps:
-            raise FormatUnavailableError(f"source {source_id!r}: {path} declares no frame rate; cannot convert it",
-                                         source_id=source_id)
-        rate = Fraction(info.fps)
-        out_w = 4 * face
-        map_x, map_y = cv2.convertMaps(*eac_maps(face, out_w), cv2.CV_16SC2)
-        total = info.reported_frames or (int(round(info.duration * rate)) if info.duration else 0)
-        every = max(1, total // 20) if total else 100
-        if progress:
-            progress(f"source {source_id}: converting EAC 3x2 {info.width}x{info.height} to equirectangular "
-                     f"{out_w}x{out_w // 2} ({total or '?'} frames)")
-        last_t = None
-        with VideoWriter(out, out_w, out_w // 2, rate, crf=CONVERT_CRF, preset=CONVERT_PRESET,
-                         color=info.color) as writer, VideoReader(path) as reader:
-            prev = None
-            try:
-                for frame in reader.frames(format="rgb24"):
-                    slot = int(round(frame.time * rate))
-                    if slot < writer.frames_written:
-                        continue
-                    img = cv2.remap(frame.data, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                    while prev is not None and writer.frames_written < slot:
-                        writer.write_rgb(prev)
-                    if writer.frames_written < slot:  # the stream starts late: hold the first frame
-                        while writer.frames_written < slot:
-                            writer.write_rgb(img)
-                    writer.write_rgb(img)
-                    prev, last_t = img, frame.time
-                    if progress and writer.frames_written % every == 0:
-                        progress(f"source {source_id}: converted {writer.frames_written}"
-                                 f"{'/' + str(total) if total else ''} frames")
-            except VideoError as exc:
-                at = f"t = {last_t:.3f} s" if last_t is not None else "its first frame"
-                raise CorruptSourceError(
-                    f"source {source_id!r}: {path} is truncated or corrupt at {at} ({exc}); {_refetch(path)}",
-                    source_id=source_id) from exc
-            if writer.frames_written == 0:
-                raise CorruptSourceError(f"source {source_id!r}: {path} decodes no frame; {_refetch(path)}",
-                                         source_id=source_id)
-    if progress:
-        progress(f"source {source_id}: converted to {out.name}")
-    return out
 
 
 # ----------------------------------------------------------------------------- decoding windows
@@ -459,7 +262,7 @@ def _probe(source, path: Path):
     except VideoError as exc:
         raise CorruptSourceError(
             f"source {source.id!r}: {path} cannot be read as a video ({exc}); it is truncated or not a video: "
-            f"{_refetch(path)}", source_id=source.id) from exc
+            f"{refetch_hint(path)}", source_id=source.id) from exc
 
 
 def _short_error(source, path: Path, original: Path, need_dl: float, need_release: float,
@@ -472,7 +275,7 @@ def _short_error(source, path: Path, original: Path, need_dl: float, need_releas
         why = f": {err}" if err else ""
         return CorruptSourceError(
             f"source {source.id!r}: {original} is truncated at {end} ({said}{why}); the clips need source time "
-            f"up to {need_release:.3f} s; {_refetch(original)}", source_id=source.id)
+            f"up to {need_release:.3f} s; {refetch_hint(original)}", source_id=source.id)
     return FormatUnavailableError(
         f"source {source.id!r}: {original} ends at {end}, but the clips need source time up to "
         f"{need_release:.3f} s (the release's video is {float(source.duration_s):.3f} s long): the host served "
@@ -519,11 +322,11 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
         raise InvalidInputError(f"max_offset_frames must be an integer >= 0; got {max_offset_frames!r}")
     max_k = int(max_offset_frames)
     if source.sha256:
-        actual = _sha256(path)
+        actual = sha256_file(path)
         if actual != source.sha256.lower():
             raise ChecksumMismatchError(
                 f"source {sid!r}: {path} has SHA-256 {actual}, the release expects {source.sha256}: it is another "
-                f"file or an incomplete download; {_refetch(path)}", source_id=sid)
+                f"file or an incomplete download; {refetch_hint(path)}", source_id=sid)
     info = _probe(source, path)
     projection = projection_of(info.width, info.height)
     if projection is None:
@@ -589,7 +392,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
             f"source {sid!r}: {path} is not the release's video: {search.detail}. Fingerprint distances at "
             f"offset 0: {_distances_text(times, zero)}{best_text} (at most {FINGERPRINT_MATCH_BITS} bits "
             f"match). It is another video, another edit, or shifted by more than {max_k} frames; "
-            f"{_refetch(path)}", source_id=sid)
+            f"{refetch_hint(path)}", source_id=sid)
     k = search.offset
     offset_s = k / fps
     if not any(e != FLAT_FINGERPRINT for e in expected):
@@ -602,7 +405,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
         if decoded.error_window[0] <= need + offset_s + tol:
             raise CorruptSourceError(
                 f"source {sid!r}: {path} fails to decode after t = {decoded.error_after or 0.0:.3f} s "
-                f"({decoded.error}); {_refetch(path)}", source_id=sid)
+                f"({decoded.error}); {refetch_hint(path)}", source_id=sid)
     need_dl = need + offset_s
     last_seen = decoded.times[-1] if decoded.times else None
     if need_dl > 0 and decoded.nearest(need_dl, 0.5 / release_fps) is None and \
