@@ -173,7 +173,7 @@ def open_release(release, *, hub_endpoint: str | None = None):
 
         hub = fetch_release(ref, endpoint=hub_endpoint)
         origin = {"ref": ref, "repo_id": hub.repo_id, "commit": hub.commit_sha, "pinned": bool(hub.pinned),
-                  "folder": str(hub.folder)}
+                  "pinned_url": hub.pinned_url, "from_cache": bool(hub.from_cache), "folder": str(hub.folder)}
         return load_release(hub.folder), origin
     rel = load_release(ref)
     folder = Path(ref)

@@ -288,7 +288,8 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
     elif provider == "hub":
         from .fetch_hub import download_hub_file
 
-        download_hub_file(source.url, dest, endpoint=options.hub_endpoint, progress=progress, source_id=source.id)
+        download_hub_file(source.url, dest, endpoint=options.hub_endpoint, progress=progress, source_id=source.id,
+                          sha256=source.sha256)
     else:  # pragma: no cover - provider_for returns one of the above
         raise UnsupportedSourceError(f"source {source.id!r}: no provider {provider!r}", source_id=source.id)
 
@@ -341,6 +342,8 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
     elif provider in DOWNLOADING:
         path = download_path(source, cache_dir)
         files.append(path)
+        if provider == "yt-dlp":
+            files.append(path.with_suffix(".info.json"))  # yt-dlp's record of the chosen format
         with _locked(path.with_name(path.name + ".lock")):
             if not path.is_file():
                 _guard_disk(lambda: _download(source, provider, path, options, progress), source, path)

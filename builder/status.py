@@ -121,7 +121,7 @@ def format_status(st: ConfigStatus) -> str:
              f"{len(st.built)} of {st.total} clips of {split} built"]
     if st.origin:
         o = st.origin
-        pin = "" if o.get("pinned", True) else f" (not pinned: use {o['ref'].split('@')[0]}@{o.get('commit')})"
+        pin = "" if o.get("pinned", True) else f" (not pinned: rebuild exactly this with {o.get('pinned_url')})"
         lines.append(f"  release from {o.get('ref')}" + (f" at commit {o['commit']}" if o.get("commit") else "") + pin)
     subset = "the full set" if st.complete else f"a subset of {len(st.built)} clips"
     lines.append(f"  orbit eval --data will report {subset}: clip-set signature {st.signature}")

@@ -101,7 +101,8 @@ def run(args) -> int:
     if report.origin and report.origin.get("commit"):
         o = report.origin
         print(f"release {o['repo_id']} at commit {o['commit']}" +
-              ("" if o["pinned"] else f" (unpinned: rebuild exactly with {o['ref'].split('@')[0]}@{o['commit']})"))
+              (" (HF_HUB_OFFLINE: from the local cache)" if o.get("from_cache") else "") +
+              ("" if o["pinned"] else f"; not pinned: rebuild exactly this with {o['pinned_url']}"))
     print(report.summary())
     if report.ok:
         print(f'load it: datasets.load_dataset("{args.out}", "{report.config}", split="test")')
