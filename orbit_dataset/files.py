@@ -3,16 +3,22 @@
 from __future__ import annotations
 
 import os
+import secrets
+import threading
 from pathlib import Path
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary sibling file, fsync, then ``os.replace``."""
+    """Write ``data`` to ``path`` through a temporary sibling file, fsync, then ``os.replace``.
+
+    The temporary name (``.<name>.<random>.partial``) is unique per call, so threads and
+    processes writing the same file never share one; the last ``os.replace`` wins."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}-{secrets.token_hex(4)}.partial")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies, as for open()
     try:
-        with open(tmp, "wb") as fh:
+        with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())

@@ -132,8 +132,11 @@ def test_concurrent_builds_share_one_download(world, tmp_path):
         reports = {}
 
         def run(k):
-            reports[k] = build(net, tmp_path / f"orbit{k}", clip_ids=["east-0"], cache_dir=tmp_path / "cache",
-                               fetch=keep)
+            try:
+                reports[k] = build(net, tmp_path / f"orbit{k}", clip_ids=["east-0"], cache_dir=tmp_path / "cache",
+                                   fetch=keep)
+            except Exception as exc:  # noqa: BLE001 - shown by the assertion below
+                reports[k] = exc
 
         threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
         for t in threads:
@@ -141,7 +144,7 @@ def test_concurrent_builds_share_one_download(world, tmp_path):
         for t in threads:
             t.join(120)
         assert len(srv.gets("/east.mp4")) == 1  # the second build waited for the first's download
-    assert all(r.ok and len(r.rendered) == 1 for r in reports.values()), [r.summary() for r in reports.values()]
+    assert len(reports) == 2 and all(r.ok and len(r.rendered) == 1 for r in reports.values()), reports
     assert download_path(net.sources["east"], tmp_path / "cache").is_file()  # --keep-sources
 
 
