@@ -19,8 +19,9 @@ from orbit_dataset.errors import NotABuildError
 
 @dataclass
 class SourceStatus:
-    """One source of a config: its availability ``status`` and ``error`` (None when ok or never
-    fetched: ``status`` "not-fetched"), how many of its clips are in the split and built."""
+    """One source of a config: its availability ``status`` and ``error`` (the build's record;
+    without one "ok" when all its clips are built, else "not-fetched"), how many of its clips
+    are in the split and how many are built."""
 
     source_id: str
     url: str
@@ -90,8 +91,9 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
         if not mine:
             continue
         rec = records.get(sid, {})
-        sources.append(SourceStatus(sid, src.url, rec.get("status", "not-fetched"), rec.get("error"), len(mine),
-                                    sum(renders[c.id] is None for c in mine), rec))
+        n_built = sum(renders[c.id] is None for c in mine)
+        status = rec.get("status") or ("ok" if n_built == len(mine) else "not-fetched")  # no record: older build
+        sources.append(SourceStatus(sid, src.url, status, rec.get("error"), len(mine), n_built, rec))
     return ConfigStatus(config, str(release.version), release.fingerprint(), split, len(clips), built, missing,
                         sources, clip_set_signature(built), clip_set_signature(c.id for c in clips),
                         cfg.get("origin"))
