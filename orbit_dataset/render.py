@@ -114,11 +114,25 @@ class EquirectSource:
         if not 0 <= index <= self.max_level:
             raise InvalidInputError(f"mip level must be in [0, {self.max_level}]; got {index}")
         while len(self._levels) <= index:
-            prev = self._levels[-1]
-            padded = cv2.copyMakeBorder(prev, 0, 0, 2, 2, cv2.BORDER_WRAP)
-            down = cv2.pyrDown(padded)
-            self._levels.append(np.ascontiguousarray(down[:, 1 : 1 + prev.shape[1] // 2]))
+            self._levels.append(_pyr_down_wrapped(self._levels[-1]))
         return self._levels[index]
+
+
+def _pyr_down_wrapped(prev: np.ndarray) -> np.ndarray:
+    """``cv2.pyrDown`` with horizontal wrap-around (columns 0 and W - 1 are neighbours).
+
+    Equal to pyrDown of the image wrap-padded by 2 columns, without copying the
+    frame: only the first and last output columns read across the seam, so they
+    are recomputed from a 16-column strip (the last 8 columns, then the first 8).
+    """
+    w = prev.shape[1]
+    down = cv2.pyrDown(prev)
+    if w >= 16:
+        strip = cv2.pyrDown(np.concatenate([prev[:, w - 8 :], prev[:, :8]], axis=1))
+        down[:, 0], down[:, -1] = strip[:, 4], strip[:, 3]
+        return down
+    padded = cv2.copyMakeBorder(prev, 0, 0, 2, 2, cv2.BORDER_WRAP)
+    return np.ascontiguousarray(cv2.pyrDown(padded)[:, 1 : 1 + w // 2])
 
 
 class _Sampler(MapSampler):
@@ -139,25 +153,66 @@ class _Sampler(MapSampler):
         top = float(src.max_level)
         lo = int(math.floor(min(max(maps.lod_min - bias, 0.0), top)))
         hi = int(math.ceil(min(max(maps.lod_max - bias, 0.0), top)))
-
-        def level_image(level):
-            if shrink == 1:  # a fresh array: it may be what the caller gets
-                return _sample(src.level(level), maps.map_x, maps.map_y, level)
-            img = src.level(level)
-            big = self.pool.get("remap", maps.map_x.shape + img.shape[2:], img.dtype)
-            _sample(img, maps.map_x, maps.map_y, level, big)
-            return cv2.resize(big, (big.shape[1] // shrink, big.shape[0] // shrink), interpolation=cv2.INTER_AREA)
-
-        out = level_image(lo)
-        if hi == lo:
-            return out
+        h, w = maps.map_x.shape[0] // shrink, maps.map_x.shape[1] // shrink
+        if hi == lo:  # one level everywhere: a fresh array, it is what the caller gets
+            return self._level_image(src, maps, lo, shrink, [(0, h, 0, w)], None)
         lod = np.clip(maps.lod - np.float32(bias), 0.0, top)
-        small_lod = lod if shrink == 1 else cv2.resize(lod, (out.shape[1], out.shape[0]), interpolation=cv2.INTER_AREA)
-        for level in range(lo + 1, hi + 1):
+        small_lod = lod if shrink == 1 else cv2.resize(lod, (w, h), interpolation=cv2.INTER_AREA)
+        out = None
+        for level in range(lo, hi + 1):
             # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
-            w = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
-            out = cv2.blendLinear(out, level_image(level), 1.0 - w, w)
+            # L[level] reaches the result only where level - 1 < lod < level + 1 (blendLinear gives
+            # a weight-0 term exactly nothing): it is sampled in those rectangles only.
+            need = None
+            if level > lo:
+                need = small_lod > np.float32(level - 1)
+            if level < hi:
+                below = small_lod < np.float32(level + 1)
+                need = below if need is None else need & below
+            image = self._level_image(src, maps, level, shrink, _rectangles(need, h, w), f"level{level - lo}")
+            if out is None:
+                out = image
+            else:
+                wt = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
+                out = cv2.blendLinear(out, image, 1.0 - wt, wt)
         return out
+
+    def _level_image(self, src: "EquirectSource", maps: SampleMaps, level: int, shrink: int, rects, key):
+        """Mip level ``level`` sampled at ``maps`` and box-filtered down by ``shrink``, inside the
+        output rectangles ``rects`` ((r0, r1, c0, c1)); elsewhere the pixels are left as they are
+        (in the reused buffer ``key``; a fresh array when ``key`` is None)."""
+        img = src.level(level)
+        h, w = maps.map_x.shape[0] // shrink, maps.map_x.shape[1] // shrink
+        shape = (h, w) + img.shape[2:]
+        out = np.empty(shape, img.dtype) if key is None else self.pool.get(key, shape, img.dtype)
+        for r0, r1, c0, c1 in rects:
+            block = np.s_[r0 * shrink : r1 * shrink, c0 * shrink : c1 * shrink]
+            if shrink == 1:
+                _sample(img, maps.map_x[block], maps.map_y[block], level, out[r0:r1, c0:c1])
+            else:
+                big = _sample(img, maps.map_x[block], maps.map_y[block], level)
+                cv2.resize(big, (c1 - c0, r1 - r0), dst=out[r0:r1, c0:c1], interpolation=cv2.INTER_AREA)
+        return out
+
+
+#: Rows per band when a mip level is sampled only where it is needed.
+BAND_ROWS = 64
+
+
+def _rectangles(mask: np.ndarray | None, h: int, w: int) -> list[tuple[int, int, int, int]]:
+    """Rectangles (r0, r1, c0, c1) covering the True pixels of the (h, w) ``mask`` (None:
+    all of it), one per band of :data:`BAND_ROWS` rows, tight around the band's pixels."""
+    if mask is None:
+        return [(0, h, 0, w)]
+    rects = []
+    for r in range(0, h, BAND_ROWS):
+        band = mask[r : r + BAND_ROWS]
+        cols = np.flatnonzero(band.any(axis=0))
+        if cols.size == 0:
+            continue
+        rows = np.flatnonzero(band[:, cols[0] : cols[-1] + 1].any(axis=1))
+        rects.append((r + int(rows[0]), r + int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
+    return rects
 
 
 class Projector:
@@ -184,9 +239,11 @@ class Projector:
         self._super = None
         if self.antialias:
             ss = SUPERSAMPLE
-            # Same tolerance and grid spacing in output pixels as the direct sampler.
+            # Same tolerance in output pixels as the direct sampler, and the same grid step in
+            # its own pixels: 1/ss of the spacing in output pixels, so that wide views (120 deg,
+            # strongly curved maps) need no exact cells; the grid costs no more than the remap.
             self._super = _Sampler(scale_intrinsics(self.K, ss), self.width * ss, self.height * ss,
-                                   tolerance=MAP_TOLERANCE_PX * ss, steps=tuple(st * ss for st in COARSE_STEPS))
+                                   tolerance=MAP_TOLERANCE_PX * ss, steps=COARSE_STEPS)
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True) -> "Projector":
@@ -237,12 +294,15 @@ class Projector:
 
 
 def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int, dst=None) -> np.ndarray:
-    """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around)."""
+    """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around), into ``dst``."""
     if level:
         scale = 1.0 / (1 << level)
         map_x = cv2.multiply(map_x, scale)
         map_y = cv2.min(cv2.multiply(map_y, scale), float(image.shape[0] - 1))
-    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_WRAP)
+    out = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_WRAP)
+    if dst is not None and out is not dst and not np.shares_memory(out, dst):
+        dst[...] = out  # cv2 could not write into the view
+    return dst if dst is not None else out
 
 
 def render_perspective(

@@ -153,6 +153,35 @@ def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_h
                      width, height, src_width, src_height, pool)
 
 
+def _second_differences(a: np.ndarray, axis: int) -> np.ndarray:
+    """a[i - 1] - 2 a[i] + a[i + 1] along ``axis`` at every node (the outermost nodes repeat their neighbour's)."""
+    a = np.moveaxis(a, axis, 0)
+    d = a[:-2] - 2.0 * a[1:-1] + a[2:]
+    return np.moveaxis(np.concatenate([d[:1], d, d[-1:]]), 0, axis)
+
+
+def _cells(a: np.ndarray, op) -> np.ndarray:
+    """``op`` (np.maximum, np.minimum) over the 4 corners of every cell of a node grid."""
+    return op(op(a[:-1, :-1], a[1:, :-1]), op(a[:-1, 1:], a[1:, 1:]))
+
+
+def _coarse_error(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
+    """Estimated error (source pixels) of bilinear interpolation in each coarse cell.
+
+    Bilinear interpolation is exact for 1, x, y and xy; what is left is the
+    curvature: at a horizontal edge's midpoint the error is h^2 f_xx / 8, at a
+    vertical one h^2 f_yy / 8, at the centre h^2 (f_xx + f_yy) / 8, and h^2 f_xx
+    is the grid's own second difference. Each cell takes the largest of the three
+    at its 4 corners (both coordinates together). The error is thus found without
+    evaluating more rays; a map that is not smooth at the grid's scale (a jump
+    across the longitude branch cut behind a pole) shows as a huge difference.
+    """
+    xx, yy = _second_differences(cx, 1), _second_differences(cy, 1)
+    xv, yv = _second_differences(cx, 0), _second_differences(cy, 0)
+    node = np.maximum(np.maximum(np.hypot(xx, yy), np.hypot(xv, yv)), np.hypot(xx + xv, yy + yv)) / 8.0
+    return _cells(node, np.maximum)
+
+
 class MapSampler:
     """Sampling maps for one camera (K, width, height), with reused buffers."""
 
@@ -167,16 +196,7 @@ class MapSampler:
                 gx = (np.arange(-1, width // step + 1) + 0.5) * step - 0.5
                 gy = (np.arange(-1, height // step + 1) + 0.5) * step - 0.5
                 corners = np.stack(np.meshgrid(gx, gy), axis=-1)
-                # Check points: cell centres and edge midpoints. Bilinear interpolation is
-                # exact for 1, x, y, xy; its error comes from f_xx (seen at horizontal edge
-                # midpoints) and f_yy (vertical ones). Centres alone would miss harmonic
-                # maps such as the longitude around a pole, where f_xx = -f_yy.
-                checks = [corners[:-1, :-1] + step / 2.0, corners[:, :-1] + [step / 2.0, 0.0],
-                          corners[:-1, :] + [0.0, step / 2.0]]
-                shapes = [corners.shape[:2]] + [c.shape[:2] for c in checks]
-                # All points in one flat array: one trigonometry pass per view.
-                rays = np.concatenate([pinhole_pixels_to_rays(g, K).reshape(-1, 3) for g in [corners, *checks]])
-                self._grids[step] = (rays, shapes)
+                self._grids[step] = pinhole_pixels_to_rays(corners, K).reshape(-1, 3), corners.shape[:2]
         self._full_rays = None
         self.pool = _Buffers()
 
@@ -202,24 +222,12 @@ class MapSampler:
         yaw_c = math.atan2(R[0, 2], R[2, 2])  # longitude of the optical axis
         if not self._grids:
             return self._exact(R, yaw_c, src_width, src_height, None)
-        step, (rays, shapes) = next(iter(self._grids.items()))
+        step, (rays, shape) = next(iter(self._grids.items()))
         x, y, cos_lat = _lonlat_maps(rays @ R.T, yaw_c, src_width, src_height)
         rho = self._rho(rays[:, 2], cos_lat, src_height)
-        ends = np.cumsum([0] + [a * b for a, b in shapes])
-        parts = [(x[a:b].reshape(sh), y[a:b].reshape(sh), rho[a:b].reshape(sh))
-                 for a, b, sh in zip(ends[:-1], ends[1:], shapes)]
-        (cx, cy, crho), centre, hmid, vmid = parts
-        interpolated = [
-            ((cx[:-1, :-1] + cx[1:, :-1] + cx[:-1, 1:] + cx[1:, 1:]) / 4.0,
-             (cy[:-1, :-1] + cy[1:, :-1] + cy[:-1, 1:] + cy[1:, 1:]) / 4.0),
-            ((cx[:, :-1] + cx[:, 1:]) / 2.0, (cy[:, :-1] + cy[:, 1:]) / 2.0),
-            ((cx[:-1, :] + cx[1:, :]) / 2.0, (cy[:-1, :] + cy[1:, :]) / 2.0),
-        ]
-        err = [np.hypot(ix - ex, iy - ey) / np.maximum(er, 1e-9) > self.tolerance
-               for (ix, iy), (ex, ey, er) in zip(interpolated, (centre, hmid, vmid))]
-        bad = err[0] | err[1][:-1, :] | err[1][1:, :] | err[2][:, :-1] | err[2][:, 1:]
-        centre_shape = bad.shape
-        for i, j in self._pole_cells(R, step, centre_shape):
+        cx, cy, crho = x.reshape(shape), y.reshape(shape), rho.reshape(shape)
+        bad = _coarse_error(cx, cy) / np.maximum(_cells(crho, np.minimum), 1e-9) > self.tolerance
+        for i, j in self._pole_cells(R, step, bad.shape):
             bad[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2] = True
         maps = _upsample(step, cx, cy, np.log2(crho), self.width, self.height, src_width, src_height, self.pool)
         if bad.any():
