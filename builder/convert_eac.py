@@ -11,31 +11,19 @@ rounds to it; a gap repeats the previous frame.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 from collections.abc import Callable
-from contextlib import contextmanager
 from fractions import Fraction
 from pathlib import Path
 
 from orbit_dataset.errors import CorruptSourceError, FormatUnavailableError, VideoError, WrongProjectionError
+from orbit_dataset.files import file_lock
 
 #: x264 settings of the EAC -> equirectangular conversion (visually lossless).
 CONVERT_CRF = 16
 CONVERT_PRESET = "veryfast"
 #: Bumped when the conversion's output changes (part of the converted file's name).
 CONVERT_VERSION = 1
-
-
-@contextmanager
-def _locked(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def refetch_hint(path: Path) -> str:
@@ -79,7 +67,7 @@ def convert_eac(path: Path, work_dir: Path, *, source_id: str | None = None,
 
     path = Path(path)
     out = converted_path(path, work_dir)
-    with _locked(out.with_name(out.name + ".lock")):
+    with file_lock(out.with_name(out.name + ".lock")):
         if out.is_file():
             return out
         info = probe(path)

@@ -44,7 +44,6 @@ Design:
 from __future__ import annotations
 
 import errno
-import fcntl
 import json
 import math
 import os
@@ -60,6 +59,7 @@ from urllib.parse import parse_qs, urlparse
 
 from orbit_dataset.errors import (DiskFullError, FormatUnavailableError, InvalidInputError, MissingDependencyError,
                                   OrbitFileNotFoundError, SourceUnavailableError, UnsupportedSourceError)
+from orbit_dataset.files import file_lock
 
 from .ytdlp_errors import classify_ytdlp_error, translate_ytdlp_error  # noqa: F401 - part of this module's API
 
@@ -349,16 +349,6 @@ def _translated(yt_dlp, watch: str, source_id: str | None, log: _Log, where: Pat
         raise
 
 
-@contextmanager
-def _locked(path: Path):
-    with open(path, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
 def _params(options: YtdlpOptions, log: _Log) -> dict:
     for name in ("sleep_requests", "sleep_interval", "max_sleep_interval", "retry_backoff", "retry_backoff_max",
                  "socket_timeout"):
@@ -454,7 +444,7 @@ def download_ytdlp(url: str, dest, *, width: int, height: int, fps: float,
     dest.parent.mkdir(parents=True, exist_ok=True)
     work = ytdlp_work_dir(dest)
     info_path = ytdlp_info_path(dest)
-    with _locked(dest.with_name(f".{dest.name}.ytdlp.lock")):
+    with file_lock(dest.with_name(f".{dest.name}.ytdlp.lock")):
         if not overwrite and dest.is_file() and info_path.is_file():
             return dest
         with _translated(yt_dlp, watch, source_id, log, dest.parent), yt_dlp.YoutubeDL(params) as ydl:

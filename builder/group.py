@@ -114,7 +114,7 @@ def _reject(root: Path, config: str, video: Path) -> None:
 def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
     """Fetch ``task.source_id``, render ``task.todo`` in one decode pass, verify them (and the
     ``frames_only`` clips' videos), and return every clip's :class:`ClipOutcome`."""
-    from .sources import FetchOptions, acquire_source, discard_source, source_lease
+    from .sources import FetchOptions, acquire_source, discard_source
 
     t0 = time.perf_counter()
     sid = task.source_id
@@ -132,7 +132,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
 
     try:
         fetched = acquire_source(source, Path(task.cache_dir), local_dir=task.local_dir, options=options,
-                                 needed_until_s=needed, release_dir=task.release_dir, progress=on_bytes)
+                                 needed_until_s=needed, release_dir=task.release_dir, progress=on_bytes, hold=True)
     except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
         if not isinstance(exc, OrbitError):
             exc = OrbitError(f"{type(exc).__name__}: {exc} (unexpected; please report it)")
@@ -141,7 +141,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
         fail(todo + frames_only, f"source {sid} [{out.source['status']}]: {exc}")
         return out
     out.source = fetched.record()
-    with source_lease(fetched):
+    with fetched:  # the shared lease: no other build deletes the download while this one renders
         _render_and_verify(release, task, fetched, todo, frames_only, out, emit, t0)
     if fetched.downloaded and not options.keep_sources and all(o.status != "failed" for o in out.outcomes):
         out.source["deleted"] = discard_source(fetched)

@@ -23,10 +23,10 @@ Every file handed out is checked against the release by
 — an equi-angular cubemap is converted —, frame rate, duration, frame fingerprints and a
 constant time offset of a few frames). A passed check is remembered in the cache
 (``verified/``, keyed by path, size, mtime and the release's expectations), so it runs once
-per file. Downloads land in ``cache_dir/downloads/`` under an exclusive per-entry lock, so
-concurrent builds sharing a cache fetch a source once; a build renders from a source while
-holding a shared lock on it, and :func:`discard_source` deletes a downloaded source (after
-its clips are built, unless ``keep_sources``) only when no other build holds it.
+per file. Downloads land in ``cache_dir/downloads/``; a build holds a shared lease on the
+entry from finding (or fetching, under the exclusive lock: builds sharing a cache fetch a
+source once) to the end of its render, and :func:`discard_source` deletes a downloaded
+source (after its clips are built, unless ``keep_sources``) only when no other build holds it.
 """
 
 from __future__ import annotations
@@ -36,13 +36,13 @@ import errno
 import fcntl
 import hashlib
 import json
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 from urllib.parse import unquote, urlsplit
 
 from orbit_dataset.errors import OrbitFileNotFoundError, SchemeNotAllowedError, SourceError, UnsupportedSourceError
+from orbit_dataset.files import file_lock
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi", ".m4v")
 #: Providers whose files live in the cache and may be deleted after use.
@@ -111,6 +111,19 @@ class FetchedSource:
     provider: str
     check: object | None = None
     files: list[Path] = field(default_factory=list)
+    _lease: object | None = field(default=None, repr=False, compare=False)
+
+    def release(self) -> None:
+        """Give up the lease of ``acquire_source(hold=True)`` (no-op otherwise)."""
+        if self._lease is not None:
+            self._lease.release()
+            self._lease = None
+
+    def __enter__(self) -> "FetchedSource":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
     @property
     def time_offset_s(self) -> float:
@@ -135,17 +148,6 @@ class FetchedSource:
 
 def _scheme(url: str) -> str:
     return url.split("://", 1)[0].lower() if "://" in url else ""
-
-
-@contextmanager
-def _locked(path: Path, shared: bool = False):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def sha256_file(path: Path, chunk: int = 1 << 20) -> str:
@@ -296,7 +298,7 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
 
 def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
                    needed_until_s: float | None = None, release_dir=None,
-                   progress: Callable[[int, int | None], None] | None = None) -> FetchedSource:
+                   progress: Callable[[int, int | None], None] | None = None, hold: bool = False) -> FetchedSource:
     """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
 
     Args:
@@ -309,6 +311,9 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         needed_until_s: the last source time a clip needs (checked to decode).
         release_dir: folder of the release, for ``file://`` paths relative to it.
         progress: ``(bytes done, total or None)`` while downloading.
+        hold: return with a shared lease on a downloaded source held (use the result as a
+            context manager, or call ``release()``), so that no other build deletes it
+            before you are done rendering from it.
 
     Raises:
         SchemeNotAllowedError / UnsupportedSourceError: a URL this build will not or cannot fetch.
@@ -327,7 +332,7 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
     files: list[Path] = []
     if provider == "synthetic":
         path = synthetic_cache_path(source, cache_dir)
-        with _locked(path.with_name(path.name + ".lock")):
+        with file_lock(path.with_name(path.name + ".lock")):
             if not path.is_file():
                 from orbit_dataset.synthetic import render_video
 
@@ -344,23 +349,35 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         files.append(path)
         if provider == "yt-dlp":
             files.append(path.with_suffix(".info.json"))  # yt-dlp's record of the chosen format
-        with _locked(path.with_name(path.name + ".lock")):
-            if not path.is_file():
-                _guard_disk(lambda: _download(source, provider, path, options, progress), source, path)
     fetched = FetchedSource(source.id, path, provider, files=files)
-    if verify:
+    if provider in DOWNLOADING:
+        fetched._lease = _Lease(_lock_path(path))
         try:
-            fetched.check = _checked(source, path, cache_dir, needed_until_s, options)
-        except SourceError as exc:
-            if provider in DOWNLOADING and exc.status in REFETCH_STATUSES:
-                discard_source(fetched)  # a rerun downloads it again instead of failing on the same bytes
-                raise type(exc)(f"{exc} (the download was deleted; a rerun fetches it again)",
-                                source_id=source.id) from exc
+            fetched._lease.hold_while_present(
+                path, lambda: _guard_disk(lambda: _download(source, provider, path, options, progress), source, path))
+        except BaseException:
+            fetched.release()
             raise
-        converted = Path(fetched.check.path)
-        if converted != path:
-            fetched.path = converted
-            fetched.files.append(converted)
+    try:
+        if verify:
+            try:
+                fetched.check = _checked(source, path, cache_dir, needed_until_s, options)
+            except SourceError as exc:
+                if provider in DOWNLOADING and exc.status in REFETCH_STATUSES:
+                    fetched.release()
+                    discard_source(fetched)  # a rerun downloads it again instead of failing on the same bytes
+                    raise type(exc)(f"{exc} (the download was deleted; a rerun fetches it again)",
+                                    source_id=source.id) from exc
+                raise
+            converted = Path(fetched.check.path)
+            if converted != path:
+                fetched.path = converted
+                fetched.files.append(converted)
+    except BaseException:
+        fetched.release()
+        raise
+    if not hold:
+        fetched.release()
     return fetched
 
 
@@ -431,15 +448,40 @@ def verify_source(source, path: Path, cache_dir) -> None:
 # --------------------------------------------------------------------------- leases and clean-up
 
 
-@contextmanager
-def source_lease(fetched: FetchedSource):
-    """Hold a shared lock on a downloaded source while rendering from it (no-op for others), so
-    that another build's :func:`discard_source` leaves it alone."""
-    if not fetched.files:
-        yield
-        return
-    with _locked(fetched.files[0].with_name(fetched.files[0].name + ".lock"), shared=True):
-        yield
+def _lock_path(path: Path) -> Path:
+    return path.with_name(path.name + ".lock")
+
+
+class _Lease:
+    """A shared ``flock`` on a cache entry's lock file, upgraded to exclusive only to fetch it.
+
+    Every build using a downloaded source holds the shared lock from the moment it finds the
+    file until it has rendered from it; :func:`discard_source` deletes only with an exclusive
+    lock taken without waiting, so it never deletes a file another build is using. A missing
+    file is fetched under the exclusive lock (the conversion is not atomic: the check is
+    repeated once it is held), so builds sharing a cache fetch it once.
+    """
+
+    def __init__(self, lock: Path):
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(lock, "a+")
+        fcntl.flock(self._fh, fcntl.LOCK_SH)
+
+    def hold_while_present(self, path: Path, fetch: Callable[[], None]) -> None:
+        if path.is_file():
+            return
+        fcntl.flock(self._fh, fcntl.LOCK_EX)
+        try:
+            if not path.is_file():
+                fetch()
+        finally:
+            fcntl.flock(self._fh, fcntl.LOCK_SH)
+
+    def release(self) -> None:
+        if self._fh is not None:
+            fcntl.flock(self._fh, fcntl.LOCK_UN)
+            self._fh.close()
+            self._fh = None
 
 
 def discard_source(fetched: FetchedSource) -> bool:
@@ -447,8 +489,8 @@ def discard_source(fetched: FetchedSource) -> bool:
     they were deleted. Local files and ``source-dir`` files are never touched."""
     if not fetched.downloaded or not fetched.files:
         return False
-    lock = fetched.files[0].with_name(fetched.files[0].name + ".lock")
-    with open(lock, "a+") as fh:
+    fetched.release()
+    with open(_lock_path(fetched.files[0]), "a+") as fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

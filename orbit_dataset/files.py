@@ -1,8 +1,11 @@
-"""Atomic file writes: a reader sees the old file or the whole new one, never half of it."""
+"""Atomic file writes (a reader sees the old file or the whole new one, never half of it),
+and advisory file locks shared by processes and threads."""
 
 from __future__ import annotations
 
+import fcntl
 import os
+from contextlib import contextmanager
 import secrets
 import threading
 from pathlib import Path
@@ -31,3 +34,19 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 def atomic_write_text(path, text: str) -> Path:
     """:func:`atomic_write_bytes` of UTF-8 text."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+@contextmanager
+def file_lock(path, shared: bool = False):
+    """Hold ``fcntl.flock`` on ``path`` (created, with its folder) for the ``with`` block:
+    exclusive, or shared with other shared holders. Each call opens its own file description,
+    so two threads of one process exclude each other as two processes do; the kernel drops the
+    lock when the holder dies (even by ``kill -9``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
+        try:
+            yield fh
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

@@ -98,3 +98,23 @@ def test_mismatching_file_is_refused(source, tmp_path):
     with pytest.raises(SourceMismatchError, match="SHA-256"):
         fetch_source(dataclasses.replace(src, url=str(canal), sha256="0" * 64), tmp_path)
     assert fetch_source(wrong, tmp_path, verify=False) == canal
+
+
+def test_a_download_in_use_by_another_build_is_not_deleted(source, tmp_path):
+    """discard_source deletes a downloaded source only when no build holds its lease."""
+    from loopback import LoopbackServer
+    from orbit_builder.sources import acquire_source, discard_source, download_path
+
+    src, cache = source
+    data = fetch_source(src, cache).read_bytes()
+    with LoopbackServer() as srv:
+        srv.add("/a.mp4", data)
+        web = dataclasses.replace(src, url=srv.url("/a.mp4"))
+        user = acquire_source(web, tmp_path, hold=True)  # another build, rendering from it
+        mine = acquire_source(web, tmp_path)
+        assert len(srv.gets("/a.mp4")) == 1 and mine.path == user.path == download_path(web, tmp_path)
+        assert discard_source(mine) is False and user.path.is_file()
+        user.release()
+        assert discard_source(mine) is True and not user.path.exists()
+        local = acquire_source(src, tmp_path)  # synthetic: in the cache, but never "downloaded"
+        assert discard_source(local) is False and local.path.is_file()
