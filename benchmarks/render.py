@@ -49,29 +49,41 @@ def angles(n: int, hfov: float):
             zip(rng.uniform(-180, 180, n), rng.uniform(-30, 30, n), rng.uniform(-10, 10, n))]
 
 
-def bench_projection(frame: np.ndarray, n: int) -> dict:
-    out = {}
+def bench_projection(frame: np.ndarray, n: int, rounds: int = 3) -> dict:
+    """frames/s of each renderer, ``rounds`` alternating rounds; per round also the ratio to
+    py360convert measured right after it. Keeps the median of each (a burst of other load
+    on the machine then moves one round, not the figure)."""
+    try:
+        import py360convert
+    except ImportError:
+        py360convert = None
+    per_round: dict = {}
     src = EquirectSource(frame)
-    for hfov in (90.0, 120.0):
-        views = angles(n, hfov)
-        for aa in (False, True):
-            proj = Projector.from_hfov(640, 360, hfov, antialias=aa)
-            proj.render(src, rotation_from_ypr(0, 0, 0))  # builds the shared mip levels once
+    projs = {(hfov, aa): Projector.from_hfov(640, 360, hfov, antialias=aa) for hfov in (90.0, 120.0) for aa in (False, True)}
+    for proj in projs.values():
+        proj.render(src, rotation_from_ypr(0, 0, 0))  # builds the shared mip levels once
+    for _ in range(rounds):
+        for hfov in (90.0, 120.0):
+            views = angles(n, hfov)
+            fps = {}
+            for aa in (False, True):
+                t0 = time.perf_counter()
+                for y, p, r, _ in views:
+                    projs[(hfov, aa)].render(src, rotation_from_ypr(y, p, r))
+                fps[aa] = n / (time.perf_counter() - t0)
+                per_round.setdefault(("ours", hfov, aa), []).append(fps[aa])
+            if py360convert is None:
+                continue
+            vfov = float(np.degrees(2 * np.arctan(np.tan(np.radians(hfov / 2)) * 360 / 640)))
+            m = max(5, n // 4)
             t0 = time.perf_counter()
-            for y, p, r, _ in views:
-                proj.render(src, rotation_from_ypr(y, p, r))
-            out[("ours", hfov, aa)] = n / (time.perf_counter() - t0)
-        try:
-            import py360convert
-        except ImportError:
-            continue
-        vfov = float(np.degrees(2 * np.arctan(np.tan(np.radians(hfov / 2)) * 360 / 640)))
-        m = max(5, n // 5)
-        t0 = time.perf_counter()
-        for y, p, r, _ in views[:m]:
-            py360convert.e2p(frame, fov_deg=(hfov, vfov), u_deg=y, v_deg=p, in_rot_deg=r, out_hw=(360, 640))
-        out[("py360convert", hfov, False)] = m / (time.perf_counter() - t0)
-    return out
+            for y, p, r, _ in views[:m]:
+                py360convert.e2p(frame, fov_deg=(hfov, vfov), u_deg=y, v_deg=p, in_rot_deg=r, out_hw=(360, 640))
+            base = m / (time.perf_counter() - t0)
+            per_round.setdefault(("py360convert", hfov, False), []).append(base)
+            for aa in (False, True):
+                per_round.setdefault(("ratio", hfov, aa), []).append(fps[aa] / base)
+    return {k: float(np.median(v)) for k, v in per_round.items()}
 
 
 def psnr(a, b) -> float:
@@ -145,13 +157,14 @@ def main() -> None:
 
     frame = source_frame()
     print(f"source frame {W}x{H}; output 640x360; OpenCV threads {cv2.getNumThreads()}")
-    proj = bench_projection(frame, args.views)
-    print("\n1. Projection, frames/s (angles change every frame)")
+    proj = bench_projection(frame, args.views, args.rounds)
+    print(f"\n1. Projection, frames/s (angles change every frame; median of {args.rounds} alternating rounds,")
+    print("   the ratio taken within each round)")
     for hfov in (90.0, 120.0):
         base = proj.get(("py360convert", hfov, False))
         for aa in (False, True):
             fps = proj[("ours", hfov, aa)]
-            ratio = f"  {fps / base:5.1f}x py360convert" if base else ""
+            ratio = f"  {proj[('ratio', hfov, aa)]:5.1f}x py360convert" if base else ""
             print(f"   ours {'anti-aliased' if aa else 'bilinear    '} HFOV {hfov:3.0f}: {fps:7.1f}{ratio}")
         if base:
             print(f"   py360convert.e2p       HFOV {hfov:3.0f}: {base:7.1f}")
