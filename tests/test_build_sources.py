@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from ffmpeg_v360 import ffmpeg_eac
 from loopback import LoopbackServer
 from orbit_builder.build import build
 from orbit_builder.sources import FetchOptions, download_path, fetch_source
@@ -270,26 +271,6 @@ def _encoded(frames, path: Path, fps: float = 30) -> bytes:
     return path.read_bytes()
 
 
-def _ffmpeg_eac(frame, face: int):
-    """FFmpeg's own equirectangular -> EAC 3x2 conversion (its v360 filter) of one RGB frame."""
-    from fractions import Fraction
-
-    import av
-    import numpy as np
-
-    graph = av.filter.Graph()
-    src = graph.add_buffer(width=frame.shape[1], height=frame.shape[0], format="rgb24", time_base=Fraction(1, 30))
-    v360 = graph.add("v360", f"input=e:output=eac:w={3 * face}:h={2 * face}")
-    sink = graph.add("buffersink")
-    src.link_to(v360)
-    v360.link_to(sink)
-    graph.configure()
-    vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
-    vf.pts = 0
-    src.push(vf)
-    return sink.pull().to_ndarray(format="rgb24")
-
-
 @pytest.mark.parametrize("variant", ["offset", "eac"])
 def test_offset_and_cubemap_downloads_are_corrected_then_clips_verify(world, tmp_path, variant):
     """A re-upload with three extra frames at its start is detected (+3 frames) and the clip is
@@ -300,7 +281,7 @@ def test_offset_and_cubemap_downloads_are_corrected_then_clips_verify(world, tmp
     if variant == "offset":
         body = _encoded([frames[0]] * 3 + frames, tmp_path / "shifted.mp4")
     else:
-        body = _encoded([_ffmpeg_eac(f, 96) for f in frames], tmp_path / "eac.mp4")  # 288x192: YouTube's 3:2
+        body = _encoded([ffmpeg_eac(f, 96) for f in frames], tmp_path / "eac.mp4")  # 288x192: YouTube's 3:2
     with LoopbackServer() as srv:
         srv.add("/west.mp4", body)
         net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})

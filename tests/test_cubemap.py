@@ -13,32 +13,15 @@ Evidence this code did not produce:
 
 from __future__ import annotations
 
-from fractions import Fraction
 
-import av
 import cv2
 import numpy as np
 import pytest
 
+from ffmpeg_v360 import v360
 from orbit_dataset.cubemap import (EAC_PAD_PX, FACE_CELLS, eac_face_size, eac_maps, eac_size, eac_to_equirect,
                                    eac_to_rays, equirect_maps, equirect_to_eac, rays_to_eac)
 from orbit_dataset.errors import InvalidInputError
-
-
-def v360(img: np.ndarray, args: str, fmt: str = "rgb24") -> np.ndarray:
-    """Run FFmpeg's v360 filter on one frame (``fmt`` rgb24 or gray16le)."""
-    h, w = img.shape[:2]
-    graph = av.filter.Graph()
-    src = graph.add_buffer(width=w, height=h, format=fmt, time_base=Fraction(1, 25))
-    f = graph.add("v360", args)
-    sink = graph.add("buffersink")
-    src.link_to(f)
-    f.link_to(sink)
-    graph.configure()
-    frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format=fmt)
-    frame.pts = 0
-    src.push(frame)
-    return sink.pull().to_ndarray(format=fmt)
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-from fractions import Fraction
 
-import av
 import cv2
 import numpy as np
 import pytest
 
+from ffmpeg_v360 import ffmpeg_eac
 from orbit_builder.source_check import (SourceCheck, check_source, choose_offset, rate_drift, rate_usable)
 from orbit_dataset.errors import (ChecksumMismatchError, CorruptSourceError, FormatUnavailableError,
                                   OrbitFileNotFoundError, SourceMismatchError, WrongProjectionError)
@@ -43,22 +42,6 @@ def _write(path, frames, fps=FPS):
         for f in frames:
             writer.write_rgb(f)
     return path
-
-
-def _v360_eac(frame: np.ndarray, face: int) -> np.ndarray:
-    """FFmpeg's own equirectangular -> EAC 3x2 conversion of one RGB frame."""
-    h, w = frame.shape[:2]
-    graph = av.filter.Graph()
-    src = graph.add_buffer(width=w, height=h, format="rgb24", time_base=Fraction(1, FPS))
-    f = graph.add("v360", f"input=e:output=eac:w={3 * face}:h={2 * face}")
-    sink = graph.add("buffersink")
-    src.link_to(f)
-    f.link_to(sink)
-    graph.configure()
-    vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
-    vf.pts = 0
-    src.push(vf)
-    return sink.pull().to_ndarray(format="rgb24")
 
 
 @pytest.fixture(scope="module")
@@ -171,7 +154,7 @@ def test_a_complete_but_short_video_is_format_unavailable(media, tmp_path):
 
 def test_eac_download_made_by_ffmpeg_is_converted_and_verified(media, tmp_path):
     face = 64  # EAC 192x128 -> equirectangular 256x128, the release's size
-    eac = _write(tmp_path / "eac.mp4", [_v360_eac(f, face) for f in media["frames"]])
+    eac = _write(tmp_path / "eac.mp4", [ffmpeg_eac(f, face) for f in media["frames"]])
     assert (probe(eac).width, probe(eac).height) == (192, 128)
     messages = []
     res = _check(media, eac, tmp_path, needed_until_s=2.9, progress=messages.append)
