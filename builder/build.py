@@ -38,7 +38,7 @@ from orbit_dataset.errors import BuildError, InvalidInputError, NotABuildError
 from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERSION, MANIFEST_NAME, STATE_DIR,
                                    VIDEO_DIR, clip_row, rows_table)
 
-from .group import GroupTask, render_group, run_subprocess, video_rel
+from .group import GroupTask, crashed_group, render_group, run_subprocess, video_rel
 from .progress import BuildEvent, reporter
 from .card import CARD_COLUMNS, ConfigCard, release_info, render_card
 from .state import FolderLock, Manifest, atomic_write_text, clean_partials, file_stat, state_dir
@@ -281,9 +281,13 @@ def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit,
             emit(ev)
 
     with ThreadPoolExecutor(max_workers=min(workers, len(tasks)), thread_name_prefix="orbit-worker") as pool:
-        futures = [pool.submit(run_subprocess, release_dir, t, safe_emit) for t in tasks]
+        futures = {pool.submit(run_subprocess, release_dir, t, safe_emit): t for t in tasks}
         for fut in as_completed(futures):
-            on_done(fut.result())
+            try:
+                group = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a crashed worker fails its own source only
+                group = crashed_group(futures[fut], exc)
+            on_done(group)
 
 
 def _cost(release, source_id: str, clips: list) -> float:
@@ -327,7 +331,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         :class:`BuildReport`; failed clips are listed there (``raise_for_failures()``), the
         others are built and in the rows.
     """
-    from .sources import REMOTE_RELEASE_KINDS, FetchOptions
+    from .sources import REMOTE_RELEASE_KINDS, FetchOptions, clean_stale_partials
 
     t0 = time.perf_counter()
     fetch = fetch or FetchOptions()
@@ -350,9 +354,11 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
     cache_dir = Path(cache_dir) if cache_dir is not None else state_dir(root) / "sources"
     report = BuildReport(out=root, config=release.name, origin=origin)
     _check_safe_names(release, selected)
+    _check_fetch_inputs(local_dir, fetch)
     _check_folder(root)
     with FolderLock(root, wait=wait):
         clean_partials(root, release.name)
+        clean_stale_partials(cache_dir)
         manifest = Manifest.load(root)
         cfg = manifest.config(release.name)
         entries = cfg["clips"]
@@ -412,6 +418,22 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
 
 def _now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _check_fetch_inputs(local_dir, fetch) -> None:
+    """Refuse a --source-dir that is no folder, a missing --cookies file or a negative offset
+    range at once, before anything is fetched (not as one failed source after another)."""
+    from orbit_dataset.errors import OrbitFileNotFoundError
+
+    if local_dir is not None and not Path(local_dir).is_dir():
+        raise OrbitFileNotFoundError(f"--source-dir {str(local_dir)!r} is not a folder; pass the folder that holds "
+                                     "your videos (<source_id>.mp4, or their downloaded file names)")
+    if fetch.cookies and not Path(fetch.cookies).is_file():
+        raise OrbitFileNotFoundError(f"--cookies {fetch.cookies!r} does not exist; export a Netscape cookies.txt "
+                                     "from your browser (see yt-dlp's FAQ on cookies)")
+    if isinstance(fetch.max_offset_frames, bool) or not isinstance(fetch.max_offset_frames, int) or \
+            fetch.max_offset_frames < 0:
+        raise InvalidInputError(f"max_offset_frames must be an integer >= 0; got {fetch.max_offset_frames!r}")
 
 
 def _check_safe_names(release, clips) -> None:

@@ -7,7 +7,7 @@ Two uses, both through ``huggingface_hub`` (``snapshot_download`` / ``hf_hub_dow
   ``sources.parquet``, ``clips.parquet``, ``SUMMARY.md`` of that folder) into the Hub cache and
   returns the snapshot folder and the commit it resolved to. A revision that is a full commit
   sha is used as is (no request resolves it); a branch or tag is resolved by the Hub; no revision
-  means the repo's current ``main``, reported as unpinned (``HubRelease.pinned`` is False, and
+  means the repo's current ``main``; only a full sha counts as pinned (``HubRelease.pinned``; otherwise
   ``HubRelease.commit_sha`` is what to pin it to).
 * **Source videos**: a release source whose URL is ``hf://[datasets/]OWNER/REPO[@REV]/path.mp4``.
   :func:`download_hub_file` puts the file at ``dest`` atomically.
@@ -121,7 +121,7 @@ class HubRelease:
         repo_id: ``"OWNER/REPO"``.
         revision: the revision asked for (None: the default branch).
         commit_sha: the 40-hex commit the files come from.
-        pinned: the caller named a revision (without one, pin with ``ref.at(commit_sha).url()``).
+        pinned: the caller named a full commit sha (a branch or tag can move; pin with ``pinned_url``).
         from_cache: served from the cache only (``HF_HUB_OFFLINE``), without asking the Hub.
         pinned_url: the ``hf://`` URL of exactly this release: the same repo and folder ``@commit_sha``
             (what to tell a user who gave no revision).
@@ -343,7 +343,7 @@ def fetch_release(ref: str, *, cache_dir: str | Path | None = None, endpoint: st
 
     Returns:
         A :class:`HubRelease`: ``folder`` (holding release.json, in the cache), ``commit_sha`` (40 hex),
-        ``pinned`` (a revision was given), ``from_cache`` (``HF_HUB_OFFLINE``).
+        ``pinned`` (the revision given is a full commit sha), ``from_cache`` (``HF_HUB_OFFLINE``).
 
     Raises:
         InvalidInputError: a malformed ``ref``.
@@ -384,7 +384,8 @@ def fetch_release(ref: str, *, cache_dir: str | Path | None = None, endpoint: st
             f"{what}: path {sub or '(repo root)'!r} holds no release.json at commit {sha}; {fix}",
             where=what, field="path", value=sub or "", fix=fix)
     return HubRelease(folder=release_dir, repo_id=hub_ref.repo_id, revision=hub_ref.revision, commit_sha=sha,
-                      pinned=hub_ref.revision is not None, from_cache=offline, pinned_url=hub_ref.at(sha).url())
+                      pinned=bool(hub_ref.revision and _SHA_RE.match(hub_ref.revision)),
+                      from_cache=offline, pinned_url=hub_ref.at(sha).url())
 
 
 # -- source files -------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ manifest (the parent is the only writer of the manifest, rows and card).
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
 import shutil
@@ -23,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from orbit_dataset.errors import ClipVerificationError, OrbitError, source_status
+from orbit_dataset.errors import ClipVerificationError, DiskFullError, OrbitError, source_status
 from orbit_dataset.loading import FRAMES_DIR, STATE_DIR, VIDEO_DIR
 
 from .progress import BuildEvent
@@ -124,28 +125,46 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
     options = FetchOptions.from_dict(task.fetch)
     source = release.sources[sid]
+    if not todo:  # only image folders of clips already built: their videos suffice, the source is not needed
+        _render_and_verify(release, task, None, [], frames_only, out, emit, t0)
+        return out
     emit(BuildEvent("fetch", source_id=sid))
-    needed = max((float(c.source_times[-1]) for c in todo), default=None)
+    needed = (min(float(c.source_times[0]) for c in todo), max(float(c.source_times[-1]) for c in todo))
 
     def on_bytes(done, total):
         emit(BuildEvent("download", source_id=sid, done=int(done), total=total))
 
     try:
         fetched = acquire_source(source, Path(task.cache_dir), local_dir=task.local_dir, options=options,
-                                 needed_until_s=needed, release_dir=task.release_dir, progress=on_bytes, hold=True)
+                                 needed_until_s=needed[1], needed_from_s=needed[0], release_dir=task.release_dir,
+                                 progress=on_bytes, hold=True)
     except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
-        if not isinstance(exc, OrbitError):
-            exc = OrbitError(f"{type(exc).__name__}: {exc} (unexpected; please report it)")
+        exc = _as_orbit_error(exc)
         out.source = {"status": source_status(exc), "error": str(exc), "provider": _provider_or_none(source)}
         emit(BuildEvent("unavailable", source_id=sid, status=out.source["status"], message=str(exc)))
         fail(todo + frames_only, f"source {sid} [{out.source['status']}]: {exc}")
         return out
     out.source = fetched.record()
-    with fetched:  # the shared lease: no other build deletes the download while this one renders
-        _render_and_verify(release, task, fetched, todo, frames_only, out, emit, t0)
-    if fetched.downloaded and not options.keep_sources and all(o.status != "failed" for o in out.outcomes):
-        out.source["deleted"] = discard_source(fetched)
+    try:
+        with fetched:  # the shared lease: no other build deletes the download while this one renders
+            _render_and_verify(release, task, fetched, todo, frames_only, out, emit, t0)
+    except Exception as exc:  # noqa: BLE001 - e.g. a full disk or an OpenCV error: fail this source's clips only
+        exc = _as_orbit_error(exc)
+        done = {o.clip_id for o in out.outcomes}
+        fail([c for c in todo + frames_only if c.id not in done], f"rendering from source {sid}: {exc}")
+    if fetched.downloaded and not options.keep_sources:
+        out.source["deleted"] = discard_source(fetched)  # bounded disk: a rerun fetches it again if needed
     return out
+
+
+def _as_orbit_error(exc: BaseException) -> OrbitError:
+    """``exc`` as an :class:`OrbitError` (a full disk as :class:`DiskFullError`), message kept."""
+    if isinstance(exc, OrbitError):
+        return exc
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        return DiskFullError(f"{exc}: the disk is full; free space (or use --cache-dir / --out on another disk) "
+                             "and re-run: what is built is kept")
+    return OrbitError(f"{type(exc).__name__}: {exc} (unexpected; please report it)")
 
 
 def _provider_or_none(source) -> str | None:
@@ -165,7 +184,7 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
 
     root, config, sid = Path(task.root), release.name, task.source_id
     fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
-    path, offset = fetched.path, fetched.time_offset_s
+    path, offset = (fetched.path, fetched.time_offset_s) if fetched is not None else (None, 0.0)
     jobs, clips = [], []
     for clip in todo:
         try:
@@ -237,6 +256,17 @@ def _die_with_parent() -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="orbit-parent-watch", daemon=True).start()
+
+
+def crashed_group(task: GroupTask, exc: BaseException) -> GroupOutcome:
+    """The outcome of a group whose worker process died (segfault, OOM kill, ...): every clip of
+    it failed with the worker's error, its source recorded as "error" (its clip videos that were
+    complete stay on disk, unrecorded: the next build re-renders and verifies them)."""
+    out = GroupOutcome(task.source_id)
+    msg = f"source {task.source_id}: {exc}"
+    out.source = {"status": "error", "error": msg, "provider": None}
+    out.outcomes = [ClipOutcome(c, "failed", msg) for c in task.todo + task.frames_only]
+    return out
 
 
 def outcome_to_json(group: GroupOutcome) -> dict:

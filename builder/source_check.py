@@ -86,7 +86,7 @@ from orbit_dataset.errors import (ChecksumMismatchError, CorruptSourceError, For
 from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, frame_fingerprint
 
 from .convert_eac import convert_eac, refetch_hint
-from .source_offset import choose_offset
+from .source_offset import OUTSIDE, choose_offset
 from .sources import sha256_file
 
 #: Relative frame-rate difference taken as metadata rounding (rule 4).
@@ -289,7 +289,8 @@ def _distances_text(times: Sequence[float], d: np.ndarray | None) -> str:
 
 
 def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | None = None,
-                 max_offset_frames: int = 5, progress: Callable[[str], None] | None = None) -> SourceCheck:
+                 max_offset_frames: int = 5, progress: Callable[[str], None] | None = None,
+                 needed_from_s: float | None = None) -> SourceCheck:
     """Check a fetched source file against its release (rules in the module docstring).
 
     Args:
@@ -300,6 +301,8 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
         needed_until_s: the last source time (release timeline, seconds) any selected clip
             needs; None = the last fingerprint time (decodability) and the release's duration
             (frame-rate drift).
+        needed_from_s: the first source time any selected clip needs: with a negative offset
+            (frames missing at the download's start) it must still lie in the download.
         max_offset_frames: largest time offset (frames of the download's rate) searched for.
         progress: ``progress(message)`` for the long steps (the EAC conversion).
 
@@ -378,7 +381,8 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
     reach = max_k + 1
     claimed = float(info.duration) if info.duration else None
     decoded = _decode_windows(render_path, _windows(times, reach * dt + tol + 1e-6)) if times else _Decoded()
-    measured = {k: [decoded.nearest(t + k * dt, tol) for t in times] for k in range(-reach, reach + 1)}
+    measured = {k: [OUTSIDE if t + k * dt < -tol else decoded.nearest(t + k * dt, tol) for t in times]
+                for k in range(-reach, reach + 1)}  # before t = 0: skipped for that k (a download missing its start)
     search = choose_offset(expected, measured, max_k)
     if search.offset is None:
         if decoded.error is not None or (times and (not decoded.times or decoded.times[-1] < times[-1] - tol)):
@@ -406,6 +410,11 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
             raise CorruptSourceError(
                 f"source {sid!r}: {path} fails to decode after t = {decoded.error_after or 0.0:.3f} s "
                 f"({decoded.error}); {refetch_hint(path)}", source_id=sid)
+    if needed_from_s is not None and float(needed_from_s) + offset_s < -tol:
+        raise FormatUnavailableError(
+            f"source {sid!r}: {path} starts {-offset_s:.3f} s later than the release's video (offset {k:+d} "
+            f"frames), so the clip frame at source time {float(needed_from_s):.3f} s is not in it; fetch the "
+            "complete video", source_id=sid)
     need_dl = need + offset_s
     last_seen = decoded.times[-1] if decoded.times else None
     if need_dl > 0 and decoded.nearest(need_dl, 0.5 / release_fps) is None and \

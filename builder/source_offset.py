@@ -17,6 +17,11 @@ import numpy as np
 
 from orbit_dataset.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, fingerprint_distance
 
+#: A ``measured`` entry for a shifted time before the download's first frame: for that offset the
+#: fingerprint is skipped, not failed (a download missing its first frames has a negative offset,
+#: and the release's first fingerprint is often at t = 0).
+OUTSIDE = "outside"
+
 
 @dataclass
 class OffsetSearch:
@@ -49,7 +54,10 @@ def choose_offset(expected: Sequence[str], measured: dict[int, Sequence[str | No
     Args:
         expected: the release's N fingerprints (``FLAT_FINGERPRINT`` matches anything).
         measured: offset k -> N fingerprints of the download's frames at ``t_i + k / fps``
-            (None where there is no such frame); keys should cover ``|k| <= max_offset_frames + 1``.
+            (None where there is no such frame, :data:`OUTSIDE` where ``t_i + k / fps`` lies before
+            the download's start); keys should cover ``|k| <= max_offset_frames + 1``. An offset
+            may skip fewer than half of the verifiable fingerprints as OUTSIDE; its total is then
+            scaled to all of them (mean distance times their number), so totals stay comparable.
         max_offset_frames: the largest ``|k|`` that may be chosen.
         match_bits: per-frame match threshold.
 
@@ -62,12 +70,16 @@ def choose_offset(expected: Sequence[str], measured: dict[int, Sequence[str | No
     dists: dict[int, np.ndarray | None] = {}
     for k in sorted(measured):
         fps_k = list(measured[k])
-        if any(fps_k[i] is None for i in verifiable):
+        used = [i for i in verifiable if fps_k[i] is not OUTSIDE and fps_k[i] != OUTSIDE]
+        if any(fps_k[i] is None for i in used) or (verifiable and 2 * len(used) <= len(verifiable)):
             totals[k], dists[k] = None, None
             continue
-        d = np.array([0 if i not in verifiable else fingerprint_distance(expected[i], fps_k[i])
+        d = np.array([fingerprint_distance(expected[i], fps_k[i]) if i in used else 0
                       for i in range(len(expected))], dtype=np.int64)
-        totals[k], dists[k] = int(d.sum()), d
+        total = int(d.sum())
+        if used and len(used) < len(verifiable):
+            total = int(round(total * len(verifiable) / len(used)))
+        totals[k], dists[k] = total, d
     if not verifiable:
         return OffsetSearch(0 if 0 in totals else None, totals, dists, [0] if 0 in totals else [],
                             None if 0 in totals else "mismatch", "no verifiable fingerprints")

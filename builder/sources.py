@@ -36,6 +36,8 @@ import errno
 import fcntl
 import hashlib
 import json
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -47,8 +49,6 @@ from orbit_dataset.files import file_lock
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi", ".m4v")
 #: Providers whose files live in the cache and may be deleted after use.
 DOWNLOADING = ("http", "yt-dlp", "hub")
-#: Check failures after which a downloaded file is deleted (a new download may be fine).
-REFETCH_STATUSES = ("corrupt", "checksum-mismatch", "mismatch")
 #: Every URL kind (``orbit_dataset.release_schema.URL_KINDS``); ``allowed_kinds`` picks from these.
 ALL_KINDS = ("https", "youtube", "hf", "file", "synthetic")
 #: Kinds a release fetched from the Hub may use: a remote release may not name files on this machine.
@@ -298,7 +298,8 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
 
 def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
                    needed_until_s: float | None = None, release_dir=None,
-                   progress: Callable[[int, int | None], None] | None = None, hold: bool = False) -> FetchedSource:
+                   progress: Callable[[int, int | None], None] | None = None, hold: bool = False,
+                   needed_from_s: float | None = None) -> FetchedSource:
     """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
 
     Args:
@@ -308,7 +309,8 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             (:func:`find_in_source_dir`).
         verify: check the file against the release (:func:`~orbit_builder.source_check.check_source`).
         options: :class:`FetchOptions` (allowed URL kinds, downloader settings).
-        needed_until_s: the last source time a clip needs (checked to decode).
+        needed_until_s, needed_from_s: the last and first source times a clip needs (checked
+            to be in the file, after the time offset).
         release_dir: folder of the release, for ``file://`` paths relative to it.
         progress: ``(bytes done, total or None)`` while downloading.
         hold: return with a shared lease on a downloaded source held (use the result as a
@@ -361,12 +363,13 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
     try:
         if verify:
             try:
-                fetched.check = _checked(source, path, cache_dir, needed_until_s, options)
+                fetched.check = _checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
             except SourceError as exc:
-                if provider in DOWNLOADING and exc.status in REFETCH_STATUSES:
+                if provider in DOWNLOADING:  # a rerun downloads it again instead of failing on the same bytes
                     fetched.release()
-                    discard_source(fetched)  # a rerun downloads it again instead of failing on the same bytes
-                    raise type(exc)(f"{exc} (the download was deleted; a rerun fetches it again)",
+                    gone = discard_source(fetched)
+                    raise type(exc)(f"{exc} (" + ("the download was deleted; a rerun fetches it again" if gone else
+                                                  "the download is kept: another build is using it") + ")",
                                     source_id=source.id) from exc
                 raise
             converted = Path(fetched.check.path)
@@ -417,11 +420,12 @@ def _expectations(source, path: Path, needed_until_s, options: FetchOptions) -> 
             "max_offset_frames": options.max_offset_frames, "size": st.st_size, "mtime_ns": st.st_mtime_ns}
 
 
-def _checked(source, path: Path, cache_dir: Path, needed_until_s, options: FetchOptions):
+def _checked(source, path: Path, cache_dir: Path, needed, options: FetchOptions):
     from .source_check import SourceCheck, check_source
 
     path = Path(path)
-    expected = _expectations(source, path, needed_until_s, options)
+    needed_from_s, needed_until_s = needed
+    expected = _expectations(source, path, list(needed), options)
     marker = _marker(path, cache_dir)
     try:
         saved = json.loads(marker.read_text())
@@ -432,7 +436,7 @@ def _checked(source, path: Path, cache_dir: Path, needed_until_s, options: Fetch
     except (OSError, ValueError, KeyError, TypeError):
         pass
     work = Path(cache_dir) / "converted"
-    check = check_source(source, path, work_dir=work, needed_until_s=needed_until_s,
+    check = check_source(source, path, work_dir=work, needed_until_s=needed_until_s, needed_from_s=needed_from_s,
                          max_offset_frames=options.max_offset_frames)
     from orbit_dataset.files import atomic_write_text
 
@@ -442,7 +446,7 @@ def _checked(source, path: Path, cache_dir: Path, needed_until_s, options: Fetch
 
 def verify_source(source, path: Path, cache_dir) -> None:
     """Check ``path`` against ``source`` (cached); see :func:`acquire_source`."""
-    _checked(source, Path(path), Path(cache_dir), None, FetchOptions())
+    _checked(source, Path(path), Path(cache_dir), (None, None), FetchOptions())
 
 
 # --------------------------------------------------------------------------- leases and clean-up
@@ -482,6 +486,37 @@ class _Lease:
             fcntl.flock(self._fh, fcntl.LOCK_UN)
             self._fh.close()
             self._fh = None
+
+
+_PARTIAL_RE = re.compile(r"^\..+\.(\d+)(?:-\d+-[0-9a-f]+)?\.partial$")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+def clean_stale_partials(cache_dir) -> int:
+    """Delete the half-written files (``.<name>.<pid>[...].partial``) that killed builds left in the
+    cache's folders (rendered synthetic sources, conversions, check records), when the process
+    that wrote them is gone; a live writer's are kept (the cache may be shared). Downloads'
+    ``.part`` files are not touched: they are resumed. Returns how many were deleted."""
+    removed = 0
+    for sub in ("synthetic", "converted", "verified", "downloads"):
+        folder = Path(cache_dir) / sub
+        if not folder.is_dir():
+            continue
+        for f in folder.iterdir():
+            m = _PARTIAL_RE.match(f.name)
+            if m and f.is_file() and not _alive(int(m.group(1))):
+                f.unlink(missing_ok=True)
+                removed += 1
+    return removed
 
 
 def discard_source(fetched: FetchedSource) -> bool:

@@ -249,7 +249,7 @@ def test_a_video_page_is_fetched_through_yt_dlp(world, tmp_path):
         agents = {h.get("User-Agent") for _, p, h in srv.requests if p.startswith("/watch")}
         small = srv.gets("/north-small.mp4")
     assert report.ok and report.sources["north"]["provider"] == "yt-dlp"
-    assert small == [] and agents <= {None, ""}  # the closest format, asked for with the empty user agent
+    assert small == [] and agents == {""}  # the closest format, asked for with the empty user agent
     assert all(v.ok for v in verify_folder(tmp_path / "orbit"))
 
 
@@ -347,3 +347,93 @@ def test_release_and_sources_from_the_hub_pinned_and_offline(world, tmp_path, mo
     assert sorted(r.clip_id for r in again.skipped) == ["east-0", "north-0"]
     assert [r.clip_id for r in again.rendered] == ["south-0"]  # allowed explicitly this time
     assert all(v.ok for v in verify_folder(out))
+
+
+def test_a_crash_while_rendering_fails_that_source_only(world, tmp_path, monkeypatch):
+    """A non-Orbit error inside one source's render (here a full disk raised by the encoder) fails
+    that source's clips with a clear status; the other sources are built and served."""
+    import errno
+
+    import orbit_builder.pipeline as pipeline
+
+    rel, data = world
+    real = pipeline.render_source
+
+    def flaky(path, jobs, **kw):
+        if any("east" in str(j.output) for j in jobs):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, jobs, **kw)
+
+    monkeypatch.setattr(pipeline, "render_source", flaky)
+    with LoopbackServer() as srv:
+        for n in ("north", "east"):
+            srv.add(f"/{n}.mp4", data[n])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        out = tmp_path / "orbit"
+        report = build(net, out, clip_ids=["north-0", "east-0"], cache_dir=tmp_path / "cache", fetch=FAST, workers=1)
+    assert [r.clip_id for r in report.rendered] == ["north-0"]
+    assert [r.clip_id for r in report.failed] == ["east-0"] and "disk is full" in report.failed[0].error
+    assert report.rows == 1 and (out / "README.md").is_file()
+
+
+def test_frames_for_built_clips_need_no_source_and_bad_inputs_fail_first(world, tmp_path):
+    rel, data = world
+    out, cache = tmp_path / "orbit", tmp_path / "cache"
+    with LoopbackServer() as srv:
+        srv.add("/north.mp4", data["north"])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        assert build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=FAST).ok
+        del srv.routes["/north.mp4"]  # the source is gone now
+        n = len(srv.requests)
+        frames = build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=FAST, format="frames")
+        assert frames.ok and [r.status for r in frames.results] == ["frames"] and len(srv.requests) == n
+    assert frames.sources == {} and (out / "frames" / "net" / "north-0" / "000000.png").is_file()
+    from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
+
+    with pytest.raises(OrbitFileNotFoundError, match="--source-dir"):
+        build(net, out, local_dir=tmp_path / "nowhere", cache_dir=cache)
+    with pytest.raises(OrbitFileNotFoundError, match="--cookies"):
+        build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, cookies=str(tmp_path / "none.txt")))
+    with pytest.raises(InvalidInputError, match="max_offset_frames"):
+        build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, max_offset_frames=-1))
+
+
+def test_stale_partials_in_the_cache_are_cleaned(tmp_path):
+    from orbit_builder.sources import clean_stale_partials
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)
+    (tmp_path / "synthetic").mkdir()
+    (tmp_path / "converted").mkdir()
+    stale = tmp_path / "synthetic" / f".street-1234.mp4.{pid}.partial"
+    stale2 = tmp_path / "converted" / f".x.mp4.{pid}-140000-0a1b2c3d.partial"
+    live = tmp_path / "converted" / f".y.mp4.{os.getpid()}.partial"
+    part = tmp_path / "synthetic" / "street.mp4.part"
+    for f in (stale, stale2, live, part):
+        f.write_bytes(b"x")
+    assert clean_stale_partials(tmp_path) == 2
+    assert not stale.exists() and not stale2.exists() and live.exists() and part.exists()
+
+
+def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path, monkeypatch):
+    import orbit_builder.build as build_mod
+    from orbit_dataset.errors import OrbitError
+
+    rel, data = world
+    real = build_mod.run_subprocess
+
+    def dying(release_dir, task, emit):
+        if task.source_id == "east":
+            raise OrbitError("the worker rendering source east failed (exit -9):\nKilled")
+        return real(release_dir, task, emit)
+
+    monkeypatch.setattr(build_mod, "run_subprocess", dying)
+    with LoopbackServer() as srv:
+        for n in ("north", "east"):
+            srv.add(f"/{n}.mp4", data[n])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        report = build(net, tmp_path / "orbit", clip_ids=["north-0", "east-0"], cache_dir=tmp_path / "cache",
+                       fetch=FAST, workers=2)
+    assert [r.clip_id for r in report.rendered] == ["north-0"] and [r.clip_id for r in report.failed] == ["east-0"]
+    assert report.sources["east"]["status"] == "error" and "exit -9" in report.sources["east"]["error"]
+    assert report.rows == 1

@@ -130,10 +130,11 @@ def test_second_commit_pinned_keeps_old_unpinned_follows_main(hub, cache, mini_f
     assert (old.commit_sha, old.pinned) == (sha1, True)
     assert (new.commit_sha, new.pinned, new.revision) == (sha2, False, None)
     assert new.pinned_url == f"hf://{REPO}@{sha2}" and old.pinned_url == f"hf://{REPO}@{sha1}"
-    # a tag resolves through the Hub and counts as pinned
+    # a tag resolves through the Hub but is not a pin (it can move): the commit sha is
     hub.tag(REPO, "v1.0", sha1)
     tagged = fetch_release(f"hf://datasets/{REPO}@v1.0", cache_dir=cache, endpoint=hub.endpoint, token=False)
-    assert (tagged.commit_sha, tagged.pinned, tagged.revision) == (sha1, True, "v1.0")
+    assert (tagged.commit_sha, tagged.pinned, tagged.revision) == (sha1, False, "v1.0")
+    assert tagged.pinned_url == f"hf://{REPO}@{sha1}"
 
 
 def test_subfolder_release(hub, cache, mini_files, mini_fingerprint):

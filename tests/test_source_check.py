@@ -90,6 +90,23 @@ def test_prepended_and_dropped_frames_give_the_offset_with_its_sign(media, tmp_p
     assert closest == [round(t * FPS) for t in TIMES]
 
 
+def test_a_download_missing_its_first_frames_with_a_fingerprint_at_zero(media, tmp_path):
+    """The release's first fingerprint is often at t = 0 (authoring spreads them from the first
+    frame): with three frames missing at the download's start, t = 0 - 0.3 s lies before the file.
+    That fingerprint is skipped for the negative offsets (not failed), so -3 is still found; a
+    clip that starts inside the missing part is refused."""
+    frames = media["frames"]
+    times = (0.0,) + TIMES
+    source = dataclasses.replace(media["source"], fingerprint_times=times,
+                                 fingerprints=tuple(frame_fingerprint(frames[round(t * FPS)]) for t in times))
+    path = _write(tmp_path / "late.mp4", frames[3:])
+    res = check_source(source, path, work_dir=tmp_path / "work", needed_until_s=2.4, needed_from_s=0.5)
+    assert res.time_offset_s == pytest.approx(-0.3)
+    with pytest.raises(FormatUnavailableError, match=r"starts 0\.300 s later.*0\.100 s") as info:
+        check_source(source, path, work_dir=tmp_path / "work", needed_until_s=2.4, needed_from_s=0.1)
+    assert info.value.status == "format-unavailable"
+
+
 def test_shift_beyond_the_search_range_is_refused(media, tmp_path):
     path = _write(tmp_path / "nine.mp4", [media["frames"][0]] * 9 + media["frames"])
     with pytest.raises(SourceMismatchError, match=r"t = 0\.600 s: \d+ bits") as info:

@@ -44,6 +44,16 @@ examples:
 """
 
 
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, not {text!r}")
+    return value
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("build", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -67,12 +77,12 @@ def register(subparsers) -> None:
     p.add_argument("--cookies", default=None, metavar="FILE",
                    help="Netscape cookies.txt for yt-dlp (members-only or age-gated videos)")
     p.add_argument("--ca-bundle", default=None, metavar="PEM",
-                   help="extra CA certificates for https downloads (a mirror with its own CA); proxies come "
-                        "from HTTPS_PROXY / NO_PROXY")
+                   help="extra CA certificates for direct https downloads (a mirror with its own CA); "
+                        "proxies come from HTTPS_PROXY / NO_PROXY")
     p.add_argument("--allow", default=None, metavar="KINDS",
                    help="comma-separated URL kinds sources may use: https,youtube,hf,file,synthetic "
                         "(default all; a release from hf:// may not use file:// unless listed here)")
-    p.add_argument("--max-offset-frames", type=int, default=5, metavar="N",
+    p.add_argument("--max-offset-frames", type=_non_negative, default=5, metavar="N",
                    help="largest constant time offset (frames) corrected between a download and the release")
     p.add_argument("--wait", action="store_true", help="wait for another build of OUT instead of failing")
     p.add_argument("--prune", action="store_true", help="drop this release's built clips that are not selected")
