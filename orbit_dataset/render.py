@@ -11,10 +11,11 @@ How a view is rendered
 1. *Sampling maps*: for every output pixel, the source coordinate its ray hits.
    Rays of a pinhole camera are linear in the pixel, so the maps are smooth
    except near a pole. They are computed exactly (float64) on a coarse grid
-   every 8 (or 4) pixels and bilinearly upsampled; the upsampling error is
-   measured at every coarse cell centre against the exact value, and the cells
-   where it exceeds :data:`MAP_TOLERANCE_PX` output pixels, or that touch a
-   pole's image, are computed exactly at every pixel instead.
+   every 8 pixels (of the rendered, possibly supersampled, image) and bilinearly
+   upsampled; the upsampling error of each cell is estimated from the grid's
+   second differences (:mod:`orbit_dataset.render_maps`), and the cells where it
+   exceeds :data:`MAP_TOLERANCE_PX` output pixels, or that touch a pole's image,
+   are computed exactly at every pixel instead.
 2. *Seam*: longitude is unwrapped relative to the view's own optical axis, and
    ``cv2.remap`` samples with ``BORDER_WRAP``, so a view across lon = +-180 deg
    reads the left and right image edges as neighbours (no black or duplicated
@@ -27,7 +28,9 @@ How a view is rendered
    and shared by every clip), each output pixel picks its level of detail from
    its own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels
    per output pixel) and blends the two nearest levels (trilinear mip-mapping).
-   Magnified views (rho <= 1) use level 0 only: bilinear, as sharp as the source.
+   Each level is sampled only inside the rectangles (bands of rows) where its
+   blend weight is non-zero. Magnified views (rho <= 1) use level 0 only:
+   bilinear, as sharp as the source.
 4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
    the same inputs give the same bytes.
 """

@@ -4,10 +4,10 @@ For every output pixel, the source coordinate its ray hits and the log2 of its
 footprint (source pixels per output pixel). Rays of a pinhole camera are linear
 in the pixel, so the maps are smooth except near a pole: they are computed
 exactly on a coarse grid every 8 pixels and bilinearly upsampled; the
-upsampling error is measured at every coarse cell centre and edge midpoint
-against the exact value, and the cells where it exceeds
-:data:`MAP_TOLERANCE_PX` output pixels, or that touch a pole's image, are
-computed exactly at every pixel instead.
+upsampling error of each cell is estimated from the grid's own second
+differences (its curvature: :func:`_coarse_error`, no extra rays), and the
+cells where it exceeds :data:`MAP_TOLERANCE_PX` output pixels, or that touch a
+pole's image, are computed exactly at every pixel instead.
 """
 
 from __future__ import annotations
