@@ -315,10 +315,10 @@ class Projector:
 
 def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int, dst=None) -> np.ndarray:
     """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around), into ``dst``."""
-    if level:
-        scale = 1.0 / (1 << level)
-        map_x = cv2.multiply(map_x, scale)
-        map_y = cv2.min(cv2.multiply(map_y, scale), float(image.shape[0] - 1))
+    if level:  # numpy, not cv2.multiply: cv2 takes a (<= 4, 1) array for a scalar; a power of 2 is exact
+        scale = np.float32(1.0 / (1 << level))
+        map_x = map_x * scale
+        map_y = np.minimum(map_y * scale, np.float32(image.shape[0] - 1))
     out = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_WRAP)
     return out if dst is None else _into(out, dst)
 
