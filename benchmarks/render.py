@@ -129,8 +129,8 @@ def bench_pipeline(path: Path, n: int, tmp: Path, rounds: int) -> dict:
     rot = rotation_from_ypr(np.linspace(-60, 60, n), np.linspace(-10, 10, n), 0.0)
     K = intrinsics_from_hfov(640, 360, 90)
     for _ in range(rounds):
+        t0, c0 = time.perf_counter(), cpu_seconds()  # opening the file counts, as it does in render_source
         with VideoReader(path) as r:
-            t0, c0 = time.perf_counter(), cpu_seconds()
             count = sum(1 for _ in r.frames(format="yuv420p"))
             best["decode"] = max(best.get("decode", 0.0), count / (time.perf_counter() - t0))
             best["decode_cpu"] = min(best.get("decode_cpu", 1e9), (cpu_seconds() - c0) / count)
@@ -185,7 +185,7 @@ def main() -> None:
     dec = pipe["decode"]
     print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, x264 superfast crf 20)")
     dcpu = pipe["decode_cpu"] * 1e3
-    print(f"   decode only (YUV planes)                  {dec:6.1f} source frames/s, {dcpu:5.1f} CPU ms/frame")
+    print(f"   decode only (open + YUV planes)           {dec:6.1f} source frames/s, {dcpu:5.1f} CPU ms/frame")
     for flag in (False, True):
         for n_clips in (1, 4):
             fps = pipe[(flag, n_clips)]
