@@ -77,7 +77,7 @@ class RenderStats:
 
 def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None, prefetch: int = 4,
                   decoder_threads: int = 0, on_frame: Callable[[int], None] | None = None,
-                  render_threads: int | None = 1) -> RenderStats:
+                  render_threads: int | None = None) -> RenderStats:
     """Render every clip in ``jobs`` from one decode pass over the video ``source``.
 
     Args:
@@ -88,10 +88,10 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
         decoder_threads: FFmpeg decoder threads (0 = FFmpeg's choice).
         on_frame: called with the number of clip frames written after each source frame
             (for progress bars).
-        render_threads: OpenCV threads while rendering (None: leave OpenCV's setting).
-            One by default: the decoder's threads keep the cores busy, and the
-            projection's work runs in their gaps; splitting each small remap across
-            threads would only add synchronisation (~15 % more CPU per rendered frame).
+        render_threads: OpenCV threads while rendering (default None: leave OpenCV's setting).
+            ``cv2.setNumThreads`` is process-wide state: setting it while other threads
+            use OpenCV (concurrent builds in threads) is unsafe, so it is opt-in. One thread
+            saved ~15 % of the render's CPU in isolation, too little to see in the pipeline.
 
     Returns:
         :class:`RenderStats`. A clip's file appears only once it is complete.

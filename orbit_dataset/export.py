@@ -161,7 +161,7 @@ def export(root, to: str, out=None, *, config: str | None = None, clip_ids: Iter
     if config not in configs:
         raise NotABuildError(f"{root} holds no built release {config!r} (it has {sorted(configs)})")
     shards = sorted((root / configs[config]["data_dir"]).glob("*.parquet"))
-    rows = [r for s in shards for r in pq.read_table(s).to_pylist()]
+    rows = [r for s in shards for r in pq.read_table(s, use_threads=False).to_pylist()]
     if clip_ids is not None:
         wanted = set(clip_ids)
         missing = sorted(wanted - {r["clip_id"] for r in rows})

@@ -310,7 +310,7 @@ def _read_table(path: Path, columns: Mapping[str, tuple[str, str]]):
     import pyarrow.parquet as pq
 
     try:
-        table = pq.read_table(path)
+        table = pq.read_table(path, use_threads=False)  # no thread pool: apache/arrow#34314
     except (OSError, pa.ArrowException) as exc:
         raise ReleaseFormatError(f"{path}: cannot be read as parquet ({exc}). Fix: restore the file",
                                  where=str(path)) from exc

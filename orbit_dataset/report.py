@@ -170,7 +170,9 @@ def _served_ids(root: Path, cfg: Mapping) -> set[str]:
         return set()
     import pyarrow.parquet as pq
 
-    return {c for f in files for c in pq.read_table(f, columns=["clip_id"]).column("clip_id").to_pylist()}
+    # use_threads=False: small reads, and pyarrow's pool can abort the process at exit (apache/arrow#34314)
+    return {c for f in files for c in pq.read_table(f, columns=["clip_id"], use_threads=False)
+            .column("clip_id").to_pylist()}
 
 
 # --------------------------------------------------------------------------- the report
