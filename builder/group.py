@@ -158,12 +158,18 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
 
 
 def _as_orbit_error(exc: BaseException) -> OrbitError:
-    """``exc`` as an :class:`OrbitError` (a full disk as :class:`DiskFullError`), message kept."""
+    """``exc`` as an :class:`OrbitError`, message kept; a full disk anywhere in its cause chain
+    (e.g. an encoder's write while converting a cubemap) as :class:`DiskFullError`."""
+    if isinstance(exc, DiskFullError):
+        return exc
+    cause = exc
+    while cause is not None:
+        if isinstance(cause, OSError) and cause.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+            return DiskFullError(f"{exc}: the disk is full; free space (or use --cache-dir / --out on another "
+                                 "disk) and re-run: what is built is kept")
+        cause = cause.__cause__ or cause.__context__
     if isinstance(exc, OrbitError):
         return exc
-    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
-        return DiskFullError(f"{exc}: the disk is full; free space (or use --cache-dir / --out on another disk) "
-                             "and re-run: what is built is kept")
     return OrbitError(f"{type(exc).__name__}: {exc} (unexpected; please report it)")
 
 

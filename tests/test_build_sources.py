@@ -437,3 +437,22 @@ def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path,
     assert [r.clip_id for r in report.rendered] == ["north-0"] and [r.clip_id for r in report.failed] == ["east-0"]
     assert report.sources["east"]["status"] == "error" and "exit -9" in report.sources["east"]["error"]
     assert report.rows == 1
+
+
+def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
+    """E.g. the encoder writing a cubemap conversion: VideoError from an ENOSPC OSError."""
+    import errno
+
+    from orbit_builder.group import _as_orbit_error
+    from orbit_dataset.errors import VideoError
+
+    try:
+        try:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        except OSError as exc:
+            raise VideoError("cannot write converted/x.mp4") from exc
+    except VideoError as exc:
+        mapped = _as_orbit_error(exc)
+    assert mapped.status == "disk-full" and "converted/x.mp4" in str(mapped) and "--cache-dir" in str(mapped)
+    assert _as_orbit_error(VideoError("bad stream")).status == "error"
+    assert _as_orbit_error(KeyError("x")).status == "error"
