@@ -444,7 +444,7 @@ def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
     import errno
 
     from orbit_builder.group import _as_orbit_error
-    from orbit_dataset.errors import VideoError
+    from orbit_dataset.errors import VideoError, source_status
 
     try:
         try:
@@ -453,6 +453,6 @@ def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
             raise VideoError("cannot write converted/x.mp4") from exc
     except VideoError as exc:
         mapped = _as_orbit_error(exc)
-    assert mapped.status == "disk-full" and "converted/x.mp4" in str(mapped) and "--cache-dir" in str(mapped)
-    assert _as_orbit_error(VideoError("bad stream")).status == "error"
-    assert _as_orbit_error(KeyError("x")).status == "error"
+    assert source_status(mapped) == "disk-full" and "converted/x.mp4" in str(mapped) and "--cache-dir" in str(mapped)
+    assert source_status(_as_orbit_error(VideoError("bad stream"))) == "error"
+    assert source_status(_as_orbit_error(KeyError("x"))) == "error"
