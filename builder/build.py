@@ -8,7 +8,11 @@
    each clip file appears atomically), decode each new clip back and check its frame
    count, timestamps and frame fingerprints, then record it in the manifest;
 3. write the rows of every verified clip as parquet shards (``datasets`` features in
-   the schema) into a folder named by the render fingerprint, then the dataset card.
+   the schema) into a folder named by the render fingerprint, then the dataset card
+   (:mod:`orbit_builder.dataset_files`).
+
+Render keys (what decides a clip's pixels) are in :mod:`orbit_builder.render_keys`; this
+module re-exports them and the dataset-file functions.
 
 Resumable and safe: see :mod:`orbit_builder.state` (lock, manifest, switch by card).
 Library code: never prints; progress goes to a callback (:class:`BuildEvent`) or, with
@@ -21,7 +25,6 @@ centres at integer coordinates).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import shutil
@@ -33,43 +36,17 @@ from typing import Iterable
 
 import numpy as np
 
-from orbit_dataset import __version__
 from orbit_dataset.errors import BuildError, InvalidInputError, NotABuildError
-from orbit_dataset.loading import (DATA_DIR, FRAME_NAME, FRAMES_DIR, LAYOUT_VERSION, MANIFEST_NAME, STATE_DIR,
-                                   VIDEO_DIR, clip_row, rows_table)
+from orbit_dataset.loading import DATA_DIR, FRAMES_DIR, MANIFEST_NAME, STATE_DIR, VIDEO_DIR
 
+from .dataset_files import (CARD_NAME, ROWS_PER_SHARD, _store_release, stored_release, write_card,  # noqa: F401
+                            write_dataset)
 from .group import GroupTask, crashed_group, render_group, run_subprocess, video_rel
 from .progress import BuildEvent, reporter
-from .card import CARD_COLUMNS, ConfigCard, release_info, render_card
-from .state import FolderLock, Manifest, atomic_write_text, clean_partials, file_stat, state_dir
+from .render_keys import RENDER_KEY_VERSION, RenderSettings, clip_key, entry_is_complete  # noqa: F401
+from .state import FolderLock, Manifest, clean_partials, state_dir
 
-#: Bump when the render of identical metadata changes on purpose (re-renders every clip).
-RENDER_KEY_VERSION = 1
-#: Clips per parquet shard.
-ROWS_PER_SHARD = 100
 FORMATS = ("video", "frames")
-CARD_NAME = "README.md"
-
-
-@dataclass(frozen=True)
-class RenderSettings:
-    """Encoder/renderer settings (part of each clip's key: changing one re-renders).
-    None = the pipeline's default (:class:`orbit_builder.pipeline.ClipJob`)."""
-
-    crf: int | None = None
-    preset: str | None = None
-    gop: int | None = None
-    antialias: bool | None = None
-
-    def job_kwargs(self) -> dict:
-        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
-
-    def effective(self) -> dict:
-        from .pipeline import ClipJob
-
-        defaults = {f.name: f.default for f in dataclasses.fields(ClipJob) if f.name in ("crf", "preset", "gop",
-                                                                                         "antialias")}
-        return {**defaults, **self.job_kwargs()}
 
 
 @dataclass
@@ -178,59 +155,6 @@ def open_release(release, *, hub_endpoint: str | None = None):
     rel = load_release(ref)
     folder = Path(ref)
     return rel, ({"ref": str(folder.resolve())} if folder.is_dir() else None)
-
-
-def _digest(obj) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=_json_default).encode()).hexdigest()
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return hashlib.sha256(np.ascontiguousarray(o, dtype="<f8").tobytes()).hexdigest()
-    if isinstance(o, (np.integer, np.floating)):
-        return o.item()
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(f"not JSON-able: {type(o).__name__}")
-
-
-def clip_key(release, clip, settings: RenderSettings) -> str:
-    """Hash of everything that decides a clip's pixels: source identity, source times, view
-    trajectory, output frame rate, expected fingerprints, render settings."""
-    s = release.sources[clip.source_id]
-    return _digest({
-        "v": RENDER_KEY_VERSION,
-        "source": [s.id, s.url, s.sha256, s.width, s.height, s.fps],
-        "clip": [clip.id, np.asarray(clip.source_times, dtype=np.float64), clip.rotation, clip.trajectory_hash,
-                 float(clip.fps), list(clip.frame_fingerprints)],
-        "settings": settings.effective(),
-    })
-
-
-def entry_is_complete(root: Path, entry: dict | None, key: str, want_frames: bool = False) -> bool:
-    """Whether a manifest entry still describes a complete clip on disk: same render key, and a
-    video with the recorded size and mtime, or (after a copy that changed mtimes) the recorded
-    SHA-256, in which case ``entry``'s mtime is updated. With ``want_frames`` also its image folder."""
-    if not entry or entry.get("key") != key:
-        return False
-    video = Path(root) / entry["video"]
-    try:
-        size, mtime = file_stat(video)
-    except FileNotFoundError:
-        return False
-    if size != entry["video_size"]:
-        return False
-    if mtime != entry["video_mtime_ns"]:
-        from .sources import sha256_file
-
-        if sha256_file(video) != entry["video_sha256"]:
-            return False
-        entry["video_mtime_ns"] = mtime  # same bytes (the folder was copied): remember the new mtime
-    if want_frames:
-        fd = entry.get("frames_dir")
-        if not fd or not (Path(root) / fd / FRAME_NAME.format(entry["n_frames"] - 1)).is_file():
-            return False
-    return True
 
 
 def missing_clips(root, release, clips, format: str = "video", settings: RenderSettings | None = None) -> list[str]:
@@ -468,103 +392,5 @@ def _remove_clip_files(root: Path, entry: dict) -> None:
     (root / entry["video"]).unlink(missing_ok=True)
     if entry.get("frames_dir"):
         shutil.rmtree(root / entry["frames_dir"], ignore_errors=True)
-
-
-# --------------------------------------------------------------------------- rows, shards, card
-
-
-def _card_row(row: dict, vocab) -> dict:
-    out = {k: row[k] for k in CARD_COLUMNS}
-    out["tags"] = [vocab[i] for i in row["tags"]]
-    return out
-
-
-def write_dataset(root: Path, release, manifest: Manifest, settings: RenderSettings) -> tuple[str, int]:
-    """Write the rows of ``release``'s verified clips (shards under a fingerprint-named folder) and
-    the card; call with the lock held. Returns (render fingerprint, number of rows)."""
-    cfg = manifest.config(release.name)
-    entries = cfg["clips"]
-    rows, sig = [], []
-    ids = {c.id for c in release.clips}
-    for cid in sorted(entries):
-        entry = entries[cid]
-        clip = release.clip(cid) if cid in ids else None
-        if clip is None or entry.get("key") != clip_key(release, clip, settings):
-            continue  # built from other metadata: not served (re-rendered when selected again)
-        rows.append(clip_row(release, clip, entry["video"], entry.get("frames_dir")))
-        sig.append([cid, entry["key"], entry["video_sha256"], entry.get("frames_dir")])
-    fp = _digest({"layout": LAYOUT_VERSION, "release": release.fingerprint(), "clips": sig})
-    data_rel = f"{DATA_DIR}/{release.name}/{fp[:16]}"
-    splits = sorted({r["split"] for r in rows})
-    vocab = list(release.tag_vocabulary)
-    if cfg.get("render_fingerprint") != fp or not (root / data_rel).is_dir() or not (root / CARD_NAME).is_file():
-        final = root / data_rel
-        tmp = final.with_name(f".{final.name}.{os.getpid()}.partial")
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        for split in splits:
-            part = sorted((r for r in rows if r["split"] == split), key=lambda r: r["clip_id"])
-            n = max(1, -(-len(part) // ROWS_PER_SHARD))
-            for k in range(n):
-                _write_parquet(tmp / f"{split}-{k:05d}-of-{n:05d}.parquet",
-                               rows_table(part[k * ROWS_PER_SHARD:(k + 1) * ROWS_PER_SHARD], vocab))
-        shutil.rmtree(final, ignore_errors=True)
-        os.replace(tmp, final)
-        cfg.update({"render_fingerprint": fp, "data_dir": data_rel if rows else None,
-                    "release_fingerprint": release.fingerprint(), "release_version": str(release.version),
-                    "info": release_info(release), "card_rows": [_card_row(r, vocab) for r in rows],
-                    "splits": splits, "package_version": __version__})
-        _store_release(root, release)
-        manifest.save()
-        write_card(root, manifest)
-        _remove_unreferenced_data(root, manifest)
-    return fp, len(rows)
-
-
-def _write_parquet(path: Path, table) -> None:
-    import pyarrow.parquet as pq
-
-    pq.write_table(table, path, compression="zstd")
-
-
-def write_card(root: Path, manifest: Manifest) -> Path:
-    """(Re)write ``README.md`` for every config in the manifest that has rows."""
-    cards = []
-    for name, cfg in sorted(manifest.data["configs"].items()):
-        if not cfg.get("data_dir") or "info" not in cfg:
-            continue
-        files = {s: f"{cfg['data_dir']}/{s}-*.parquet" for s in cfg["splits"]}
-        unavailable = {k: v for k, v in cfg.get("sources", {}).items() if v.get("status") != "ok"}
-        cards.append(ConfigCard(cfg["info"], cfg["render_fingerprint"], files, cfg["card_rows"], unavailable))
-    root = Path(root)
-    return atomic_write_text(root / CARD_NAME, render_card(root.resolve().name, cards, __version__))
-
-
-def _remove_unreferenced_data(root: Path, manifest: Manifest) -> None:
-    keep = {cfg.get("data_dir") for cfg in manifest.data["configs"].values()}
-    base = root / DATA_DIR
-    if not base.is_dir():
-        return
-    for cfg_dir in base.iterdir():
-        for d in cfg_dir.iterdir() if cfg_dir.is_dir() else []:
-            if f"{DATA_DIR}/{cfg_dir.name}/{d.name}" not in keep:
-                shutil.rmtree(d, ignore_errors=True)
-
-
-def _store_release(root: Path, release) -> Path:
-    """Keep a copy of the release metadata (``orbit verify`` checks against it); returns its folder."""
-    from orbit_dataset.release import write_release
-
-    return write_release(release, state_dir(root) / "releases" / release.name, overwrite=True)
-
-
-def stored_release(root: Path, name: str):
-    """The release copy a build of ``root`` stored for config ``name``."""
-    folder = state_dir(root) / "releases" / name
-    if not folder.is_dir():
-        raise NotABuildError(f"{root} holds no copy of release {name!r} ({folder}); rebuild it with `orbit build`")
-    from orbit_dataset.release import load_release
-
-    return load_release(folder)
 
 
