@@ -38,7 +38,6 @@ How a view is rendered
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
