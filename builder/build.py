@@ -41,7 +41,7 @@ from orbit_dataset.loading import DATA_DIR, FRAMES_DIR, MANIFEST_NAME, STATE_DIR
 
 from .dataset_files import (CARD_NAME, ROWS_PER_SHARD, _store_release, stored_release, write_card,  # noqa: F401
                             write_dataset)
-from .group import GroupTask, crashed_group, render_group, run_subprocess, video_rel
+from .group import GroupTask, crashed_group, render_group, run_subprocess, stop_workers, video_rel
 from .progress import BuildEvent, reporter
 from .render_keys import RENDER_KEY_VERSION, RenderSettings, clip_key, entry_is_complete  # noqa: F401
 from .state import FolderLock, Manifest, clean_partials, state_dir
@@ -204,14 +204,20 @@ def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit,
         with lock:
             emit(ev)
 
-    with ThreadPoolExecutor(max_workers=min(workers, len(tasks)), thread_name_prefix="orbit-worker") as pool:
-        futures = {pool.submit(run_subprocess, release_dir, t, safe_emit): t for t in tasks}
+    pool = ThreadPoolExecutor(max_workers=min(workers, len(tasks)), thread_name_prefix="orbit-worker")
+    futures = {pool.submit(run_subprocess, release_dir, t, safe_emit): t for t in tasks}
+    try:
         for fut in as_completed(futures):
             try:
                 group = fut.result()
             except Exception as exc:  # noqa: BLE001 - a crashed worker fails its own source only
                 group = crashed_group(futures[fut], exc)
-            on_done(group)
+            on_done(group)  # recorded at once: an interrupted build keeps what finished
+    except BaseException:  # Ctrl-C: start no queued source, stop the running ones, keep what is recorded
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_workers()
+        raise
+    pool.shutdown()
 
 
 def _cost(release, source_id: str, clips: list) -> float:

@@ -288,10 +288,26 @@ def outcome_from_json(data: dict) -> GroupOutcome:
     return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"], data.get("source", {}))
 
 
+#: Worker processes running now (so that an interrupted build can stop them at once).
+_CHILDREN: set = set()
+_CHILDREN_LOCK = threading.Lock()
+
+
+def stop_workers() -> None:
+    """Terminate every running worker process (an interrupted build: Ctrl-C, an error)."""
+    with _CHILDREN_LOCK:
+        procs = list(_CHILDREN)
+    for proc in procs:
+        if proc.poll() is None:
+            proc.terminate()
+
+
 def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
     """Run :func:`render_group` for ``task`` in a child Python process (see above)."""
     cmd = [sys.executable, "-m", "orbit_builder.group", str(release_dir), json.dumps(dataclasses.asdict(task))]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with _CHILDREN_LOCK:
+        _CHILDREN.add(proc)
     result = None
     stderr: list[str] = []
     drain = threading.Thread(target=lambda: stderr.extend(proc.stderr), daemon=True)
@@ -305,6 +321,8 @@ def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEven
     finally:
         rc = proc.wait()
         drain.join(timeout=5)
+        with _CHILDREN_LOCK:
+            _CHILDREN.discard(proc)
     if rc != 0 or result is None:
         tail = "".join(stderr)[-2000:]
         raise OrbitError(f"the worker rendering source {task.source_id} failed (exit {rc}):\n{tail}")

@@ -456,3 +456,55 @@ def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
     assert source_status(mapped) == "disk-full" and "converted/x.mp4" in str(mapped) and "--cache-dir" in str(mapped)
     assert source_status(_as_orbit_error(VideoError("bad stream"))) == "error"
     assert source_status(_as_orbit_error(KeyError("x"))) == "error"
+
+
+INTERRUPT_SCRIPT = textwrap.dedent("""
+    import sys
+    from orbit_builder.build import build
+    from orbit_builder.sources import FetchOptions
+    release, out, cache = sys.argv[1:4]
+    try:
+        build(release, out, cache_dir=cache, workers=2, fetch=FetchOptions(http={"retries": 0}))
+    except KeyboardInterrupt:
+        sys.exit(130)
+""")
+
+
+def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(world, tmp_path):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) during a build with
+    two workers: no queued source starts, the running workers stop, the finished clip is kept."""
+    from orbit_builder.state import Manifest
+
+    rel, data = world
+    script = tmp_path / "interrupt_me.py"
+    script.write_text(INTERRUPT_SCRIPT)
+    out, cache = tmp_path / "orbit", tmp_path / "cache"
+    with LoopbackServer() as srv:
+        srv.add("/north.mp4", data["north"])
+        for n in ("east", "south", "west"):
+            srv.add(f"/{n}.mp4", data[n], rate=1000)  # ~40 s each
+        folder = write_release(served(rel, srv, {n: f"/{n}.mp4" for n in NAMES}), tmp_path / "release")
+        proc = subprocess.Popen([sys.executable, str(script), str(folder), str(out), str(cache)],
+                                env={**os.environ, "PYTHONPATH": str(REPO)}, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and proc.poll() is None:
+                try:
+                    if "north-0" in Manifest.load(out).config("net")["clips"]:
+                        break
+                except Exception:  # noqa: BLE001 - not written yet
+                    pass
+                time.sleep(0.05)
+            assert proc.poll() is None, "the build ended before it could be interrupted"
+            t0 = time.monotonic()
+            os.killpg(proc.pid, signal.SIGINT)
+            rc = proc.wait(20)
+            took = time.monotonic() - t0
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+        gets = {n: len(srv.gets(f"/{n}.mp4")) for n in NAMES}
+    assert rc == 130 and took < 10, (rc, took)
+    assert sum(gets.values()) <= 3, gets  # north + the one slow source running beside it (+1 started late)
+    assert list(Manifest.load(out).config("net")["clips"]) == ["north-0"]
+    assert not subprocess.run(["pgrep", "-f", f"orbit_builder.group {folder}"], capture_output=True).stdout
