@@ -84,6 +84,13 @@ class BuildReport:
         """Source id -> record, for the sources that could not be used."""
         return {k: v for k, v in self.sources.items() if v.get("status") != "ok"}
 
+    @property
+    def missing(self) -> list[ClipResult]:
+        """The failed clips whose source could not be used (a rerun fixes them only if the source
+        comes back or is provided with ``--source-dir``)."""
+        bad = tuple(f"source {s} [" for s in self.unavailable)
+        return [r for r in self.failed if (r.error or "").startswith(bad)] if bad else []
+
     def _with(self, status):
         return [r for r in self.results if r.status == status]
 
@@ -109,7 +116,8 @@ class BuildReport:
                  f"{self.source_frames} source frames decoded, {self.clip_frames} clip frames written in "
                  f"{self.seconds:.1f} s; render fingerprint {self.render_fingerprint[:16]}"]
         if self.unavailable:
-            lines.append(f"  {len(self.unavailable)} of {len(self.sources)} sources fetched could not be used:")
+            lines.append(f"  {len(self.unavailable)} of {len(self.sources)} sources could not be used (their clips "
+                         "are missing):")
             lines += [f"    {sid}: {rec['status']}: {_first_line(rec.get('error'))}"
                       for sid, rec in sorted(self.unavailable.items())]
         bad_sources = set(self.unavailable)
@@ -361,6 +369,15 @@ def _check_fetch_inputs(local_dir, fetch) -> None:
     if fetch.cookies and not Path(fetch.cookies).is_file():
         raise OrbitFileNotFoundError(f"--cookies {fetch.cookies!r} does not exist; export a Netscape cookies.txt "
                                      "from your browser (see yt-dlp's FAQ on cookies)")
+    ca = (fetch.http or {}).get("ca_bundle")
+    if ca:
+        import ssl
+
+        try:
+            ssl.create_default_context().load_verify_locations(cafile=str(ca))
+        except (OSError, ssl.SSLError) as exc:
+            raise InvalidInputError(f"--ca-bundle {ca!r} is not a readable PEM file of CA certificates ({exc}); "
+                                    "pass the mirror's CA certificate file") from None
     if isinstance(fetch.max_offset_frames, bool) or not isinstance(fetch.max_offset_frames, int) or \
             fetch.max_offset_frames < 0:
         raise InvalidInputError(f"max_offset_frames must be an integer >= 0; got {fetch.max_offset_frames!r}")
@@ -386,6 +403,9 @@ _OWN_NAMES = {".lock", STATE_DIR, VIDEO_DIR, FRAMES_DIR, DATA_DIR, "exports"}
 
 def _check_folder(root: Path) -> None:
     """Refuse to write into a folder that holds other things (its README.md would be replaced)."""
+    if root.exists() and not root.is_dir():
+        raise InvalidInputError(f"--out {str(root)!r} is a file, not a folder; name a new or empty folder for the "
+                                "dataset")
     if not root.is_dir() or (state_dir(root) / MANIFEST_NAME).is_file():
         return
     others = sorted(p.name for p in root.iterdir() if p.name not in _OWN_NAMES)

@@ -140,9 +140,14 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
                                  progress=on_bytes, hold=True)
     except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
         exc = _as_orbit_error(exc)
-        out.source = {"status": source_status(exc), "error": str(exc), "provider": _provider_or_none(source)}
-        emit(BuildEvent("unavailable", source_id=sid, status=out.source["status"], message=str(exc)))
-        fail(todo + frames_only, f"source {sid} [{out.source['status']}]: {exc}")
+        status, text = source_status(exc), str(exc)
+        if status in _FETCH_FAILURES and "--source-dir" in text:
+            text += f" (in that folder as {_source_dir_names(source)})"
+        out.source = {"status": status, "error": text, "provider": _provider_or_none(source)}
+        emit(BuildEvent("unavailable", source_id=sid, status=status, message=text))
+        fail(todo + frames_only, f"source {sid} [{status}]: {text}")
+        for clip in todo + frames_only:
+            emit(BuildEvent("clip", clip_id=clip.id, status="missing"))
         return out
     out.source = fetched.record()
     try:
@@ -171,6 +176,20 @@ def _as_orbit_error(exc: BaseException) -> OrbitError:
     if isinstance(exc, OrbitError):
         return exc
     return OrbitError(f"{type(exc).__name__}: {exc} (unexpected; please report it)")
+
+
+#: Statuses of a source that could not be fetched (a file the user has can stand in for it).
+_FETCH_FAILURES = ("removed", "private", "geo-blocked", "rate-limited", "unreachable", "timeout", "unavailable",
+                   "format-unavailable", "unsupported", "not-allowed")
+
+
+def _source_dir_names(source) -> str:
+    """How a file in --source-dir may be named for ``source``."""
+    from .sources import source_dir_candidates
+
+    names = source_dir_candidates(source)
+    other = [n for n in names if not n.startswith(f"{source.id}.")]
+    return f"{source.id}.mp4" + (f" or {other[0]}" if other else "")
 
 
 def _provider_or_none(source) -> str | None:

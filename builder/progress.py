@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 from dataclasses import dataclass
 from typing import Callable
@@ -25,7 +26,9 @@ class BuildEvent:
 
 
 class TqdmProgress:
-    """Progress bars on stderr: one per source (frames decoded) and one for the clips."""
+    """Progress bars on stderr: one for the clips, one per source being downloaded (bytes) and
+    rendered (frames). Bars are drawn only on a terminal (in a log file they would be a stream of
+    carriage returns); a source that cannot be used is reported on stderr as one line either way."""
 
     def __init__(self):
         from tqdm.auto import tqdm
@@ -39,25 +42,26 @@ class TqdmProgress:
     def __call__(self, ev: BuildEvent) -> None:
         with self._lock:
             if ev.kind == "plan":
-                self._clips = self._tqdm(total=ev.total, desc="clips", unit="clip", position=0)
+                if ev.total:
+                    self._clips = self._bar(total=ev.total, desc="clips", unit="clip", position=0)
             elif ev.kind == "fetch" and self._clips is not None:
                 self._clips.set_postfix_str(f"fetching source {ev.source_id}")
             elif ev.kind == "download":
                 bar = self._downloads.get(ev.source_id)
                 if bar is None:
-                    bar = self._downloads[ev.source_id] = self._tqdm(
-                        total=ev.total, desc=f"download {ev.source_id}", unit="B", unit_scale=True,
-                        unit_divisor=1024, leave=False)
+                    bar = self._downloads[ev.source_id] = self._bar(
+                        total=ev.total, initial=ev.done or 0, desc=f"download {ev.source_id}", unit="B",
+                        unit_scale=True, unit_divisor=1024, leave=False)  # initial: a resumed download
                 if ev.total and bar.total != ev.total:
                     bar.total = ev.total
                 bar.update(ev.done - bar.n)
             elif ev.kind == "unavailable":
                 self._close_download(ev.source_id)
-                self._tqdm.write(f"source {ev.source_id}: {ev.status}: {ev.message}")
+                self._tqdm.write(f"source {ev.source_id}: {ev.status}: {ev.message}", file=sys.stderr)
             elif ev.kind == "source":
                 self._close_download(ev.source_id)
-                self._sources[ev.source_id] = self._tqdm(total=ev.total, desc=f"source {ev.source_id}",
-                                                         unit="frame", leave=False)
+                self._sources[ev.source_id] = self._bar(total=ev.total, desc=f"source {ev.source_id}",
+                                                        unit="frame", leave=False)
             elif ev.kind == "frames" and ev.source_id in self._sources:
                 bar = self._sources[ev.source_id]
                 bar.update(ev.done - bar.n)
@@ -69,6 +73,9 @@ class TqdmProgress:
             elif ev.kind == "write" and self._clips is not None:
                 self._clips.close()
 
+
+    def _bar(self, **kw):
+        return self._tqdm(file=sys.stderr, disable=None, dynamic_ncols=True, **kw)  # None: off unless a tty
 
     def _close_download(self, source_id) -> None:
         bar = self._downloads.pop(source_id, None)

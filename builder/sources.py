@@ -241,10 +241,18 @@ def check_allowed(source, options: FetchOptions) -> str:
     kind = url_kind_of(source)
     allowed = options.allowed_kinds
     if allowed is not None and kind not in allowed:
+        if kind == "file" and tuple(allowed) == REMOTE_RELEASE_KINDS:
+            why = ("a release fetched from the Hub may not read files of this machine; if you trust it, pass "
+                   f"--allow {','.join(ALL_KINDS)}, or put the video in a folder as {source.id}.mp4 and pass "
+                   "--source-dir")
+        elif kind == "synthetic":
+            why = "add synthetic to --allow (it is rendered locally, nothing is fetched)"
+        else:
+            why = (f"add {kind} to --allow, or put the video in a folder as {source.id}.mp4 and pass "
+                   "--source-dir")
         raise SchemeNotAllowedError(
             f"source {source.id!r}: URL {source.url!r} is of kind {kind!r}, which this build does not allow "
-            f"(allowed: {', '.join(allowed)}); a release fetched from the Hub may not name local files. Put the "
-            f"video in a folder as {source.id}.mp4 and pass it with --source-dir", source_id=source.id)
+            f"(allowed: {', '.join(allowed)}); {why}", source_id=source.id)
     return kind
 
 
@@ -340,13 +348,11 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             try:
                 fetched.check = _checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
             except SourceError as exc:
+                gone = False
                 if provider in DOWNLOADING:  # a rerun downloads it again instead of failing on the same bytes
                     fetched.release()
                     gone = discard_source(fetched)
-                    raise type(exc)(f"{exc} (" + ("the download was deleted; a rerun fetches it again" if gone else
-                                                  "the download is kept: another build is using it") + ")",
-                                    source_id=source.id) from exc
-                raise
+                raise type(exc)(_what_to_do(str(exc), path, provider, gone, exc.status), source_id=source.id) from exc
             converted = Path(fetched.check.path)
             if converted != path:
                 fetched.path = converted
@@ -357,6 +363,28 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
     if not hold:
         fetched.release()
     return fetched
+
+
+def _what_to_do(message: str, path: Path, provider: str, deleted: bool, status: str) -> str:
+    """A check's message with its generic "delete the file" advice replaced by what applies to
+    where the file came from (a download we deleted, the user's --source-dir file, ...)."""
+    from .convert_eac import refetch_hint
+
+    if provider in DOWNLOADING:
+        advice = ("the download was deleted; a rerun fetches it again" if deleted else
+                  "the download is kept: another build is using it")
+        if status in ("mismatch", "checksum-mismatch", "wrong-projection", "format-unavailable"):
+            advice += ("; if the host serves this same file again, get the release's video another way and "
+                       "pass it with --source-dir")
+    elif provider == "source-dir":
+        advice = (f"{path} in --source-dir is not usable as the release's video: replace it with the right "
+                  "file, or remove it to fetch the source from its URL")
+    elif provider == "local":
+        advice = f"replace {path} with the release's video"
+    else:
+        return message
+    hint = refetch_hint(path)
+    return message.replace(hint, advice) if hint in message else f"{message} ({advice})"
 
 
 def fetch_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,

@@ -85,6 +85,23 @@ class FolderLock:
             self._fh = None
 
 
+def lock_holder(root: Path) -> str | None:
+    """The pid (as written) of the build holding ``root``'s lock, or None when no build runs
+    (a non-blocking probe; nothing is taken)."""
+    path = Path(root) / LOCK_NAME
+    try:
+        fh = open(path)
+    except OSError:
+        return None
+    with fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return fh.read().strip() or "unknown"
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    return None
+
+
 def state_dir(root: Path) -> Path:
     return Path(root) / STATE_DIR
 
@@ -110,9 +127,10 @@ class Manifest:
             data = json.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             if must_exist:
-                raise NotABuildError(f"{root} is not an ORBIT dataset folder built by `orbit build` "
-                                     f"(no {STATE_DIR}/{MANIFEST_NAME}); build one with `orbit build mini --out {root}`"
-                                     ) from None
+                what = ("does not exist" if not Path(root).exists() else
+                        f"is not an ORBIT dataset folder built by `orbit build` (no {STATE_DIR}/{MANIFEST_NAME})")
+                raise NotABuildError(f"{root} {what}; build one with `orbit build RELEASE --out {root}` "
+                                     "(RELEASE: mini, a release folder or hf://ORG/REPO@REVISION)") from None
             data = None
         except ValueError as exc:
             raise NotABuildError(f"{path} is corrupt ({exc}); delete it and rebuild (videos are re-verified)") from None

@@ -35,7 +35,8 @@ class SourceStatus:
 @dataclass
 class ConfigStatus:
     """One config: ``built`` / ``missing`` clip ids of ``split`` (missing: id -> reason), the
-    signatures of the built subset (what ``orbit eval --data`` reports) and of the whole split."""
+    signatures of the built subset (what ``orbit eval --data`` reports) and of the whole split;
+    ``building``: the pid of a build running on the folder now (the counts may be changing)."""
 
     config: str
     release_version: str
@@ -48,6 +49,7 @@ class ConfigStatus:
     signature: str
     full_signature: str
     origin: dict | None = None
+    building: str | None = None
 
     @property
     def complete(self) -> bool:
@@ -64,7 +66,7 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
     from orbit_dataset.report import NOT_BUILT, local_renders
 
     from .build import stored_release
-    from .state import Manifest
+    from .state import Manifest, lock_holder
 
     root = Path(root)
     cfg = Manifest.load(root, must_exist=True).data["configs"].get(config)
@@ -96,7 +98,7 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
         sources.append(SourceStatus(sid, src.url, status, rec.get("error"), len(mine), n_built, rec))
     return ConfigStatus(config, str(release.version), release.fingerprint(), split, len(clips), built, missing,
                         sources, clip_set_signature(built), clip_set_signature(c.id for c in clips),
-                        cfg.get("origin"))
+                        cfg.get("origin"), lock_holder(root))
 
 
 def folder_status(root, configs: list[str] | None = None, split: str | None = "test") -> list[ConfigStatus]:
@@ -118,17 +120,19 @@ def status_dict(st: ConfigStatus) -> dict:
 
 def format_status(st: ConfigStatus) -> str:
     """Human-readable lines for ``orbit status``."""
-    split = st.split or "all splits"
+    split = f"split {st.split}" if st.split else "all splits"
     lines = [f"{st.config} (release v{st.release_version}, {st.release_fingerprint[:12]}): "
              f"{len(st.built)} of {st.total} clips of {split} built"]
+    if st.building:
+        lines.append(f"  a build (pid {st.building}) is running on this folder now: these counts may change")
     if st.origin:
         o = st.origin
         pin = "" if o.get("pinned", True) else f" (not pinned: rebuild exactly this with {o.get('pinned_url')})"
         lines.append(f"  release from {o.get('ref')}" + (f" at commit {o['commit']}" if o.get("commit") else "") + pin)
-    subset = "the full set" if st.complete else f"a subset of {len(st.built)} clips"
+    subset = "the full set" if st.complete else f"a subset of {len(st.built)} clip{'s' * (len(st.built) != 1)}"
     lines.append(f"  orbit eval --data will report {subset}: clip-set signature {st.signature}")
     if not st.complete:
-        lines.append(f"  (the full {split} has signature {st.full_signature})")
+        lines.append(f"  (all of {split} has signature {st.full_signature})")
     width = max((len(s.source_id) for s in st.sources), default=6)
     lines.append("  sources:")
     for s in st.sources:

@@ -92,7 +92,7 @@ def test_two_of_four_sources_unavailable(world, tmp_path, capsys):
 
     assert main(["status", str(out)]) == 1
     text = capsys.readouterr().out
-    assert "2 of 4 clips of test built" in text
+    assert "2 of 4 clips of split test built" in text
     assert clip_set_signature(["east-0", "north-0"]) in text and clip_set_signature(c.id for c in rel.clips) in text
     assert "south-0: source south removed" in text and "west-0: source west private" in text
     assert main(["status", str(out), "--json"]) == 1

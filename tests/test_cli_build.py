@@ -65,4 +65,10 @@ def test_errors_are_reported_not_raised(release_dir, tmp_path, capsys):
     assert cli.main(["build", str(folder), "--out", str(out), "--challenges", "rain", "--quiet"]) == 1
     assert "rain" in capsys.readouterr().err
     assert cli.main(["verify", str(tmp_path / "nothing")]) == 1
+    assert "nothing does not exist" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert cli.main(["verify", str(tmp_path / "empty")]) == 1
     assert "not an ORBIT dataset folder" in capsys.readouterr().err
+    (tmp_path / "a-file").write_text("x")
+    assert cli.main(["build", str(folder), "--out", str(tmp_path / "a-file"), "--quiet"]) == 1
+    assert "is a file, not a folder" in capsys.readouterr().err

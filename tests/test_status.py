@@ -34,7 +34,7 @@ def test_partial_build_lists_what_is_missing(built, capsys):
     assert src == {"street-a": ("ok", 3, 1), "canal-b": ("ok", 1, 1)}
     assert st.sources[0].record["provider"] == "synthetic"
     text = format_status(st)
-    assert "2 of 4 clips of test built" in text and "a-light: not_built" in text
+    assert "2 of 4 clips of split test built" in text and "a-light: not_built" in text
     assert main(["status", str(out), "--json"]) == 1
     assert json.loads(capsys.readouterr().out)[0]["missing"] == st.missing
 
@@ -59,3 +59,16 @@ def test_not_a_build(tmp_path):
     with pytest.raises(NotABuildError, match="orbit build"):
         folder_status(tmp_path)
     assert main(["status", str(tmp_path)]) == 1
+
+
+def test_a_running_build_is_shown(built):
+    import os
+
+    from orbit_builder.state import FolderLock
+
+    _, out = built
+    assert config_status(out, "tiny").building is None
+    with FolderLock(out):
+        st = config_status(out, "tiny")
+        assert st.building == str(os.getpid()) and f"a build (pid {os.getpid()}) is running" in format_status(st)
+    assert config_status(out, "tiny").building is None

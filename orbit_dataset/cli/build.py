@@ -114,9 +114,17 @@ def run(args) -> int:
               (" (HF_HUB_OFFLINE: from the local cache)" if o.get("from_cache") else "") +
               ("" if o["pinned"] else f"; not pinned: rebuild exactly this with {o['pinned_url']}"))
     print(report.summary())
+    split = args.split or "test"
     if report.ok:
-        print(f'load it: datasets.load_dataset("{args.out}", "{report.config}", split="test")')
+        print(f'load it: datasets.load_dataset("{args.out}", "{report.config}", split="{split}")')
         return 0
-    hint = f"; `orbit status {args.out}` lists them" if report.unavailable else ""
-    print(f"orbit build: {len(report.failed)} clip(s) failed; re-run to retry them{hint}", file=sys.stderr)
+    missing, failed = len(report.missing), len(report.failed) - len(report.missing)
+    if missing:
+        print(f"orbit build: {missing} clip(s) missing: their source could not be used (`orbit status {args.out}` "
+              "says why; a file you have can be given with --source-dir)", file=sys.stderr)
+    if failed:
+        print(f"orbit build: {failed} clip(s) failed; re-run to retry them", file=sys.stderr)
+    if report.rows:
+        print(f'the {report.rows} built clip(s) load with: datasets.load_dataset("{args.out}", "{report.config}", '
+              f'split="{split}")')
     return 1
