@@ -106,6 +106,11 @@ def test_two_of_four_sources_unavailable(world, tmp_path, capsys):
     rep = json.loads((tmp_path / "report" / "report.json").read_text())["clips"]
     assert rep["signature"] == clip_set_signature(["east-0", "north-0"]) != rep["selected_signature"]
     assert rep["no_local_render_ids"] == {"south-0": "not_built", "west-0": "not_built"}
+    # without --release, or naming it: the copy of the release the build stored in the folder
+    for extra in ([], ["--release", "net"]):
+        assert main(["eval", str(preds), "--data", str(out), "--out", str(tmp_path / "r2"), *extra]) == 0
+        again = json.loads((tmp_path / "r2" / "report.json").read_text())["clips"]
+        assert again["signature"] == rep["signature"]
 
 
 def test_source_dir_overrides_urls_and_unsafe_ids_are_refused(world, tmp_path):

@@ -27,6 +27,7 @@ signatures match.
 EXAMPLES = """\
 examples:
   orbit eval preds/colmap preds/megasam --release mini
+  orbit eval preds/colmap --data ./orbit            # the release built into ./orbit
   orbit eval mine=runs/2024-06-01 --release ./my_release --data ./orbit --out report/ --plots
   orbit eval preds/* --ate-threshold 0.2 --rpe-r-threshold none
 """
@@ -48,7 +49,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("predictions", nargs="+", metavar="PRED_DIR", help="a method's predictions folder, or NAME=FOLDER")
-    p.add_argument("--release", default="mini", help="embedded release name or release folder (default mini)")
+    p.add_argument("--release", default=None,
+                   help="embedded release name or release folder; with --data also a release built into that "
+                        "folder (default: the one release the --data folder holds, else mini)")
     p.add_argument("--data", metavar="DIR", default=None,
                    help="dataset folder built by `orbit build`: clips without a local render there are not scored "
                         "(default ./orbit when it exists)")
@@ -80,6 +83,27 @@ def _highlight(mode: str):
     return lambda text, kind: f"{codes[kind]}{text}\033[0m"
 
 
+def _release_for(name, data):
+    """The release to score: ``name`` as given (embedded or a folder), else the copy a build stored
+    in ``data`` (``--release NAME`` of a folder built from an hf:// or moved release; no
+    ``--release`` and one release in the folder), else the embedded ``mini``."""
+    from pathlib import Path
+
+    from ..errors import ReleaseNotFoundError
+    from ..release import load_release
+
+    stored = Path(data) / ".orbit" / "releases" if data else None
+    if name is None:
+        names = sorted(p.name for p in stored.iterdir() if p.is_dir()) if stored and stored.is_dir() else []
+        return load_release(stored / names[0]) if len(names) == 1 else load_release("mini")
+    try:
+        return load_release(name)
+    except ReleaseNotFoundError:
+        if stored is not None and (stored / str(name)).is_dir():
+            return load_release(stored / str(name))
+        raise
+
+
 def run(args) -> int:
     from ..errors import InvalidInputError, NotABuildError
     from ..evaluation import FailureThresholds
@@ -96,8 +120,9 @@ def run(args) -> int:
         from ..report_plots import require_matplotlib
 
         require_matplotlib()  # fail before the evaluation, not after it
+    release = _release_for(args.release, data)
     try:
-        report = evaluate_predictions(args.release, args.predictions, data_dir=data,
+        report = evaluate_predictions(release, args.predictions, data_dir=data,
                                       split=None if args.split == "all" else args.split,
                                       thresholds=FailureThresholds(ate=args.ate_threshold, rpe_r=args.rpe_r_threshold),
                                       max_diff=args.max_diff, keep_trajectories=args.plots)
