@@ -266,10 +266,12 @@ def _resolve(name_or_path) -> Path:
         path = path.parent
     if not (path / RELEASE_JSON).is_file():
         names = ", ".join(embedded_releases()) or "none"
+        where = ("the folder does not exist" if not path.exists() else f"{path} holds no {RELEASE_JSON}")
+        bare = "/" not in text and os.sep not in text
         raise ReleaseNotFoundError(
-            f"no release at {text!r}: it is neither an embedded release (embedded: {names}) nor a folder holding "
-            f"{RELEASE_JSON}. Fix: give a release folder (e.g. one written by `orbit release author`), or write "
-            f"./{text} to mean a local folder named like an embedded release")
+            f"no release at {text!r}: it is neither an embedded release (embedded: {names}) nor a release folder "
+            f"({where}). Fix: give a release folder (e.g. one written by `orbit release author`) or "
+            f"hf://ORG/REPO@REVISION" + (f", or write ./{text} to mean a local folder of that name" if bare else ""))
     return path
 
 
