@@ -133,7 +133,7 @@ class FetchedSource:
 
     def record(self) -> dict:
         """The availability-manifest fields of a fetched source (status "ok")."""
-        rec = {"status": "ok", "error": None, "provider": self.provider}
+        rec = {"status": "ok", "error": None, "provider": self.provider, "file": str(self.path)}
         if self.check is not None:
             c = self.check
             rec.update({"projection": c.projection, "width": int(c.width), "height": int(c.height),

@@ -144,6 +144,9 @@ def format_status(st: ConfigStatus) -> str:
                 extra += f", converted from {r['projection']}"
             if r.get("time_offset_s"):
                 extra += f", time offset {r['time_offset_s']:+.3f} s corrected"
+            kept = r.get("provider") in ("http", "yt-dlp", "hub") and not r.get("deleted")
+            if r.get("file") and (r.get("provider") in ("source-dir", "local") or kept):
+                extra += f", {'kept at' if kept else 'from'} {r['file']}"
         elif s.error:
             extra = "  " + s.error.splitlines()[0]
         lines.append(f"    {s.source_id:<{width}}  {s.status:<18} {s.built}/{s.clips} clips{extra}")

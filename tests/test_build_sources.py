@@ -123,6 +123,7 @@ def test_source_dir_overrides_urls_and_unsafe_ids_are_refused(world, tmp_path):
         report = build(net, tmp_path / "orbit", clip_ids=["north-0"], cache_dir=tmp_path / "cache", fetch=FAST,
                        local_dir=mine)
         assert report.ok and report.sources["north"]["provider"] == "source-dir" and srv.requests == []
+        assert report.sources["north"]["file"] == str(mine / "north.mp4")
     evil = dataclasses.replace(rel.clips[0], id="../../evil")
     with pytest.raises(UnsafeIdError, match="evil"):
         build(dataclasses.replace(rel, clips=(evil,)), tmp_path / "other", cache_dir=tmp_path / "cache")
@@ -151,7 +152,11 @@ def test_concurrent_builds_share_one_download(world, tmp_path):
             t.join(120)
         assert len(srv.gets("/east.mp4")) == 1  # the second build waited for the first's download
     assert len(reports) == 2 and all(r.ok and len(r.rendered) == 1 for r in reports.values()), reports
-    assert download_path(net.sources["east"], tmp_path / "cache").is_file()  # --keep-sources
+    kept = download_path(net.sources["east"], tmp_path / "cache")
+    assert kept.is_file()  # --keep-sources
+    from orbit_builder.status import config_status, format_status
+
+    assert f"kept at {kept}" in format_status(config_status(tmp_path / "orbit0", "net"))
 
 
 def test_disk_full_is_recorded_and_nothing_built_is_damaged(world, tmp_path, monkeypatch):
