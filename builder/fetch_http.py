@@ -310,7 +310,8 @@ def _check_space(dest_dir: Path, need: int, reclaim: int, url: str, options: Htt
 
 def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_size: int | None = None,
                   options: HttpOptions = HttpOptions(), progress: Callable[[int, int | None], None] | None = None,
-                  source_id: str | None = None, sleep: Callable[[float], None] = time.sleep) -> Path:
+                  source_id: str | None = None, sleep: Callable[[float], None] = time.sleep,
+                  on_retry: Callable[[str, float], None] | None = None) -> Path:
     """Download ``url`` to ``dest`` (see the module docstring for resume, retries and safety).
 
     Args:
@@ -323,6 +324,7 @@ def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_s
         progress: called as ``progress(bytes_done, total_or_None)`` while downloading.
         source_id: the release's source id, carried by every error raised.
         sleep: the function used to wait between attempts (tests pass a recording fake).
+        on_retry: called as ``on_retry(why, seconds)`` before each wait (progress displays).
 
     Returns:
         ``dest``.
@@ -369,7 +371,10 @@ def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_s
                 delay = options.backoff * 2 ** (state["failures"] - 1)
                 if err.retry_after is not None:
                     delay = err.retry_after
-                sleep(max(0.0, min(delay, options.max_backoff)))
+                delay = max(0.0, min(delay, options.max_backoff))
+                if on_retry is not None:
+                    on_retry(f"{err.detail}; retry {state['failures']} of {options.retries}", delay)
+                sleep(delay)
     return _finalize(url, dest, part, meta, total, sha256, expected_size, source_id)
 
 

@@ -137,7 +137,8 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     try:
         fetched = acquire_source(source, Path(task.cache_dir), local_dir=task.local_dir, options=options,
                                  needed_until_s=needed[1], needed_from_s=needed[0], release_dir=task.release_dir,
-                                 progress=on_bytes, hold=True)
+                                 progress=on_bytes, hold=True,
+                                 notify=lambda text: emit(BuildEvent("note", source_id=sid, message=text)))
     except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
         exc = _as_orbit_error(exc)
         status, text = source_status(exc), str(exc)

@@ -12,9 +12,10 @@ from typing import Callable
 class BuildEvent:
     """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
     "fetch" (a source is being fetched or rendered), "download" (done = bytes so far, total = bytes
-    or None), "unavailable" (the source could not be used: status, message), "source" (its clips
-    start: total = source frames to decode), "frames" (done = frames decoded so far), "clip" (a
-    clip finished: status rendered/failed/frames), "source_done", "write" (shards and card)."""
+    or None), "note" (a line worth telling: a retried download), "unavailable" (the source could not
+    be used: status, message), "source" (its clips start: total = source frames to decode),
+    "frames" (done = frames decoded so far), "clip" (a clip finished: status rendered, failed,
+    frames or missing), "source_done", "write" (shards and card)."""
 
     kind: str
     source_id: str | None = None
@@ -55,6 +56,8 @@ class TqdmProgress:
                 if ev.total and bar.total != ev.total:
                     bar.total = ev.total
                 bar.update(ev.done - bar.n)
+            elif ev.kind == "note":
+                self._tqdm.write(f"source {ev.source_id}: {ev.message}", file=sys.stderr)
             elif ev.kind == "unavailable":
                 self._close_download(ev.source_id)
                 self._tqdm.write(f"source {ev.source_id}: {ev.status}: {ev.message}", file=sys.stderr)

@@ -256,12 +256,13 @@ def check_allowed(source, options: FetchOptions) -> str:
     return kind
 
 
-def _download(source, provider: str, dest: Path, options: FetchOptions, progress) -> None:
+def _download(source, provider: str, dest: Path, options: FetchOptions, progress, notify=None) -> None:
     if provider == "http":
         from .fetch_http import HttpOptions, download_http
 
+        on_retry = None if notify is None else (lambda why, s: notify(f"{why}; waiting {s:.0f} s"))
         download_http(source.url, dest, sha256=source.sha256, options=HttpOptions(**options.http),
-                      progress=progress, source_id=source.id)
+                      progress=progress, source_id=source.id, on_retry=on_retry)
     elif provider == "yt-dlp":
         from .fetch_ytdlp import YtdlpOptions, download_ytdlp
 
@@ -282,7 +283,7 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
 def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
                    needed_until_s: float | None = None, release_dir=None,
                    progress: Callable[[int, int | None], None] | None = None, hold: bool = False,
-                   needed_from_s: float | None = None) -> FetchedSource:
+                   needed_from_s: float | None = None, notify: Callable[[str], None] | None = None) -> FetchedSource:
     """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
 
     Args:
@@ -296,6 +297,8 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             to be in the file, after the time offset).
         release_dir: folder of the release, for ``file://`` paths relative to it.
         progress: ``(bytes done, total or None)`` while downloading.
+        notify: called with a line of text for things worth telling a user while it works
+            (a download retried after an error, and how long it waits).
         hold: return with a shared lease on a downloaded source held (use the result as a
             context manager, or call ``release()``), so that no other build deletes it
             before you are done rendering from it.
@@ -339,7 +342,8 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         fetched._lease = _Lease(_lock_path(path))
         try:
             fetched._lease.hold_while_present(
-                path, lambda: _guard_disk(lambda: _download(source, provider, path, options, progress), source, path))
+                path, lambda: _guard_disk(lambda: _download(source, provider, path, options, progress, notify), source,
+                                          path))
         except BaseException:
             fetched.release()
             raise

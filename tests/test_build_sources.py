@@ -77,8 +77,12 @@ def test_two_of_four_sources_unavailable(world, tmp_path, capsys):
         # /south.mp4 is not served: 404
         net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
         out = tmp_path / "orbit"
-        report = build(net, out, cache_dir=tmp_path / "cache", fetch=FAST, workers=1)
+        events = []
+        report = build(net, out, cache_dir=tmp_path / "cache", fetch=FAST, workers=1, progress=events.append)
         ranges = [h.get("Range") for h in srv.gets("/north.mp4")]
+    notes = {e.source_id: e.message for e in events if e.kind == "note"}
+    assert "500" in notes["east"] and "retry 1 of 2" in notes["east"]  # retries are told, not silent
+    assert sorted(e.clip_id for e in events if e.kind == "clip" and e.status == "missing") == ["south-0", "west-0"]
     assert sorted(r.clip_id for r in report.rendered) == ["east-0", "north-0"]
     assert {k: v["status"] for k, v in report.unavailable.items()} == {"south": "removed", "west": "private"}
     assert "404" in report.unavailable["south"]["error"] and "403" in report.unavailable["west"]["error"]
