@@ -294,62 +294,66 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
     _check_safe_names(release, selected)
     _check_fetch_inputs(local_dir, fetch)
     _check_folder(root)
-    with FolderLock(root, wait=wait):
-        clean_partials(root, release.name)
-        clean_stale_partials(cache_dir)
-        manifest = Manifest.load(root)
-        cfg = manifest.config(release.name)
-        entries = cfg["clips"]
-        want_frames = format == "frames"
-        todo: dict[str, list] = {}
-        frames_only: dict[str, list] = {}
-        recorded = json.dumps(entries, sort_keys=True)
-        for clip in selected:
-            key = clip_key(release, clip, settings)
-            entry = entries.get(clip.id)
-            if entry_is_complete(root, entry, key, want_frames):
-                report.results.append(ClipResult(clip.id, "skipped"))
-            elif want_frames and entry_is_complete(root, entry, key):
-                frames_only.setdefault(clip.source_id, []).append(clip)
-            else:
-                entries.pop(clip.id, None)
-                todo.setdefault(clip.source_id, []).append(clip)
-        if json.dumps(entries, sort_keys=True) != recorded:
-            manifest.save()  # mtimes refreshed after a copy
-        n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
-        emit(BuildEvent("plan", total=n_work, done=len(report.results)))
-        tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])], [c.id for c in frames_only.get(sid, [])],
-                           want_frames, settings.job_kwargs(), str(cache_dir),
-                           None if local_dir is None else str(local_dir), decoder_threads, fetch.to_dict(),
-                           release_dir)
-                 for sid in sorted(set(todo) | set(frames_only), key=lambda k: -_cost(release, k, todo.get(k, [])))]
+    try:
+        with FolderLock(root, wait=wait):
+            clean_partials(root, release.name)
+            clean_stale_partials(cache_dir)
+            manifest = Manifest.load(root)
+            cfg = manifest.config(release.name)
+            entries = cfg["clips"]
+            want_frames = format == "frames"
+            todo: dict[str, list] = {}
+            frames_only: dict[str, list] = {}
+            recorded = json.dumps(entries, sort_keys=True)
+            for clip in selected:
+                key = clip_key(release, clip, settings)
+                entry = entries.get(clip.id)
+                if entry_is_complete(root, entry, key, want_frames):
+                    report.results.append(ClipResult(clip.id, "skipped"))
+                elif want_frames and entry_is_complete(root, entry, key):
+                    frames_only.setdefault(clip.source_id, []).append(clip)
+                else:
+                    entries.pop(clip.id, None)
+                    todo.setdefault(clip.source_id, []).append(clip)
+            if json.dumps(entries, sort_keys=True) != recorded:
+                manifest.save()  # mtimes refreshed after a copy
+            n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
+            emit(BuildEvent("plan", total=n_work, done=len(report.results)))
+            tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])],
+                               [c.id for c in frames_only.get(sid, [])], want_frames, settings.job_kwargs(),
+                               str(cache_dir), None if local_dir is None else str(local_dir), decoder_threads,
+                               fetch.to_dict(), release_dir)
+                     for sid in sorted(set(todo) | set(frames_only), key=lambda k: -_cost(release, k, todo.get(k, [])))]
 
-        if origin:
-            cfg["origin"] = {k: v for k, v in origin.items() if k != "folder"}
-        sources_rec = cfg.setdefault("sources", {})
+            if origin:
+                cfg["origin"] = {k: v for k, v in origin.items() if k != "folder"}
+            sources_rec = cfg.setdefault("sources", {})
 
-        def on_done(group) -> None:
-            if group.source:
-                n_sel = sum(c.source_id == group.source_id for c in selected)
-                rec = {**group.source, "url": release.sources[group.source_id].url, "checked": _now(),
-                       "clips_selected": n_sel}
-                sources_rec[group.source_id] = report.sources[group.source_id] = rec
-            report.source_frames += group.source_frames
-            report.clip_frames += group.clip_frames
-            for o in group.outcomes:
-                if o.status != "failed":
-                    _record(manifest, release, settings, o)
-                report.results.append(ClipResult(o.clip_id, o.status, o.error, o.seconds,
-                                                 o.check.match_fraction if o.check else None))
-            manifest.save()
+            def on_done(group) -> None:
+                if group.source:
+                    n_sel = sum(c.source_id == group.source_id for c in selected)
+                    rec = {**group.source, "url": release.sources[group.source_id].url, "checked": _now(),
+                           "clips_selected": n_sel}
+                    sources_rec[group.source_id] = report.sources[group.source_id] = rec
+                report.source_frames += group.source_frames
+                report.clip_frames += group.clip_frames
+                for o in group.outcomes:
+                    if o.status != "failed":
+                        _record(manifest, release, settings, o)
+                    report.results.append(ClipResult(o.clip_id, o.status, o.error, o.seconds,
+                                                     o.check.match_fraction if o.check else None))
+                manifest.save()
 
-        _run_groups(root, release, tasks, workers if workers is not None else default_workers(len(tasks)), emit, on_done)
-        if prune:
-            keep = {c.id for c in selected}
-            for cid in [c for c in entries if c not in keep]:
-                _remove_clip_files(root, entries.pop(cid))
-        emit(BuildEvent("write"))
-        report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
+            n_workers = workers if workers is not None else default_workers(len(tasks))
+            _run_groups(root, release, tasks, n_workers, emit, on_done)
+            if prune:
+                keep = {c.id for c in selected}
+                for cid in [c for c in entries if c not in keep]:
+                    _remove_clip_files(root, entries.pop(cid))
+            emit(BuildEvent("write"))
+            report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
+    finally:
+        getattr(emit, "close", lambda: None)()  # progress bars end before anything else is printed
     report.seconds = time.perf_counter() - t0
     return report
 

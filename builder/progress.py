@@ -77,6 +77,16 @@ class TqdmProgress:
                 self._clips.close()
 
 
+    def close(self) -> None:
+        """Close every bar still open (the build ended, or was interrupted)."""
+        with self._lock:
+            for bar in [*self._downloads.values(), *self._sources.values(), self._clips]:
+                if bar is not None:
+                    bar.close()
+            self._downloads.clear()
+            self._sources.clear()
+            self._clips = None
+
     def _bar(self, **kw):
         return self._tqdm(file=sys.stderr, disable=None, dynamic_ncols=True, **kw)  # None: off unless a tty
 
