@@ -41,7 +41,7 @@ from orbit_dataset.loading import DATA_DIR, FRAMES_DIR, MANIFEST_NAME, STATE_DIR
 
 from .dataset_files import (CARD_NAME, ROWS_PER_SHARD, _store_release, stored_release, write_card,  # noqa: F401
                             write_dataset)
-from .group import GroupTask, crashed_group, render_group, run_subprocess, stop_workers, video_rel
+from .group import GroupTask, crashed_group, render_group, reset_workers, run_subprocess, stop_workers, video_rel
 from .progress import BuildEvent, reporter
 from .render_keys import RENDER_KEY_VERSION, RenderSettings, clip_key, entry_is_complete  # noqa: F401
 from .state import FolderLock, Manifest, clean_partials, state_dir
@@ -212,6 +212,7 @@ def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit,
         with lock:
             emit(ev)
 
+    reset_workers()
     pool = ThreadPoolExecutor(max_workers=min(workers, len(tasks)), thread_name_prefix="orbit-worker")
     futures = {pool.submit(run_subprocess, release_dir, t, safe_emit): t for t in tasks}
     try:

@@ -126,7 +126,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     options = FetchOptions.from_dict(task.fetch)
     source = release.sources[sid]
     if not todo:  # only image folders of clips already built: their videos suffice, the source is not needed
-        _render_and_verify(release, task, None, [], frames_only, out, emit, t0)
+        _frames_only(release, task, frames_only, out, emit, t0)
         return out
     emit(BuildEvent("fetch", source_id=sid))
     needed = (min(float(c.source_times[0]) for c in todo), max(float(c.source_times[-1]) for c in todo))
@@ -146,9 +146,11 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
             text += f" (in that folder as {_source_dir_names(source)})"
         out.source = {"status": status, "error": text, "provider": _provider_or_none(source)}
         emit(BuildEvent("unavailable", source_id=sid, status=status, message=text))
-        fail(todo + frames_only, f"source {sid} [{status}]: {text}")
-        for clip in todo + frames_only:
+        fail(todo, f"source {sid} [{status}]: {text}")
+        for clip in todo:
             emit(BuildEvent("clip", clip_id=clip.id, status="missing"))
+        if frames_only:  # already built: their image folders come from their own videos
+            _frames_only(release, task, frames_only, out, emit, t0)
         return out
     out.source = fetched.record()
     try:
@@ -157,10 +159,24 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     except Exception as exc:  # noqa: BLE001 - e.g. a full disk or an OpenCV error: fail this source's clips only
         exc = _as_orbit_error(exc)
         done = {o.clip_id for o in out.outcomes}
-        fail([c for c in todo + frames_only if c.id not in done], f"rendering from source {sid}: {exc}")
+        fail([c for c in todo if c.id not in done], f"rendering from source {sid}: {exc}")
+        rest = [c for c in frames_only if c.id not in done]
+        if rest:
+            _frames_only(release, task, rest, out, emit, t0)
     if fetched.downloaded and not options.keep_sources:
         out.source["deleted"] = discard_source(fetched)  # bounded disk: a rerun fetches it again if needed
     return out
+
+
+def _frames_only(release, task: GroupTask, frames_only, out: GroupOutcome, emit, t0) -> None:
+    """Image folders for clips whose videos are already built (no source needed); a failure fails
+    those clips only."""
+    try:
+        _render_and_verify(release, task, None, [], frames_only, out, emit, t0)
+    except Exception as exc:  # noqa: BLE001 - as in render_group
+        done = {o.clip_id for o in out.outcomes}
+        out.outcomes.extend(ClipOutcome(c.id, "failed", f"image folder: {_as_orbit_error(exc)}")
+                            for c in frames_only if c.id not in done)
 
 
 def _as_orbit_error(exc: BaseException) -> OrbitError:
@@ -233,9 +249,8 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
             stats = render_source(path, jobs, decoder_threads=task.decoder_threads, on_frame=on_frame)
             out.source_frames, out.clip_frames = stats.source_frames, stats.clip_frames
         except OrbitError as exc:
-            emit(BuildEvent("source_done", source_id=sid))
-            fail(clips + frames_only, f"rendering from source {sid}: {exc}")
-            return
+            fail(clips, f"rendering from source {sid}: {exc}")
+            clips = []  # the frames-only clips below still get their image folders from their videos
         emit(BuildEvent("source_done", source_id=sid))
     for clip, status in [(c, "rendered") for c in clips] + [(c, "frames") for c in frames_only]:
         video = root / video_rel(config, clip.id)
@@ -250,7 +265,8 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
                                             frames_dir=rel, video_size=st.st_size, video_mtime_ns=st.st_mtime_ns,
                                             video_sha256=sha256_file(video)))
         else:
-            _reject(root, config, video)
+            if status == "rendered":  # a frames-only clip's video was verified before: it stays
+                _reject(root, config, video)
             out.outcomes.append(ClipOutcome(clip.id, "failed", str(ClipVerificationError(f"clip {clip.id}: {error}"))))
         emit(BuildEvent("clip", clip_id=clip.id, status=out.outcomes[-1].status))
 
@@ -308,18 +324,27 @@ def outcome_from_json(data: dict) -> GroupOutcome:
     return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"], data.get("source", {}))
 
 
-#: Worker processes running now (so that an interrupted build can stop them at once).
+#: Worker processes running now (so that an interrupted build can stop them at once), and
+#: whether the build is stopping (a worker started after that is stopped at once too).
 _CHILDREN: set = set()
 _CHILDREN_LOCK = threading.Lock()
+_STOPPING = threading.Event()
 
 
 def stop_workers() -> None:
-    """Terminate every running worker process (an interrupted build: Ctrl-C, an error)."""
+    """Terminate every running worker process (an interrupted build: Ctrl-C, an error), and any
+    that a pool thread starts afterwards; :func:`reset_workers` clears the flag for the next build."""
     with _CHILDREN_LOCK:
+        _STOPPING.set()
         procs = list(_CHILDREN)
     for proc in procs:
         if proc.poll() is None:
             proc.terminate()
+
+
+def reset_workers() -> None:
+    """Allow worker processes again (called when a build starts its pool)."""
+    _STOPPING.clear()
 
 
 def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
@@ -328,6 +353,8 @@ def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEven
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     with _CHILDREN_LOCK:
         _CHILDREN.add(proc)
+        if _STOPPING.is_set():  # started after the build was interrupted
+            proc.terminate()
     result = None
     stderr: list[str] = []
     drain = threading.Thread(target=lambda: stderr.extend(proc.stderr), daemon=True)

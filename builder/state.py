@@ -52,6 +52,7 @@ class FolderLock:
         self.root.mkdir(parents=True, exist_ok=True)
         fh = open(self.path, "a+")
         deadline = None if self.timeout is None else time.monotonic() + self.timeout
+        probes = 0
         while True:
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -60,9 +61,16 @@ class FolderLock:
                 if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
                     fh.close()
                     raise
+                fh.seek(0)
+                holder = fh.read().strip()
+                # No pid written: a reader's probe (orbit status) or a build taking the lock this
+                # instant. Look again shortly before calling it taken.
+                if not holder and probes < 20:
+                    probes += 1
+                    time.sleep(0.05)
+                    continue
                 if not self.wait or (deadline is not None and time.monotonic() > deadline):
-                    fh.seek(0)
-                    holder = fh.read().strip() or "unknown"
+                    holder = holder or "unknown"
                     fh.close()
                     raise BuildLockedError(
                         f"{self.root} is locked by another orbit build (pid {holder}); wait for it to finish, "

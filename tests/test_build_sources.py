@@ -522,3 +522,22 @@ def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(worl
     assert sum(gets.values()) <= 3, gets  # north + the one slow source running beside it (+1 started late)
     assert list(Manifest.load(out).config("net")["clips"]) == ["north-0"]
     assert not subprocess.run(["pgrep", "-f", f"orbit_builder.group {folder}"], capture_output=True).stdout
+
+
+def test_frames_for_built_clips_survive_an_unavailable_source_and_a_new_clip(world, tmp_path):
+    """--format frames for a built clip and a new clip of the same source, the source gone: the
+    new clip is missing, the built one still gets its image folder (from its own video)."""
+    rel, data = world
+    two = dataclasses.replace(rel, clips=rel.clips + (synthetic_clip("north-1", rel.sources["north"], range(0, 6),
+                                                                     77),))
+    out, cache = tmp_path / "orbit", tmp_path / "cache"
+    with LoopbackServer() as srv:
+        srv.add("/north.mp4", data["north"])
+        net = served(two, srv, {n: f"/{n}.mp4" for n in NAMES})
+        assert build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=FAST).ok
+        del srv.routes["/north.mp4"]
+        report = build(net, out, clip_ids=["north-0", "north-1"], cache_dir=cache, fetch=FAST, format="frames")
+    assert {r.clip_id: r.status for r in report.results} == {"north-0": "frames", "north-1": "failed"}
+    assert [r.clip_id for r in report.missing] == ["north-1"]
+    assert (out / "frames" / "net" / "north-0" / "000000.png").is_file()
+    assert (out / "videos" / "net" / "north-0.mp4").is_file()
