@@ -270,7 +270,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         :class:`BuildReport`; failed clips are listed there (``raise_for_failures()``), the
         others are built and in the rows.
     """
-    from .sources import REMOTE_RELEASE_KINDS, FetchOptions, clean_stale_partials
+    from .sources import REMOTE_RELEASE_KINDS, FetchOptions, clean_stale_partials, discard_unneeded_download
 
     t0 = time.perf_counter()
     fetch = fetch or FetchOptions()
@@ -347,6 +347,10 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
 
             n_workers = workers if workers is not None else default_workers(len(tasks))
             _run_groups(root, release, tasks, n_workers, emit, on_done)
+            if not fetch.keep_sources:  # bounded disk: downloads whose selected clips are all built go
+                for sid in sorted({c.source_id for c in selected}):
+                    if all(c.id in entries for c in selected if c.source_id == sid):
+                        discard_unneeded_download(release.sources[sid], cache_dir)
             if prune:
                 keep = {c.id for c in selected}
                 for cid in [c for c in entries if c not in keep]:

@@ -405,7 +405,8 @@ def _guard_disk(fn, source, path: Path) -> None:
     try:
         fn()
     except OSError as exc:
-        if getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG) and not isinstance(exc, DiskFullError):
+        full = getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+        if full and not isinstance(exc, DiskFullError):
             raise DiskFullError(f"source {source.id!r}: the disk holding {path.parent} is full ({exc}); free space "
                                 "or put the cache on another disk (--cache-dir)", source_id=source.id) from exc
         raise
@@ -449,6 +450,24 @@ def _checked(source, path: Path, cache_dir: Path, needed, options: FetchOptions)
 
     atomic_write_text(marker, json.dumps({"expected": expected, "check": check.to_dict()}))
     return check
+
+
+def discard_unneeded_download(source, cache_dir) -> bool:
+    """Delete a download of ``source`` left in the cache (kept by an earlier ``--keep-sources``
+    build, or by a build whose clips were built since), with its yt-dlp record and its EAC
+    conversion; nothing if another build holds it. Returns whether something was deleted."""
+    path = download_path(source, cache_dir)
+    if not path.is_file():
+        return False
+    files = [path, path.with_suffix(".info.json")]
+    try:
+        saved = json.loads(_marker(path, cache_dir).read_text())
+        converted = Path(saved["check"]["path"])
+        if converted != path and converted.parent == Path(cache_dir) / "converted":
+            files.append(converted)
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return discard_source(FetchedSource(source.id, path, "http", files=files))
 
 
 def verify_source(source, path: Path, cache_dir) -> None:

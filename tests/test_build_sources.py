@@ -161,6 +161,9 @@ def test_concurrent_builds_share_one_download(world, tmp_path):
     from orbit_builder.status import config_status, format_status
 
     assert f"kept at {kept}" in format_status(config_status(tmp_path / "orbit0", "net"))
+    # a later build without --keep-sources, with nothing to render, removes what is no longer needed
+    again = build(net, tmp_path / "orbit0", clip_ids=["east-0"], cache_dir=tmp_path / "cache", fetch=FAST)
+    assert [r.status for r in again.results] == ["skipped"] and not kept.exists()
 
 
 def test_disk_full_is_recorded_and_nothing_built_is_damaged(world, tmp_path, monkeypatch):
