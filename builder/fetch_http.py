@@ -52,7 +52,6 @@ from __future__ import annotations
 import datetime
 import email.utils
 import errno
-import hashlib
 import json
 import os
 import re
@@ -72,6 +71,9 @@ from orbit_dataset.errors import (
     RateLimitedError, SchemeNotAllowedError, SourceMismatchError, SourcePrivateError, SourceRemovedError,
     SourceUnavailableError,
 )
+from orbit_dataset.files import atomic_write_text
+
+from .source_cache import sha256_file
 
 __all__ = ["HttpOptions", "download_http", "check_url"]
 
@@ -205,12 +207,9 @@ def _read_sidecar(meta: Path, url: str) -> dict | None:
 
 
 def _write_sidecar(meta: Path, data: dict, url: str, source_id) -> None:
-    tmp = meta.with_name(f".{meta.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(json.dumps(data))
-        os.replace(tmp, meta)
+        atomic_write_text(meta, json.dumps(data))
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         if exc.errno in _DISK_ERRNOS:
             raise DiskFullError(f"no space left writing {meta} for {url}: {exc}; free space or pass "
                                 "--cache-dir on another disk", source_id=source_id) from None
@@ -499,14 +498,11 @@ def _finalize(url, dest: Path, part: Path, meta: Path, total, sha256, expected_s
         raise SourceMismatchError(f"{url}: downloaded {size} bytes, the release expects {expected_size}; "
                                   "it is another file or version", source_id=source_id)
     if sha256:
-        h = hashlib.sha256()
-        with open(part, "rb") as fh:
-            while block := fh.read(1 << 20):
-                h.update(block)
-        if h.hexdigest() != sha256.strip().lower():
+        actual = sha256_file(part)
+        if actual != sha256.strip().lower():
             _discard(part, meta)
             raise ChecksumMismatchError(
-                f"{url}: downloaded file has SHA-256 {h.hexdigest()}, the release expects {sha256.strip().lower()}; "
+                f"{url}: downloaded file has SHA-256 {actual}, the release expects {sha256.strip().lower()}; "
                 "the host serves another file (the download was deleted); provide the right one with --source-dir",
                 source_id=source_id)
     os.replace(part, dest)

@@ -51,7 +51,6 @@ never prints, and it passes ``huggingface_hub`` a silent progress bar (or one th
 from __future__ import annotations
 
 import errno
-import hashlib
 import os
 import re
 import shutil
@@ -64,6 +63,8 @@ from typing import Callable
 from orbit_dataset.errors import (ChecksumMismatchError, CorruptSourceError, DiskFullError, DownloadTimeoutError,
                                   GeoBlockedError, InvalidInputError, MissingDependencyError, NetworkError, OrbitError,
                                   RateLimitedError, ReleaseNotFoundError, SourcePrivateError, SourceRemovedError)
+
+from .source_cache import process_alive, sha256_file
 
 #: ``hf://<prefix>/...`` -> huggingface_hub's repo_type.
 REPO_TYPE_PREFIXES = {"datasets": "dataset", "models": "model", "spaces": "space"}
@@ -389,16 +390,6 @@ def fetch_release(ref: str, *, cache_dir: str | Path | None = None, endpoint: st
 
 
 # -- source files -------------------------------------------------------------------------------------
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # pragma: no cover - alive, another user's
-        return True
-    return True
-
-
 def _host() -> str:
     return re.sub(r"[^A-Za-z0-9]+", "", socket.gethostname())[:32] or "host"
 
@@ -414,21 +405,13 @@ def _remove_stale_work_dirs(dest: Path) -> None:
     stem = f".{dest.name}.hub-"
     for entry in dest.parent.glob(f"{_glob_escape(stem)}*"):
         host, pid, _token = (entry.name[len(stem):].rsplit("-", 2) + ["", ""])[:3]
-        if host == _host() and pid.isdigit() and not _pid_alive(int(pid)):
+        if host == _host() and pid.isdigit() and not process_alive(int(pid)):
             shutil.rmtree(entry, ignore_errors=True)
 
 
 def _glob_escape(text: str) -> str:
     """``text`` with glob metacharacters escaped (for ``Path.glob``)."""
     return re.sub(r"([*?\[])", r"[\1]", text)
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(1 << 20):
-            h.update(block)
-    return h.hexdigest()
 
 
 def download_hub_file(url: str, dest: Path, *, endpoint: str | None = None, token=None,
@@ -496,7 +479,7 @@ def download_hub_file(url: str, dest: Path, *, endpoint: str | None = None, toke
         blob = Path(os.path.realpath(got))
         hub_sha = blob.name if _SHA256_RE.match(blob.name) else None
         if hub_sha or sha256:
-            actual = _sha256(blob)
+            actual = sha256_file(blob)
             if hub_sha and actual != hub_sha:
                 raise CorruptSourceError(
                     f"{label}: the {blob.stat().st_size} bytes received hash to {actual}, not to the Hub's SHA-256 "

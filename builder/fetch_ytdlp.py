@@ -59,7 +59,7 @@ from urllib.parse import parse_qs, urlparse
 
 from orbit_dataset.errors import (DiskFullError, FormatUnavailableError, InvalidInputError, MissingDependencyError,
                                   OrbitFileNotFoundError, SourceUnavailableError, UnsupportedSourceError)
-from orbit_dataset.files import file_lock
+from orbit_dataset.files import atomic_write_text, file_lock
 
 from .ytdlp_errors import classify_ytdlp_error, translate_ytdlp_error  # noqa: F401 - part of this module's API
 
@@ -484,13 +484,8 @@ def download_ytdlp(url: str, dest, *, width: int, height: int, fps: float,
             "bytes": got[0].stat().st_size, "user_agent": options.user_agent,
             "projection": {0: "equirectangular", 2: "eac"}.get(_aspect_rank(fmt), "unknown"),
         }
-        tmp = info_path.with_name(f".{info_path.name}.{os.getpid()}.partial")
-        try:
-            with _translated(yt_dlp, watch, source_id, log, dest.parent):
-                tmp.write_text(json.dumps(record, indent=1, default=str))
-                os.replace(tmp, info_path)
-                os.replace(got[0], dest)  # the record first: a dest in place always has its record
-        finally:
-            tmp.unlink(missing_ok=True)
+        with _translated(yt_dlp, watch, source_id, log, dest.parent):
+            atomic_write_text(info_path, json.dumps(record, indent=1, default=str))
+            os.replace(got[0], dest)  # the record first: a dest in place always has its record
         shutil.rmtree(work, ignore_errors=True)
     return dest

@@ -84,6 +84,10 @@ class GroupOutcome:
     clip_frames: int = 0
     source: dict = field(default_factory=dict)
 
+    def fail(self, clips, message: str) -> None:
+        """Record every clip of ``clips`` as failed with ``message``."""
+        self.outcomes.extend(ClipOutcome(c.id, "failed", message) for c in clips)
+
 
 def _check_and_publish(root: Path, config: str, clip, video: Path, want_frames: bool) -> tuple[ClipCheck, str | None]:
     """Decode-verify ``video``; with frames wanted, write its image folder atomically."""
@@ -122,7 +126,6 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     out = GroupOutcome(sid)
     todo = [release.clip(c) for c in task.todo]
     frames_only = [release.clip(c) for c in task.frames_only]
-    fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
     options = FetchOptions.from_dict(task.fetch)
     source = release.sources[sid]
     if not todo:  # only image folders of clips already built: their videos suffice, the source is not needed
@@ -146,7 +149,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
             text += f" (in that folder as {_source_dir_names(source)})"
         out.source = {"status": status, "error": text, "provider": _provider_or_none(source)}
         emit(BuildEvent("unavailable", source_id=sid, status=status, message=text))
-        fail(todo, f"source {sid} [{status}]: {text}")
+        out.fail(todo, f"source {sid} [{status}]: {text}")
         for clip in todo:
             emit(BuildEvent("clip", clip_id=clip.id, status="missing"))
         if frames_only:  # already built: their image folders come from their own videos
@@ -159,7 +162,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     except Exception as exc:  # noqa: BLE001 - e.g. a full disk or an OpenCV error: fail this source's clips only
         exc = _as_orbit_error(exc)
         done = {o.clip_id for o in out.outcomes}
-        fail([c for c in todo if c.id not in done], f"rendering from source {sid}: {exc}")
+        out.fail([c for c in todo if c.id not in done], f"rendering from source {sid}: {exc}")
         rest = [c for c in frames_only if c.id not in done]
         if rest:
             _frames_only(release, task, rest, out, emit, t0)
@@ -175,8 +178,7 @@ def _frames_only(release, task: GroupTask, frames_only, out: GroupOutcome, emit,
         _render_and_verify(release, task, None, [], frames_only, out, emit, t0)
     except Exception as exc:  # noqa: BLE001 - as in render_group
         done = {o.clip_id for o in out.outcomes}
-        out.outcomes.extend(ClipOutcome(c.id, "failed", f"image folder: {_as_orbit_error(exc)}")
-                            for c in frames_only if c.id not in done)
+        out.fail([c for c in frames_only if c.id not in done], f"image folder: {_as_orbit_error(exc)}")
 
 
 def _as_orbit_error(exc: BaseException) -> OrbitError:
@@ -225,7 +227,6 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
     from .sources import sha256_file
 
     root, config, sid = Path(task.root), release.name, task.source_id
-    fail = lambda clips, msg: out.outcomes.extend(ClipOutcome(c.id, "failed", msg) for c in clips)  # noqa: E731
     path, offset = (fetched.path, fetched.time_offset_s) if fetched is not None else (None, 0.0)
     jobs, clips = [], []
     for clip in todo:
@@ -235,7 +236,7 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
                                 clip.rig_from_view(), fps=clip.fps, **task.job_kwargs))
             clips.append(clip)
         except OrbitError as exc:
-            fail([clip], str(exc))
+            out.fail([clip], str(exc))
     if jobs:
         n_unique = len(np.unique(np.concatenate([j.source_times for j in jobs])))
         emit(BuildEvent("source", source_id=sid, total=n_unique))
@@ -249,7 +250,7 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
             stats = render_source(path, jobs, decoder_threads=task.decoder_threads, on_frame=on_frame)
             out.source_frames, out.clip_frames = stats.source_frames, stats.clip_frames
         except OrbitError as exc:
-            fail(clips, f"rendering from source {sid}: {exc}")
+            out.fail(clips, f"rendering from source {sid}: {exc}")
             clips = []  # the frames-only clips below still get their image folders from their videos
         emit(BuildEvent("source_done", source_id=sid))
     for clip, status in [(c, "rendered") for c in clips] + [(c, "frames") for c in frames_only]:

@@ -86,7 +86,8 @@ class _Lease:
 _PARTIAL_RE = re.compile(r"^\..+\.(\d+)(?:-\d+-[0-9a-f]+)?\.partial$")
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host still runs (another user's counts as running)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -108,7 +109,7 @@ def clean_stale_partials(cache_dir) -> int:
             continue
         for f in folder.iterdir():
             m = _PARTIAL_RE.match(f.name)
-            if m and f.is_file() and not _alive(int(m.group(1))):
+            if m and f.is_file() and not process_alive(int(m.group(1))):
                 f.unlink(missing_ok=True)
                 removed += 1
     return removed
