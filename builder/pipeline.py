@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import cv2
 import numpy as np
 
 from orbit_dataset.errors import InvalidInputError
@@ -76,8 +75,7 @@ class RenderStats:
 
 
 def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None, prefetch: int = 4,
-                  decoder_threads: int = 0, on_frame: Callable[[int], None] | None = None,
-                  render_threads: int | None = None) -> RenderStats:
+                  decoder_threads: int = 0, on_frame: Callable[[int], None] | None = None) -> RenderStats:
     """Render every clip in ``jobs`` from one decode pass over the video ``source``.
 
     Args:
@@ -88,10 +86,6 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
         decoder_threads: FFmpeg decoder threads (0 = FFmpeg's choice).
         on_frame: called with the number of clip frames written after each source frame
             (for progress bars).
-        render_threads: OpenCV threads while rendering (default None: leave OpenCV's setting).
-            ``cv2.setNumThreads`` is process-wide state: setting it while other threads
-            use OpenCV (concurrent builds in threads) is unsafe, so it is opt-in. One thread
-            saved ~15 % of the render's CPU in isolation, too little to see in the pipeline.
 
     Returns:
         :class:`RenderStats`. A clip's file appears only once it is complete.
@@ -108,9 +102,6 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
 
     stats = RenderStats()
     writers: dict[int, VideoWriter] = {}
-    cv_threads = cv2.getNumThreads()
-    if render_threads is not None:
-        cv2.setNumThreads(int(render_threads))
     try:
         for job in jobs:
             job._projector = YUV420Projector(job.K, job.width, job.height, antialias=job.antialias)
@@ -134,7 +125,6 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
                 if on_frame is not None:
                     on_frame(stats.clip_frames)
     finally:
-        cv2.setNumThreads(cv_threads)
         for writer in writers.values():  # only incomplete clips are left here
             writer._abort()
     return stats

@@ -468,10 +468,3 @@ def discard_unneeded_download(source, cache_dir) -> bool:
     except (OSError, ValueError, KeyError, TypeError):
         pass
     return discard_source(FetchedSource(source.id, path, "http", files=files))
-
-
-def verify_source(source, path: Path, cache_dir) -> None:
-    """Check ``path`` against ``source`` (cached); see :func:`acquire_source`."""
-    _checked(source, Path(path), Path(cache_dir), (None, None), FetchOptions())
-
-
