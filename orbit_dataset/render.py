@@ -59,8 +59,18 @@ from .rotations import check_rotation
 #: benchmarks/render.py); it also keeps most views on one mip level.
 LOD_BIAS = 1.0
 
-#: Supersampling factor per axis of anti-aliased rendering.
+#: Supersampling factor per axis of anti-aliased rendering (the most it uses).
 SUPERSAMPLE = 2
+
+#: The lighter factor, used when the view's footprint at its centre is at most
+#: :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels per output pixel (e.g. up to about
+#: 93 deg HFOV at 640 px from a 3840-wide source). It costs 2.25 instead of 4
+#: samples per output pixel. On the worst-case pattern of benchmarks/render.py (blurred
+#: noise) 1.5x scores 39-43 dB against a 4x4-supersampled reference up to that
+#: footprint, looking 10-40 deg up, and 2x 44-50 dB; above it 1.5x falls below the 38 dB
+#: goal (36.6 dB at 120 deg), so wider views take 2x (tests/test_render.py checks both).
+LIGHT_SUPERSAMPLE = 1.5
+LIGHT_SUPERSAMPLE_MAX_RHO = 2.0
 
 #: Smallest mip level width; coarser levels are not built.
 MIN_LEVEL_WIDTH = 16
@@ -89,6 +99,7 @@ class EquirectSource:
                 "equi-angular cubemap (EAC) layout must be converted to equirectangular first"
             )
         self._levels = [np.ascontiguousarray(img)]
+        self._valid: list[tuple[int, int]] = [(0, h)]  # rows of each level computed so far
         self._rgba: dict[int, np.ndarray] = {}
 
     @property
@@ -108,17 +119,54 @@ class EquirectSource:
             level += 1
         return level
 
-    def level(self, index: int) -> np.ndarray:
+    def level(self, index: int, rows: tuple[int, int] | None = None) -> np.ndarray:
         """Mip level ``index`` (0 = the frame itself), W / 2**index wide.
 
         Level pixel j sits at level-0 coordinate 2**index * j (``cv2.pyrDown``
         keeps even samples), so level coordinates are level-0 coordinates / 2**index.
+
+        ``rows`` (r0, r1): only rows r0 <= r < r1 of the level need to be valid (the
+        others may not be computed yet); default all. A view reads a band of rows, and
+        pyrDown of a whole 4K frame costs more than the view: rows are computed as they
+        are first asked for, with the same values as a pyrDown of the whole frame.
         """
         if not 0 <= index <= self.max_level:
             raise InvalidInputError(f"mip level must be in [0, {self.max_level}]; got {index}")
-        while len(self._levels) <= index:
-            self._levels.append(_pyr_down_wrapped(self._levels[-1]))
+        h = self.height >> index
+        r0, r1 = (0, h) if rows is None else (max(0, int(rows[0])), min(h, int(rows[1])))
+        if r1 > r0:
+            self._ensure(index, r0, r1)
         return self._levels[index]
+
+    def _ensure(self, index: int, r0: int, r1: int) -> None:
+        """Compute rows [r0, r1) of level ``index`` (>= 1) that are not yet (the valid rows stay
+        one interval: the gap to the new ones is filled too)."""
+        if index == 0:
+            return
+        if len(self._levels) <= index:
+            self._ensure(index - 1, 0, 0)  # allocates the finer levels first, computes nothing
+            prev = self._levels[index - 1]
+            self._levels.append(np.empty((prev.shape[0] // 2, prev.shape[1] // 2) + prev.shape[2:], prev.dtype))
+            self._valid.append((0, 0))
+        if r1 <= r0:
+            return
+        a, b = self._valid[index]
+        if a < b and a <= r0 and r1 <= b:
+            return
+        lo, hi = (r0, r1) if a >= b else (min(r0, a), max(r1, b))
+        missing = [(lo, hi)] if a >= b else [(lo, a), (b, hi)]
+        out, h_prev = self._levels[index], self._levels[index - 1].shape[0]
+        for p0, p1 in missing:
+            if p1 <= p0:
+                continue
+            # Output row k of pyrDown reads input rows 2k - 2 .. 2k + 2: two spare output rows on
+            # each side keep the slice's own borders (reflected) out of the rows kept; at the
+            # frame's top and bottom the slice ends where the frame does, as in a whole pyrDown.
+            s0, s1 = max(0, 2 * p0 - 4), min(h_prev, 2 * p1 + 4)
+            self._ensure(index - 1, s0, s1)
+            down = _pyr_down_wrapped(self._levels[index - 1][s0:s1])
+            out[p0:p1] = down[p0 - s0 // 2 : p1 - s0 // 2]
+        self._valid[index] = (lo, hi)
 
 
     def rgba(self, index: int) -> np.ndarray:
@@ -167,11 +215,16 @@ class _Sampler(MapSampler):
         top = float(src.max_level)
         lo = int(math.floor(min(max(maps.lod_min - bias, 0.0), top)))
         hi = int(math.ceil(min(max(maps.lod_max - bias, 0.0), top)))
-        h, w = maps.map_x.shape[0] // shrink, maps.map_x.shape[1] // shrink
+        h, w = _shrunk(maps.map_x.shape, shrink)
         if hi == lo:  # one level everywhere: a fresh array, it is what the caller gets
             return self._level_image(src, maps, lo, shrink, [(0, h, 0, w)], None)
         lod = np.clip(maps.lod - np.float32(bias), 0.0, top)
-        small_lod = lod if shrink == 1 else cv2.resize(lod, (w, h), interpolation=cv2.INTER_AREA)
+        small_lod = lod if shrink == 1 else _box_shrink(lod, shrink)
+        # The grid's bounds include its padding outside the view: the pixels' own are tighter
+        # (a level no pixel needs is not built).
+        lo, hi = int(math.floor(float(small_lod.min()))), int(math.ceil(float(small_lod.max())))
+        if hi == lo:
+            return self._level_image(src, maps, lo, shrink, [(0, h, 0, w)], None)
         out = None
         for level in range(lo, hi + 1):
             # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
@@ -183,7 +236,8 @@ class _Sampler(MapSampler):
             if level < hi:
                 below = small_lod < np.float32(level + 1)
                 need = below if need is None else need & below
-            image = self._level_image(src, maps, level, shrink, _rectangles(need, h, w), f"level{level - lo}")
+            image = self._level_image(src, maps, level, shrink, _rectangles(need, h, w, _alignment(shrink)),
+                                      f"level{level - lo}")
             if out is None:
                 out = image
             else:
@@ -195,22 +249,21 @@ class _Sampler(MapSampler):
         """Mip level ``level`` sampled at ``maps`` and box-filtered down by ``shrink``, inside the
         output rectangles ``rects`` ((r0, r1, c0, c1)); elsewhere the pixels are left as they are
         (in the reused buffer ``key``; a fresh array when ``key`` is None)."""
-        img = src.level(level)
-        h, w = maps.map_x.shape[0] // shrink, maps.map_x.shape[1] // shrink
+        img = src.level(level, _source_rows(maps.map_y, rects, shrink, level) if level else None)
+        h, w = _shrunk(maps.map_x.shape, shrink)
         shape = (h, w) + img.shape[2:]
         out = np.empty(shape, img.dtype) if key is None else self.pool.get(key, shape, img.dtype)
         for r0, r1, c0, c1 in rects:
-            block = np.s_[r0 * shrink : r1 * shrink, c0 * shrink : c1 * shrink]
+            block = np.s_[round(r0 * shrink) : round(r1 * shrink), round(c0 * shrink) : round(c1 * shrink)]
             if shrink == 1:
                 _sample(img, maps.map_x[block], maps.map_y[block], level, out[r0:r1, c0:c1])
                 continue
             if img.ndim == 3 and img.shape[2] == 3:  # 4 channels remap faster; the 4th is dropped
                 big = _sample(src.rgba(level), maps.map_x[block], maps.map_y[block], level)
-                out[r0:r1, c0:c1] = cv2.resize(big, (c1 - c0, r1 - r0), interpolation=cv2.INTER_AREA)[..., :3]
+                out[r0:r1, c0:c1] = _box_shrink(big, shrink)[..., :3]
             else:
                 big = _sample(img, maps.map_x[block], maps.map_y[block], level)
-                _into(cv2.resize(big, (c1 - c0, r1 - r0), dst=out[r0:r1, c0:c1], interpolation=cv2.INTER_AREA),
-                      out[r0:r1, c0:c1])
+                _box_shrink(big, shrink, out[r0:r1, c0:c1])
         return out
 
 
@@ -218,9 +271,66 @@ class _Sampler(MapSampler):
 BAND_ROWS = 64
 
 
-def _rectangles(mask: np.ndarray | None, h: int, w: int) -> list[tuple[int, int, int, int]]:
+def _source_rows(map_y: np.ndarray, rects, shrink, level: int) -> tuple[int, int]:
+    """Rows (r0, r1) of mip level ``level`` that bilinear sampling at ``map_y`` (level-0
+    coordinates) reads inside the output rectangles ``rects``."""
+    lo, hi = math.inf, -math.inf
+    for r0, r1, c0, c1 in rects:
+        block = map_y[round(r0 * shrink) : round(r1 * shrink), round(c0 * shrink) : round(c1 * shrink)]
+        if block.size:
+            bmin, bmax, _, _ = cv2.minMaxLoc(block)
+            lo, hi = min(lo, bmin), max(hi, bmax)
+    if lo > hi:
+        return 0, 0
+    scale = 1.0 / (1 << level)
+    return int(math.floor(lo * scale)), int(math.floor(hi * scale)) + 2
+
+
+def _box_shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarray:
+    """``img`` box-filtered down by ``shrink`` (2 or 1.5; what ``cv2.resize(..., INTER_AREA)``
+    computes, to within one grey level), into ``dst`` when given.
+
+    OpenCV's area resize has a fast path for integer factors only; at 1.5 it is 25x
+    slower. Here 3 rows become 2 (weights 2/3, 1/3 and 1/3, 2/3: the box of 1.5 rows)
+    with two ``cv2.addWeighted`` on row-strided views; the columns the same way after a
+    transpose.
+    """
+    h, w = _shrunk(img.shape, shrink)
+    if shrink != LIGHT_SUPERSAMPLE or img.shape[0] % 3 or img.shape[1] % 3:
+        out = cv2.resize(img, (w, h), dst=dst, interpolation=cv2.INTER_AREA)
+        return out if dst is None else _into(out, dst)
+
+    def rows(a, out):  # 3 rows -> 2, into out
+        cv2.addWeighted(a[0::3], 2.0 / 3.0, a[1::3], 1.0 / 3.0, 0.0, dst=out[0::2])
+        cv2.addWeighted(a[1::3], 1.0 / 3.0, a[2::3], 2.0 / 3.0, 0.0, dst=out[1::2])
+        return out
+
+    tall = rows(img, np.empty((h,) + img.shape[1:], img.dtype))
+    out = cv2.transpose(rows(cv2.transpose(tall), np.empty((w, h) + img.shape[2:], img.dtype)))
+    if dst is None:
+        return out
+    dst[...] = out
+    return dst
+
+
+def _shrunk(shape, shrink) -> tuple[int, int]:
+    """(h, w) of an image of ``shape`` (h, w, ...) box-filtered down by ``shrink``."""
+    return round(shape[0] / shrink), round(shape[1] / shrink)
+
+
+def _alignment(shrink) -> int:
+    """Smallest n >= 1 with n * shrink an integer (1 for 2x, 2 for 1.5x): rectangle bounds
+    that are multiples of it fall on whole supersampled pixels."""
+    n = 1
+    while abs(n * shrink - round(n * shrink)) > 1e-9:
+        n += 1
+    return n
+
+
+def _rectangles(mask: np.ndarray | None, h: int, w: int, align: int = 1) -> list[tuple[int, int, int, int]]:
     """Rectangles (r0, r1, c0, c1) covering the True pixels of the (h, w) ``mask`` (None:
-    all of it), one per band of :data:`BAND_ROWS` rows, tight around the band's pixels."""
+    all of it), one per band of :data:`BAND_ROWS` rows, tight around the band's pixels up to
+    bounds that are multiples of ``align`` (h and w are)."""
     if mask is None:
         return [(0, h, 0, w)]
     rects = []
@@ -230,7 +340,10 @@ def _rectangles(mask: np.ndarray | None, h: int, w: int) -> list[tuple[int, int,
         if cols.size == 0:
             continue
         rows = np.flatnonzero(band[:, cols[0] : cols[-1] + 1].any(axis=1))
-        rects.append((r + int(rows[0]), r + int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1))
+        r0, r1 = r + int(rows[0]), r + int(rows[-1]) + 1
+        c0, c1 = int(cols[0]), int(cols[-1]) + 1
+        rects.append((r0 - r0 % align, min(h, -(-r1 // align) * align),
+                      c0 - c0 % align, min(w, -(-c1 // align) * align)))
     return rects
 
 
@@ -240,9 +353,12 @@ class Projector:
     Args:
         K: (3, 3) intrinsics of the output view (pixel centres at integer coordinates).
         width, height: output size in pixels.
-        antialias: when the view minifies the source, render at :data:`SUPERSAMPLE`
-            times the size with trilinear mip-mapping and box-filter down (default);
-            otherwise, and for views that magnify everywhere, plain bilinear.
+        antialias: when the view minifies the source, render at :data:`LIGHT_SUPERSAMPLE`
+            (a centre footprint up to :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, and an
+            even size) or :data:`SUPERSAMPLE` times the size with trilinear mip-mapping and
+            box-filter down (default); otherwise, and for views that magnify everywhere,
+            plain bilinear. The factor depends only on K, the size and the source size, so
+            every frame of a clip uses the same one.
 
     The projector precomputes the view's rays once; :meth:`render` then costs one
     sampling-map evaluation and one ``cv2.remap`` per mip level used.
@@ -255,14 +371,26 @@ class Projector:
         self.width, self.height = int(width), int(height)
         self.antialias = bool(antialias)
         self._direct = _Sampler(self.K, self.width, self.height)
-        self._super = None
-        if self.antialias:
-            ss = SUPERSAMPLE
-            # Same tolerance in output pixels as the direct sampler, and the same grid step in
-            # its own pixels: 1/ss of the spacing in output pixels, so that wide views (120 deg,
-            # strongly curved maps) need no exact cells; the grid costs no more than the remap.
-            self._super = _Sampler(scale_intrinsics(self.K, ss), self.width * ss, self.height * ss,
-                                   tolerance=MAP_TOLERANCE_PX * ss, steps=COARSE_STEPS)
+        self._supers: dict[float, _Sampler] = {}  # by factor, built on first use
+
+    def supersample_factor(self, src_height: int) -> float | None:
+        """The supersampling factor anti-aliased views from a source ``src_height`` rows high
+        use (None without anti-aliasing). The footprint at the view centre, looking at the
+        horizon, is ``rho = (H / pi) / f`` source pixels per output pixel."""
+        if not self.antialias:
+            return None
+        rho = (src_height / math.pi) / float(self.K[0, 0])
+        even = self.width % 2 == 0 and self.height % 2 == 0
+        return LIGHT_SUPERSAMPLE if even and rho <= LIGHT_SUPERSAMPLE_MAX_RHO else float(SUPERSAMPLE)
+
+    def _super(self, ss: float) -> "_Sampler":
+        if ss not in self._supers:
+            # Same tolerance in output pixels as the direct sampler, and grid steps of the same
+            # size in its own pixels (1/ss of the spacing in output pixels), tried coarse first.
+            self._supers[ss] = _Sampler(scale_intrinsics(self.K, ss), round(self.width * ss), round(self.height * ss),
+                                        tolerance=MAP_TOLERANCE_PX * ss,
+                                        steps=tuple(round(ss * s) for s in COARSE_STEPS))
+        return self._supers[ss]
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True) -> "Projector":
@@ -297,18 +425,19 @@ class Projector:
         plan = self.plan(check_rotation(rig_from_view, "rig_from_view"), srcs[0].width, srcs[0].height)
         return [self.execute(plan, s) for s in srcs]
 
-    def plan(self, R: np.ndarray, src_width: int, src_height: int) -> tuple[bool, SampleMaps]:
-        """(supersampled?, maps) for rendering view R from a source of the given size."""
-        if self._super is not None:
-            maps = self._super.maps(R, src_width, src_height)
-            if maps.lod_max + math.log2(SUPERSAMPLE) > 0.0:  # minifies somewhere
-                return True, maps
-        return False, self._direct.maps(R, src_width, src_height)
+    def plan(self, R: np.ndarray, src_width: int, src_height: int) -> tuple[float | None, SampleMaps]:
+        """(supersampling factor or None, maps) for rendering view R from a source of the given size."""
+        ss = self.supersample_factor(src_height)
+        if ss is not None:
+            maps = self._super(ss).maps(R, src_width, src_height)
+            if maps.lod_max + math.log2(ss) > 0.0:  # minifies somewhere
+                return ss, maps
+        return None, self._direct.maps(R, src_width, src_height)
 
-    def execute(self, plan: tuple[bool, SampleMaps], source: "EquirectSource") -> np.ndarray:
-        supersampled, maps = plan
-        if supersampled:
-            return self._super.sample(source, maps, LOD_BIAS, shrink=SUPERSAMPLE)
+    def execute(self, plan: tuple[float | None, SampleMaps], source: "EquirectSource") -> np.ndarray:
+        ss, maps = plan
+        if ss is not None:
+            return self._super(ss).sample(source, maps, LOD_BIAS, shrink=ss)
         return self._direct.sample(source, maps)
 
 
@@ -372,13 +501,13 @@ class YUV420Projector:
         """Render (Y, U, V) planes (uint8 arrays or :class:`EquirectSource`) -> (Y, U, V) of the view."""
         y, u, v = (p if isinstance(p, EquirectSource) else EquirectSource(p) for p in planes)
         R = check_rotation(rig_from_view, "rig_from_view")
-        supersampled, maps = self.luma.plan(R, y.width, y.height)
+        ss, maps = self.luma.plan(R, y.width, y.height)
         # Chroma is never supersampled (trilinear mip-mapping at its own size when the
         # luma is); its maps come from the luma grid when possible (the usual case).
         chroma = self.chroma._direct
-        half = chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 4 if supersampled else 2, chroma.pool)
+        half = chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 2 * (ss or 1), chroma.pool)
         if half is None:
             half = chroma.maps(R, u.width, u.height)
-        bias = LOD_BIAS if supersampled else None
-        return self.luma.execute((supersampled, maps), y), chroma.sample(u, half, bias), chroma.sample(v, half, bias)
+        bias = LOD_BIAS if ss else None
+        return self.luma.execute((ss, maps), y), chroma.sample(u, half, bias), chroma.sample(v, half, bias)
 

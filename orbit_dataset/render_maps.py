@@ -146,18 +146,17 @@ def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_h
     at step s / factor on exactly the luma grid's points, with source coordinates
     (luma - 0.5) / 2: the same interpolation, no new trigonometry.
     """
-    if maps.coarse is None or maps.coarse[0] % factor:
+    if maps.coarse is None or abs(maps.coarse[0] / factor - round(maps.coarse[0] / factor)) > 1e-9:
         return None
     step, cx, cy, lod_grid = maps.coarse
-    return _upsample(step // factor, (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid + math.log2(factor / 2),
+    return _upsample(round(step / factor), (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid + math.log2(factor / 2),
                      width, height, src_width, src_height, pool)
 
 
 def _second_differences(a: np.ndarray, axis: int) -> np.ndarray:
     """a[i - 1] - 2 a[i] + a[i + 1] along ``axis`` at every node (the outermost nodes repeat their neighbour's)."""
-    a = np.moveaxis(a, axis, 0)
-    d = a[:-2] - 2.0 * a[1:-1] + a[2:]
-    return np.moveaxis(np.concatenate([d[:1], d, d[-1:]]), 0, axis)
+    d = np.diff(a, 2, axis=axis)
+    return np.concatenate([d.take([0], axis), d, d.take([-1], axis)], axis=axis)
 
 
 def _cells(a: np.ndarray, op) -> np.ndarray:
@@ -176,10 +175,16 @@ def _coarse_error(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
     evaluating more rays; a map that is not smooth at the grid's scale (a jump
     across the longitude branch cut behind a pole) shows as a huge difference.
     """
-    xx, yy = _second_differences(cx, 1), _second_differences(cy, 1)
-    xv, yv = _second_differences(cx, 0), _second_differences(cy, 0)
-    node = np.maximum(np.maximum(np.hypot(xx, yy), np.hypot(xv, yv)), np.hypot(xx + xv, yy + yv)) / 8.0
-    return _cells(node, np.maximum)
+    cx, cy = cx.astype(np.float32), cy.astype(np.float32)  # float32 is ample for an error estimate
+    xx, yy, xv, yv = (_second_differences(a, axis) for axis in (1, 0) for a in (cx, cy))
+    horizontal = xx * xx + yy * yy
+    vertical = xv * xv + yv * yv
+    xx += xv
+    yy += yv
+    centre = xx * xx + yy * yy
+    np.maximum(horizontal, vertical, out=horizontal)
+    np.maximum(horizontal, centre, out=horizontal)  # squared norms: one square root per cell, not three per node
+    return np.sqrt(_cells(horizontal, np.maximum)) * np.float32(1.0 / 8.0)
 
 
 class MapSampler:
@@ -222,13 +227,20 @@ class MapSampler:
         yaw_c = math.atan2(R[0, 2], R[2, 2])  # longitude of the optical axis
         if not self._grids:
             return self._exact(R, yaw_c, src_width, src_height, None)
-        step, (rays, shape) = next(iter(self._grids.items()))
-        x, y, cos_lat = _lonlat_maps(rays @ R.T, yaw_c, src_width, src_height)
-        rho = self._rho(rays[:, 2], cos_lat, src_height)
-        cx, cy, crho = x.reshape(shape), y.reshape(shape), rho.reshape(shape)
-        bad = _coarse_error(cx, cy) / np.maximum(_cells(crho, np.minimum), 1e-9) > self.tolerance
-        for i, j in self._pole_cells(R, step, bad.shape):
-            bad[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2] = True
+        steps = list(self._grids)
+        for k, step in enumerate(steps):
+            rays, shape = self._grids[step]
+            x, y, cos_lat = _lonlat_maps(rays @ R.T, yaw_c, src_width, src_height)
+            rho = self._rho(rays[:, 2], cos_lat, src_height)
+            cx, cy, crho = x.reshape(shape), y.reshape(shape), rho.reshape(shape)
+            bad = _coarse_error(cx, cy) / np.maximum(_cells(crho, np.minimum), 1e-9) > self.tolerance
+            poles = self._pole_cells(R, step, bad.shape)
+            for i, j in poles:
+                bad[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2] = True
+            # A coarser grid is kept only where it is accurate everywhere; otherwise the next,
+            # finer one is tried, and the last one patches its inaccurate cells exactly.
+            if not bad.any() or k == len(steps) - 1:
+                break
         maps = _upsample(step, cx, cy, np.log2(crho), self.width, self.height, src_width, src_height, self.pool)
         if bad.any():
             # Cells where bilinear upsampling is not accurate enough (near a pole, or

@@ -201,6 +201,28 @@ def test_coarse_maps_within_tolerance():
         assert (err / rho).max() < MAP_TOLERANCE_PX * 1.5 + 1e-3
 
 
+def test_supersampled_maps_within_tolerance():
+    """The anti-aliased path's own (1.5x or 2x) maps: coarser grids are tried first and kept only
+    where they are accurate, so every view, whichever grid it ends on, stays within tolerance."""
+    rng = np.random.default_rng(1)
+    grids, factors = set(), set()
+    for i, R in enumerate(random_rotations(16, seed=11)):
+        w, h = [(640, 360), (360, 640), (512, 384), (384, 512)][i % 4]
+        K = intrinsics_from_hfov(w, h, rng.uniform(60, 120))
+        ss, maps = Projector(K, w, h).plan(R, 3840, 1920)
+        assert ss == (1.5 if 1920 / np.pi / K[0, 0] <= 2.0 else 2.0)
+        factors.add(ss)
+        grids.add(maps.coarse[0] if maps.coarse else "exact")
+        sw, sh = round(w * ss), round(h * ss)
+        assert maps.map_x.shape == (sh, sw)
+        rays = pinhole_pixels_to_rays(pixel_grid(sw, sh), scale_intrinsics(K, ss)) @ R.T
+        ref = equirect_rays_to_pixels(rays, 3840, 1920)
+        err = np.hypot((maps.map_x - ref[..., 0] + 1920) % 3840 - 1920, maps.map_y - np.clip(ref[..., 1], 0, 1919))
+        # the tolerance in output pixels is ss times as many supersampled pixels
+        assert (err / 2.0**maps.lod).max() < ss * MAP_TOLERANCE_PX * 1.5 + 1e-3
+    assert factors == {1.5, 2.0} and len(grids) >= 3  # coarse and finer grids (or exact cells) were exercised
+
+
 def test_chroma_maps_from_luma_grid_match_direct_chroma_maps():
     K = intrinsics_from_hfov(640, 360, 100)
     R = rotation_from_ypr(-150, 20, 8)
@@ -249,6 +271,27 @@ def test_magnified_view_stays_sharp(pano):
     K = intrinsics_from_hfov(640, 360, 30)  # 2048 source: 0.27 source px per output px
     R = rotation_from_ypr(-20, 5, 0)
     assert np.array_equal(render_perspective(pano, R, K, 640, 360, True), render_perspective(pano, R, K, 640, 360, False))
+
+
+def test_mip_levels_built_by_rows_equal_whole_frame_levels():
+    """Levels are computed band by band as views ask for rows; whatever the order, every row
+    equals a pyrDown of the whole frame (wrap-padded), so renders do not depend on which clip came first."""
+    rng = np.random.default_rng(3)
+    frame = rng.integers(0, 256, (256, 512), dtype=np.uint8)
+    whole = EquirectSource(frame)
+    ref = [whole.level(k) for k in range(whole.max_level + 1)]
+    padded = cv2.copyMakeBorder(frame, 0, 0, 2, 2, cv2.BORDER_WRAP)  # independent of the seam fix-up
+    np.testing.assert_array_equal(ref[1], cv2.pyrDown(padded)[:, 1:257])
+    for _ in range(5):
+        src = EquirectSource(frame)
+        for _ in range(6):
+            k = int(rng.integers(1, src.max_level + 1))
+            h = 256 >> k
+            r0 = int(rng.integers(0, h))
+            r1 = int(rng.integers(r0 + 1, h + 1))
+            np.testing.assert_array_equal(src.level(k, (r0, r1))[r0:r1], ref[k][r0:r1])
+        for k in range(1, src.max_level + 1):  # the rest, gaps between bands included
+            np.testing.assert_array_equal(src.level(k), ref[k])
 
 
 def test_deterministic(pano):
