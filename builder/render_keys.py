@@ -20,7 +20,7 @@ from orbit_dataset.loading import FRAME_NAME
 from .state import file_stat
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
-RENDER_KEY_VERSION = 1
+RENDER_KEY_VERSION = 2
 @dataclass(frozen=True)
 class RenderSettings:
     """Encoder/renderer settings (part of each clip's key: changing one re-renders).

@@ -11,11 +11,11 @@ How a view is rendered
 1. *Sampling maps*: for every output pixel, the source coordinate its ray hits.
    Rays of a pinhole camera are linear in the pixel, so the maps are smooth
    except near a pole. They are computed exactly (float64) on a coarse grid
-   every 8 pixels (of the rendered, possibly supersampled, image) and bilinearly
-   upsampled; the upsampling error of each cell is estimated from the grid's
-   second differences (:mod:`orbit_dataset.render_maps`), and the cells where it
-   exceeds :data:`MAP_TOLERANCE_PX` output pixels, or that touch a pole's image,
-   are computed exactly at every pixel instead.
+   every 8 output pixels and bilinearly upsampled; the upsampling error of each
+   cell is estimated from the grid's second differences
+   (:mod:`orbit_dataset.render_maps`). If any cell exceeds :data:`MAP_TOLERANCE_PX`
+   output pixels, a grid every 4 output pixels is tried, and its cells that still
+   exceed it, or that touch a pole's image, are computed exactly at every pixel.
 2. *Seam*: longitude is unwrapped relative to the view's own optical axis, and
    ``cv2.remap`` samples with ``BORDER_WRAP``, so a view across lon = +-180 deg
    reads the left and right image edges as neighbours (no black or duplicated
@@ -23,14 +23,17 @@ How a view is rendered
    (at the poles every pixel of a row is the same point up to half a row).
 3. *Anti-aliasing*: when a view minifies the source (a 120 deg view at 640 px
    reads about 3.3 source pixels per output pixel at its centre, 7-15 near a
-   pole) plain bilinear sampling aliases. The source gets a Gaussian mip chain
-   (``cv2.pyrDown`` with horizontal wrap, built lazily once per source frame
-   and shared by every clip), each output pixel picks its level of detail from
-   its own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels
-   per output pixel) and blends the two nearest levels (trilinear mip-mapping).
-   Each level is sampled only inside the rectangles (bands of rows) where its
-   blend weight is non-zero. Magnified views (rho <= 1) use level 0 only:
-   bilinear, as sharp as the source.
+   pole) plain bilinear sampling aliases. The view is rendered supersampled,
+   1.5x per axis when its centre footprint is at most
+   :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, else 2x (the factor is fixed
+   per clip), and box-filtered down. Each supersample picks its level of a
+   Gaussian mip chain (``cv2.pyrDown`` with horizontal wrap, built lazily once per
+   source frame, only in the rows views read, and shared by every clip) from its
+   own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels per
+   sample), and blends the two nearest levels (trilinear mip-mapping). Each level
+   is sampled only inside the rectangles (bands of rows) where its blend weight
+   is non-zero. Magnified views (rho <= 1) use level 0 only: bilinear, as sharp
+   as the source. Chroma (:class:`YUV420Projector`) is mip-mapped at its own size.
 4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
    the same inputs give the same bytes.
 """

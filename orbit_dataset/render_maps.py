@@ -3,11 +3,12 @@
 For every output pixel, the source coordinate its ray hits and the log2 of its
 footprint (source pixels per output pixel). Rays of a pinhole camera are linear
 in the pixel, so the maps are smooth except near a pole: they are computed
-exactly on a coarse grid every 8 pixels and bilinearly upsampled; the
-upsampling error of each cell is estimated from the grid's own second
-differences (its curvature: :func:`_coarse_error`, no extra rays), and the
-cells where it exceeds :data:`MAP_TOLERANCE_PX` output pixels, or that touch a
-pole's image, are computed exactly at every pixel instead.
+exactly on a coarse grid and bilinearly upsampled; the upsampling error of
+each cell is estimated from the grid's own second differences (its curvature:
+:func:`_coarse_error`, no extra rays). The grids of :data:`COARSE_STEPS` are
+tried coarse first; one is kept if every cell is within
+:data:`MAP_TOLERANCE_PX` output pixels, and on the finest, the cells that are
+not, or that touch a pole's image, are computed exactly at every pixel.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from .geometry import pinhole_pixels_to_rays, pixel_grid
 #: feature detectors resolve (~0.1 px) and close to cv2.remap's own 1/32-pixel weights.
 MAP_TOLERANCE_PX = 0.05
 
-#: Coarse-grid steps tried for the sampling maps, in order.
+#: Coarse-grid steps (output pixels) tried for the sampling maps, coarse first.
 COARSE_STEPS = (8, 4)
 
 

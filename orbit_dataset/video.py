@@ -353,6 +353,7 @@ class VideoWriter:
             (bgr0) for :meth:`write_rgb`, yuv420p for :meth:`write_yuv420`.
         color: colour tags to record (copy the source's so players convert alike).
         threads: encoder threads (fixed, so the same inputs give the same bytes).
+        x264_params: extra x264 options, ``key=value`` joined by ``:`` (e.g. ``"cabac=0"``).
 
     Frame i gets pts i in a 1/fps time base, so frame i is at time i / fps.
     The file appears under ``path`` only when :meth:`close` succeeds.
@@ -360,7 +361,7 @@ class VideoWriter:
 
     def __init__(self, path, width: int, height: int, fps, *, crf: int = 18, preset: str = "superfast",
                  gop: int = 30, lossless: bool = False, color: ColorTags | None = None,
-                 threads: int = 2, rgb_input: bool | None = None):
+                 threads: int = 2, rgb_input: bool | None = None, x264_params: str = ""):
         self.path = Path(path)
         suffix = self.path.suffix.lower()
         if suffix not in _CONTAINERS:
@@ -388,7 +389,8 @@ class VideoWriter:
                 stream.options = {
                     "crf": str(int(crf)),
                     "preset": preset,
-                    "x264-params": f"keyint={int(gop)}:min-keyint={int(gop)}:scenecut=0",
+                    "x264-params": f"keyint={int(gop)}:min-keyint={int(gop)}:scenecut=0"
+                    + (f":{x264_params}" if x264_params else ""),
                 }
                 stream.codec_context.gop_size = int(gop)
             stream.width, stream.height = self.width, self.height

@@ -266,6 +266,34 @@ def test_antialiasing_against_supersampled_reference():
     assert psnr(aa, ref) >= 38
 
 
+def test_light_supersampling_meets_the_quality_goal():
+    """A 90 deg view at 640 px (1.9 source px per output px at its centre) takes the lighter
+    1.5x supersampling, and still scores >= 38 dB against the 4x4 reference (bilinear: ~33)."""
+    src = high_frequency_pattern()
+    K = intrinsics_from_hfov(640, 360, 90)
+    assert Projector(K, 640, 360).supersample_factor(1920) == 1.5
+    assert Projector(intrinsics_from_hfov(640, 360, 120), 640, 360).supersample_factor(1920) == 2.0
+    for pitch in (10, 35):
+        R = rotation_from_ypr(40, pitch, 2)
+        ref = supersampled_reference(src, R, K, 640, 360)
+        assert psnr(render_perspective(src, R, K, 640, 360, antialias=False), ref) < 34
+        assert psnr(render_perspective(src, R, K, 640, 360, antialias=True), ref) >= 38
+
+
+def test_box_shrink_by_1_5_matches_opencv_area_resize():
+    from orbit_dataset.render import _box_shrink
+
+    rng = np.random.default_rng(5)
+    for shape in ((540, 960), (576, 768, 3), (96, 48, 4)):
+        img = rng.integers(0, 256, shape, dtype=np.uint8)
+        ref = cv2.resize(img, (shape[1] * 2 // 3, shape[0] * 2 // 3), interpolation=cv2.INTER_AREA)
+        out = _box_shrink(img, 1.5)
+        assert out.shape == ref.shape and np.abs(out.astype(int) - ref).max() <= 1
+        f = img.astype(np.float32)
+        np.testing.assert_allclose(_box_shrink(f, 1.5), cv2.resize(f, ref.shape[1::-1], interpolation=cv2.INTER_AREA),
+                                   atol=1e-3)
+
+
 def test_magnified_view_stays_sharp(pano):
     """When every pixel magnifies the source, anti-aliasing changes nothing (no blur)."""
     K = intrinsics_from_hfov(640, 360, 30)  # 2048 source: 0.27 source px per output px
