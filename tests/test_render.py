@@ -306,10 +306,10 @@ def test_mip_levels_built_by_rows_equal_whole_frame_levels():
     equals a pyrDown of the whole frame (wrap-padded), so renders do not depend on which clip came first."""
     rng = np.random.default_rng(3)
     frame = rng.integers(0, 256, (256, 512), dtype=np.uint8)
-    whole = EquirectSource(frame)
-    ref = [whole.level(k) for k in range(whole.max_level + 1)]
-    padded = cv2.copyMakeBorder(frame, 0, 0, 2, 2, cv2.BORDER_WRAP)  # independent of the seam fix-up
-    np.testing.assert_array_equal(ref[1], cv2.pyrDown(padded)[:, 1:257])
+    ref = [frame]  # whole-frame pyrDowns of the wrap-padded level, independent of the seam fix-up
+    for _ in range(EquirectSource(frame).max_level):
+        w = ref[-1].shape[1]
+        ref.append(cv2.pyrDown(cv2.copyMakeBorder(ref[-1], 0, 0, 2, 2, cv2.BORDER_WRAP))[:, 1 : 1 + w // 2])
     for _ in range(5):
         src = EquirectSource(frame)
         for _ in range(6):
