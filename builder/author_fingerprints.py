@@ -31,7 +31,7 @@ def render_settings() -> dict:
     from .pipeline import ClipJob
 
     return {"codec": "h264", **{f.name: f.default for f in dataclasses.fields(ClipJob)
-                                if f.name in ("crf", "preset", "gop", "antialias")}}
+                                if f.name in ("crf", "preset", "gop", "antialias", "x264_params")}}
 
 
 def _source_video(src: SourceInput, cache_dir: Path, local_dir) -> Path:

@@ -20,7 +20,7 @@ from orbit_dataset.loading import FRAME_NAME
 from .state import file_stat
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
-RENDER_KEY_VERSION = 2
+RENDER_KEY_VERSION = 3
 @dataclass(frozen=True)
 class RenderSettings:
     """Encoder/renderer settings (part of each clip's key: changing one re-renders).
@@ -30,6 +30,7 @@ class RenderSettings:
     preset: str | None = None
     gop: int | None = None
     antialias: bool | None = None
+    x264_params: str | None = None
 
     def job_kwargs(self) -> dict:
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
@@ -37,8 +38,8 @@ class RenderSettings:
     def effective(self) -> dict:
         from .pipeline import ClipJob
 
-        defaults = {f.name: f.default for f in dataclasses.fields(ClipJob) if f.name in ("crf", "preset", "gop",
-                                                                                         "antialias")}
+        names = {f.name for f in dataclasses.fields(self)}
+        defaults = {f.name: f.default for f in dataclasses.fields(ClipJob) if f.name in names}
         return {**defaults, **self.job_kwargs()}
 
 

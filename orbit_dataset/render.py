@@ -30,9 +30,10 @@ How a view is rendered
    Gaussian mip chain (``cv2.pyrDown`` with horizontal wrap, built lazily once per
    source frame, only in the rows views read, and shared by every clip) from its
    own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels per
-   sample), and blends the two nearest levels (trilinear mip-mapping). Each level
-   is sampled only inside the rectangles (bands of rows) where its blend weight
-   is non-zero. Magnified views (rho <= 1) use level 0 only: bilinear, as sharp
+   sample), and blends the two nearest levels (trilinear mip-mapping), each level
+   alone within :data:`LOD_PURE` of it ("brilinear": a footprint that barely
+   crosses a level boundary needs one level). Each level is sampled only inside
+   the rectangles (bands of rows) where its blend weight is non-zero. Magnified views (rho <= 1) use level 0 only: bilinear, as sharp
    as the source. Chroma (:class:`YUV420Projector`) is mip-mapped at its own size.
 4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
    the same inputs give the same bytes.
@@ -63,6 +64,12 @@ from .rotations import check_rotation
 #: benchmarks/render.py); it also keeps most views on one mip level.
 LOD_BIAS = 1.0
 
+#: Fraction of each mip level's lod range, on either side of the level, where it is used
+#: alone (0 = plain trilinear). Between two levels the blend then runs over the middle
+#: ``1 - 2 * LOD_PURE`` of the range instead of all of it ("brilinear" filtering): a view
+#: whose footprint barely crosses a level boundary needs one level, not two.
+LOD_PURE = 0.25
+
 #: Supersampling factor per axis of anti-aliased rendering (the most it uses).
 SUPERSAMPLE = 2
 
@@ -89,22 +96,28 @@ class _Sampler(MapSampler):
         equals blending first and shrinking after, up to the variation of the
         smooth weights inside one ``shrink`` x ``shrink`` block, at a quarter of the cost.
         """
+        return self.sample_many([src], maps, bias, shrink)[0]
+
+    def sample_many(self, srcs, maps: SampleMaps, bias: float | None = None, shrink: int = 1) -> list[np.ndarray]:
+        """:meth:`sample` of several same-size sources (e.g. the U and V planes) at the same
+        maps: the levels, rectangles and blend weights are worked out once."""
         if bias is None:
-            return _sample(src.level(0), maps.map_x, maps.map_y, 0)
-        top = float(src.max_level)
-        lo = int(math.floor(min(max(maps.lod_min - bias, 0.0), top)))
-        hi = int(math.ceil(min(max(maps.lod_max - bias, 0.0), top)))
+            return [_sample(src.level(0), maps.map_x, maps.map_y, 0) for src in srcs]
+        top = float(srcs[0].max_level)
+        lo = int(math.floor(_narrow(min(max(maps.lod_min - bias, 0.0), top))))
+        hi = int(math.ceil(_narrow(min(max(maps.lod_max - bias, 0.0), top))))
         h, w = _shrunk(maps.map_x.shape, shrink)
-        if hi == lo:  # one level everywhere: a fresh array, it is what the caller gets
-            return self._level_image(src, maps, lo, shrink, [(0, h, 0, w)], None)
+        whole = [(0, h, 0, w)]
+        if hi == lo:  # one level everywhere: fresh arrays, they are what the caller gets
+            return [self._level_image(src, maps, lo, shrink, whole, None) for src in srcs]
         lod = np.clip(maps.lod - np.float32(bias), 0.0, top)
-        small_lod = lod if shrink == 1 else _box_shrink(lod, shrink)
+        small_lod = _narrow(lod if shrink == 1 else _box_shrink(lod, shrink))
         # The grid's bounds include its padding outside the view: the pixels' own are tighter
         # (a level no pixel needs is not built).
         lo, hi = int(math.floor(float(small_lod.min()))), int(math.ceil(float(small_lod.max())))
         if hi == lo:
-            return self._level_image(src, maps, lo, shrink, [(0, h, 0, w)], None)
-        out = None
+            return [self._level_image(src, maps, lo, shrink, whole, None) for src in srcs]
+        outs: list = [None] * len(srcs)
         for level in range(lo, hi + 1):
             # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
             # L[level] reaches the result only where level - 1 < lod < level + 1 (blendLinear gives
@@ -115,14 +128,14 @@ class _Sampler(MapSampler):
             if level < hi:
                 below = small_lod < np.float32(level + 1)
                 need = below if need is None else need & below
-            image = self._level_image(src, maps, level, shrink, _rectangles(need, h, w, _alignment(shrink)),
-                                      f"level{level - lo}")
-            if out is None:
-                out = image
-            else:
+            rects = _rectangles(need, h, w, _alignment(shrink))
+            if level > lo:
                 wt = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
-                out = cv2.blendLinear(out, image, 1.0 - wt, wt)
-        return out
+                keep = 1.0 - wt
+            for k, src in enumerate(srcs):
+                image = self._level_image(src, maps, level, shrink, rects, f"level{level - lo}:{k}")
+                outs[k] = image if level == lo else cv2.blendLinear(outs[k], image, keep, wt)
+        return outs
 
     def _level_image(self, src: "EquirectSource", maps: SampleMaps, level: int, shrink: int, rects, key):
         """Mip level ``level`` sampled at ``maps`` and box-filtered down by ``shrink``, inside the
@@ -144,6 +157,23 @@ class _Sampler(MapSampler):
                 big = _sample(img, maps.map_x[block], maps.map_y[block], level)
                 _box_shrink(big, shrink, out[r0:r1, c0:c1])
         return out
+
+
+def _narrow(lod):
+    """The level-of-detail with each level used alone within :data:`LOD_PURE` of it (continuous,
+    non-decreasing; integers stay integers). Works on floats and float32 arrays."""
+    if not LOD_PURE:
+        return lod
+    if isinstance(lod, float):
+        k = math.floor(lod)
+        return k + min(max((lod - k - LOD_PURE) / (1.0 - 2.0 * LOD_PURE), 0.0), 1.0)
+    k = np.floor(lod)
+    f = lod - k
+    f -= np.float32(LOD_PURE)
+    f *= np.float32(1.0 / (1.0 - 2.0 * LOD_PURE))
+    np.clip(f, 0.0, 1.0, out=f)
+    f += k
+    return f
 
 
 #: Rows per band when a mip level is sampled only where it is needed.
@@ -385,5 +415,5 @@ class YUV420Projector:
         if half is None:
             half = chroma.maps(R, u.width, u.height)
         bias = LOD_BIAS if ss else None
-        return self.luma.execute((ss, maps), y), chroma.sample(u, half, bias), chroma.sample(v, half, bias)
+        return (self.luma.execute((ss, maps), y), *chroma.sample_many([u, v], half, bias))
 

@@ -280,6 +280,70 @@ def test_light_supersampling_meets_the_quality_goal():
         assert psnr(render_perspective(src, R, K, 640, 360, antialias=True), ref) >= 38
 
 
+def _level_image(src: EquirectSource, level: int, map_x, map_y):
+    """Mip level ``level`` of ``src`` sampled bilinearly at level-0 coordinates (plain cv2, whole frame)."""
+    img, s = src.level(level), 1.0 / 2**level
+    return cv2.remap(img, map_x * s, np.minimum(map_y * s, img.shape[0] - 1), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_WRAP).astype(np.float64)
+
+
+def test_brilinear_lod_keeps_each_level_alone_near_it():
+    from orbit_dataset.render import LOD_PURE, _narrow
+
+    assert 0 < LOD_PURE < 0.5
+    lod = np.linspace(0, 4, 4001, dtype=np.float32)
+    # independent: piecewise linear through (k + LOD_PURE, k) and (k + 1 - LOD_PURE, k + 1)
+    knots = np.array([[k + LOD_PURE, k + 1 - LOD_PURE] for k in range(4)]).ravel()
+    values = np.array([[k, k + 1] for k in range(4)], float).ravel()
+    expected = np.interp(lod, knots, values)
+    np.testing.assert_allclose(_narrow(lod.copy()), expected, atol=1e-5)
+    np.testing.assert_allclose([_narrow(float(x)) for x in lod[::37]], expected[::37], atol=1e-6)
+    assert np.all(np.diff(_narrow(lod.copy())) >= 0)
+
+
+def test_brilinear_sampling_equals_a_whole_frame_reference():
+    """Levels sampled only in the rectangles where their weight is non-zero, blended in sequence,
+    equal the per-pixel blend of whole-frame level images at the narrowed lod."""
+    from orbit_dataset.render import LOD_BIAS, LOD_PURE
+
+    img = high_frequency_pattern(1920, 960)
+    K = intrinsics_from_hfov(320, 180, 110)
+    proj = Projector(K, 320, 180)
+    R = rotation_from_ypr(30, 60, 5)  # towards the pole: the footprint spans several levels
+    maps = proj.maps(R, 1920, 960)
+    src = EquirectSource(img)
+    got = proj._direct.sample(src, maps, LOD_BIAS).astype(np.float64)
+    lod = np.clip(maps.lod - LOD_BIAS, 0, src.max_level)
+    knots = np.array([[k + LOD_PURE, k + 1 - LOD_PURE] for k in range(src.max_level)]).ravel()
+    g = np.interp(lod, knots, np.array([[k, k + 1] for k in range(src.max_level)], float).ravel())
+    k = np.floor(g).astype(int)
+    f = g - k
+    assert np.ptp(k) >= 2
+    ref = np.zeros_like(g)
+    for i in range(k.min(), k.max() + 2):
+        weight = np.where(k == i, 1 - f, 0.0) + np.where(k + 1 == i, f, 0.0)
+        if weight.any():
+            ref += weight * _level_image(src, i, maps.map_x, maps.map_y)
+    err = np.abs(got - ref)
+    assert err.max() <= 2.0 and err.mean() < 0.5
+
+
+def test_footprint_just_past_a_level_uses_that_level_alone():
+    """A 90 deg chroma view (320 px from a 1920-wide plane) slightly exceeds level 0's range at
+    its bottom edge: brilinear keeps it on level 0 (no level 1 is built), as bilinear sampling."""
+    from orbit_dataset.render import LOD_BIAS, LOD_PURE
+
+    img = high_frequency_pattern(1920, 960)
+    proj = Projector(intrinsics_from_hfov(320, 180, 90), 320, 180)
+    R = rotation_from_ypr(40, 10, 2)
+    maps = proj.maps(R, 1920, 960)
+    assert 0 < maps.lod.max() - LOD_BIAS < LOD_PURE
+    src = EquirectSource(img)
+    got = proj._direct.sample(src, maps, LOD_BIAS)
+    assert len(src._levels) == 1
+    np.testing.assert_array_equal(got, _level_image(src, 0, maps.map_x, maps.map_y).astype(np.uint8))
+
+
 def test_box_shrink_by_1_5_matches_opencv_area_resize():
     from orbit_dataset.render import _box_shrink
 
