@@ -26,7 +26,8 @@ How a view is rendered
    pole) plain bilinear sampling aliases. The view is rendered supersampled,
    1.5x per axis when its centre footprint is at most
    :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, else 2x (the factor is fixed
-   per clip), and box-filtered down. Each supersample picks its level of a
+   per clip), and filtered down (a 2 x 2 box at 2x, a centred two-tap filter at
+   1.5x: :func:`_shrink`). Each supersample picks its level of a
    Gaussian mip chain (``cv2.pyrDown`` with horizontal wrap, built lazily once per
    source frame, only in the rows views read, and shared by every clip) from its
    own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels per
@@ -90,9 +91,9 @@ class _Sampler(MapSampler):
         """Sample ``src`` at ``maps``.
 
         ``bias`` None: bilinear from level 0. Otherwise trilinear mip-mapping at
-        level ``lod - bias``: each needed level is sampled bilinearly, box-filtered
+        level ``lod - bias``: each needed level is sampled bilinearly, filtered
         down by ``shrink`` (the supersampling factor), and the levels are blended
-        with weights box-filtered the same way. Box filtering is linear, so this
+        with weights filtered the same way. The filter is linear, so this
         equals blending first and shrinking after, up to the variation of the
         smooth weights inside one ``shrink`` x ``shrink`` block, at a quarter of the cost.
         """
@@ -111,7 +112,7 @@ class _Sampler(MapSampler):
         if hi == lo:  # one level everywhere: fresh arrays, they are what the caller gets
             return [self._level_image(src, maps, lo, shrink, whole, None) for src in srcs]
         lod = np.clip(maps.lod - np.float32(bias), 0.0, top)
-        small_lod = _narrow(lod if shrink == 1 else _box_shrink(lod, shrink))
+        small_lod = _narrow(lod if shrink == 1 else _shrink(lod, shrink))
         # The grid's bounds include its padding outside the view: the pixels' own are tighter
         # (a level no pixel needs is not built).
         lo, hi = int(math.floor(float(small_lod.min()))), int(math.ceil(float(small_lod.max())))
@@ -138,7 +139,7 @@ class _Sampler(MapSampler):
         return outs
 
     def _level_image(self, src: "EquirectSource", maps: SampleMaps, level: int, shrink: int, rects, key):
-        """Mip level ``level`` sampled at ``maps`` and box-filtered down by ``shrink``, inside the
+        """Mip level ``level`` sampled at ``maps`` and filtered down by ``shrink``, inside the
         output rectangles ``rects`` ((r0, r1, c0, c1)); elsewhere the pixels are left as they are
         (in the reused buffer ``key``; a fresh array when ``key`` is None)."""
         img = src.level(level, _source_rows(maps.map_y, rects, shrink, level) if level else None)
@@ -152,10 +153,10 @@ class _Sampler(MapSampler):
                 continue
             if img.ndim == 3 and img.shape[2] == 3:  # 4 channels remap faster; the 4th is dropped
                 big = _sample(src.rgba(level), maps.map_x[block], maps.map_y[block], level)
-                out[r0:r1, c0:c1] = _box_shrink(big, shrink)[..., :3]
+                out[r0:r1, c0:c1] = _shrink(big, shrink)[..., :3]
             else:
                 big = _sample(img, maps.map_x[block], maps.map_y[block], level)
-                _box_shrink(big, shrink, out[r0:r1, c0:c1])
+                _shrink(big, shrink, out[r0:r1, c0:c1])
         return out
 
 
@@ -195,35 +196,26 @@ def _source_rows(map_y: np.ndarray, rects, shrink, level: int) -> tuple[int, int
     return int(math.floor(lo * scale)), int(math.floor(hi * scale)) + 2
 
 
-def _box_shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarray:
-    """``img`` box-filtered down by ``shrink`` (2 or 1.5; what ``cv2.resize(..., INTER_AREA)``
-    computes, to within one grey level), into ``dst`` when given.
+def _shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarray:
+    """``img`` filtered down by the supersampling factor ``shrink``, into ``dst`` when given.
 
-    OpenCV's area resize has a fast path for integer factors only; at 1.5 it is 25x
-    slower. Here 3 rows become 2 (weights 2/3, 1/3 and 1/3, 2/3: the box of 1.5 rows)
-    with two ``cv2.addWeighted`` on row-strided views; the columns the same way after a
-    transpose.
+    2: the 2 x 2 box (``cv2.resize(..., INTER_AREA)``, exact at an integer factor).
+    1.5: ``cv2.resize(..., INTER_LINEAR)``, which weights supersamples 3k, 3k + 1, 3k + 2
+    as (3/4, 1/4) and (1/4, 3/4) per axis: a two-tap filter centred on each output pixel.
+    A box of 1.5 supersamples (2/3, 1/3) is off-centre by 1/12 of one, and against the
+    4x4-supersampled reference scored 0.5-2.7 dB lower on the patterns of
+    benchmarks/render.py (OpenCV's area resize is also 25x slower at 1.5). Samples 3k..3k+2
+    are read for outputs 2k, 2k + 1 only, so a block that starts and ends on a multiple
+    of 3 gives the same pixels alone as inside the whole image.
     """
     h, w = _shrunk(img.shape, shrink)
-    if shrink != LIGHT_SUPERSAMPLE or img.shape[0] % 3 or img.shape[1] % 3:
-        out = cv2.resize(img, (w, h), dst=dst, interpolation=cv2.INTER_AREA)
-        return out if dst is None else _into(out, dst)
-
-    def rows(a, out):  # 3 rows -> 2, into out
-        cv2.addWeighted(a[0::3], 2.0 / 3.0, a[1::3], 1.0 / 3.0, 0.0, dst=out[0::2])
-        cv2.addWeighted(a[1::3], 1.0 / 3.0, a[2::3], 2.0 / 3.0, 0.0, dst=out[1::2])
-        return out
-
-    tall = rows(img, np.empty((h,) + img.shape[1:], img.dtype))
-    out = cv2.transpose(rows(cv2.transpose(tall), np.empty((w, h) + img.shape[2:], img.dtype)))
-    if dst is None:
-        return out
-    dst[...] = out
-    return dst
+    flag = cv2.INTER_AREA if float(shrink).is_integer() else cv2.INTER_LINEAR
+    out = cv2.resize(img, (w, h), dst=dst, interpolation=flag)
+    return out if dst is None else _into(out, dst)
 
 
 def _shrunk(shape, shrink) -> tuple[int, int]:
-    """(h, w) of an image of ``shape`` (h, w, ...) box-filtered down by ``shrink``."""
+    """(h, w) of an image of ``shape`` (h, w, ...) filtered down by ``shrink``."""
     return round(shape[0] / shrink), round(shape[1] / shrink)
 
 
@@ -262,7 +254,7 @@ class Projector:
         antialias: when the view minifies the source, render at :data:`LIGHT_SUPERSAMPLE`
             (a centre footprint up to :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, and an
             even size) or :data:`SUPERSAMPLE` times the size with trilinear mip-mapping and
-            box-filter down (default); otherwise, and for views that magnify everywhere,
+            filter down (default); otherwise, and for views that magnify everywhere,
             plain bilinear. The factor depends only on K, the size and the source size, so
             every frame of a clip uses the same one.
 

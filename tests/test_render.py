@@ -344,18 +344,27 @@ def test_footprint_just_past_a_level_uses_that_level_alone():
     np.testing.assert_array_equal(got, _level_image(src, 0, maps.map_x, maps.map_y).astype(np.uint8))
 
 
-def test_box_shrink_by_1_5_matches_opencv_area_resize():
-    from orbit_dataset.render import _box_shrink
+def test_supersample_shrink_is_centred_and_blockwise_exact():
+    """Filtering a supersampled image down keeps each output pixel centred where it belongs (a
+    ramp over the supersamples comes out as the ramp at the output pixel centres), and a block
+    on multiples of the factor's period gives the same pixels alone as inside the whole image
+    (levels are sampled and filtered in rectangles)."""
+    from orbit_dataset.render import _shrink
 
-    rng = np.random.default_rng(5)
-    for shape in ((540, 960), (576, 768, 3), (96, 48, 4)):
-        img = rng.integers(0, 256, shape, dtype=np.uint8)
-        ref = cv2.resize(img, (shape[1] * 2 // 3, shape[0] * 2 // 3), interpolation=cv2.INTER_AREA)
-        out = _box_shrink(img, 1.5)
-        assert out.shape == ref.shape and np.abs(out.astype(int) - ref).max() <= 1
-        f = img.astype(np.float32)
-        np.testing.assert_allclose(_box_shrink(f, 1.5), cv2.resize(f, ref.shape[1::-1], interpolation=cv2.INTER_AREA),
-                                   atol=1e-3)
+    for factor, period in ((1.5, 3), (2.0, 2)):
+        i = np.arange(48 * period, dtype=np.float32)
+        ramp = np.add.outer(0.25 * i, 0.5 * i[: 24 * period]).T.copy()  # value 0.5 row + 0.25 col
+        out = _shrink(ramp, factor)
+        r, c = np.mgrid[0 : out.shape[0], 0 : out.shape[1]].astype(np.float64)
+        # output pixel j sits at supersample coordinate factor * (j + 0.5) - 0.5
+        expected = 0.5 * (factor * (r + 0.5) - 0.5) + 0.25 * (factor * (c + 0.5) - 0.5)
+        np.testing.assert_allclose(out, expected, atol=1e-4)
+        img = np.random.default_rng(5).integers(0, 256, (30 * period, 40 * period), dtype=np.uint8)
+        whole = _shrink(img, factor)
+        block = np.s_[4 * period : 20 * period, 6 * period : 30 * period]
+        part = _shrink(img[block], factor)
+        o = lambda k: round(k * period / factor)  # noqa: E731
+        np.testing.assert_array_equal(part, whole[o(4) : o(20), o(6) : o(30)])
 
 
 def test_magnified_view_stays_sharp(pano):
