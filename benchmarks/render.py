@@ -59,7 +59,9 @@ def bench_projection(frame: np.ndarray, n: int, rounds: int = 3) -> dict:
         py360convert = None
     per_round: dict = {}
     src = EquirectSource(frame)
-    projs = {(hfov, aa): Projector.from_hfov(640, 360, hfov, antialias=aa) for hfov in (90.0, 120.0) for aa in (False, True)}
+    # views look up to 30 deg up or down (angles()): the clip-wide latitude the factor is chosen for
+    projs = {(hfov, aa): Projector.from_hfov(640, 360, hfov, antialias=aa, max_latitude_deg=30.0)
+             for hfov in (90.0, 120.0) for aa in (False, True)}
     for proj in projs.values():
         proj.render(src, rotation_from_ypr(0, 0, 0))  # builds the shared mip levels once
     for _ in range(rounds):

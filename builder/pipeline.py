@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from orbit_dataset.errors import InvalidInputError
-from orbit_dataset.render import EquirectSource, YUV420Projector
+from orbit_dataset.render import EquirectSource, YUV420Projector, max_axis_latitude_deg
 from orbit_dataset.video import VideoReader, VideoWriter
 
 
@@ -111,7 +111,9 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
     writers: dict[int, VideoWriter] = {}
     try:
         for job in jobs:
-            job._projector = YUV420Projector(job.K, job.width, job.height, antialias=job.antialias)
+            # One supersampling factor per clip, from the steepest latitude its views reach.
+            job._projector = YUV420Projector(job.K, job.width, job.height, antialias=job.antialias,
+                                             max_latitude_deg=max_axis_latitude_deg(job.rig_from_view))
         with VideoReader(source, threads=decoder_threads) as reader:
             for frame, members in zip(
                 reader.frames_at(unique_times, tolerance=tolerance, format="yuv420p", prefetch=prefetch), groups

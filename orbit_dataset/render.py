@@ -24,9 +24,9 @@ How a view is rendered
 3. *Anti-aliasing*: when a view minifies the source (a 120 deg view at 640 px
    reads about 3.3 source pixels per output pixel at its centre, 7-15 near a
    pole) plain bilinear sampling aliases. The view is rendered supersampled,
-   1.5x per axis when its centre footprint is at most
-   :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, else 2x (the factor is fixed
-   per clip), and filtered down (a 2 x 2 box at 2x, a centred two-tap filter at
+   1.5x per axis when its centre footprint, at the steepest latitude the clip looks
+   at, is at most :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, else 2x (the
+   factor is fixed per clip), and filtered down (a 2 x 2 box at 2x, a centred two-tap filter at
    1.5x: :func:`_shrink`). Each supersample picks its level of a
    Gaussian mip chain (``cv2.pyrDown`` with horizontal wrap, built lazily once per
    source frame, only in the rows views read, and shared by every clip) from its
@@ -48,7 +48,7 @@ import cv2
 import numpy as np
 
 from .errors import InvalidInputError
-from .geometry import check_intrinsics, intrinsics_from_hfov, scale_intrinsics
+from .geometry import check_intrinsics, intrinsics_from_hfov, rays_to_lonlat, scale_intrinsics
 from .render_maps import (  # noqa: F401 - re-exported: the map evaluation lives in render_maps
     COARSE_STEPS,
     MAP_TOLERANCE_PX,
@@ -74,15 +74,17 @@ LOD_PURE = 0.25
 #: Supersampling factor per axis of anti-aliased rendering (the most it uses).
 SUPERSAMPLE = 2
 
-#: The lighter factor, used when the view's footprint at its centre is at most
-#: :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels per output pixel (e.g. up to about
-#: 93 deg HFOV at 640 px from a 3840-wide source). It costs 2.25 instead of 4
-#: samples per output pixel. On the worst-case pattern of benchmarks/render.py (blurred
-#: noise) 1.5x scores 39-43 dB against a 4x4-supersampled reference up to that
-#: footprint, looking 10-40 deg up, and 2x 44-50 dB; above it 1.5x falls below the 38 dB
-#: goal (36.6 dB at 120 deg), so wider views take 2x (tests/test_render.py checks both).
+#: The lighter factor, used when the footprint at the view centre is at most
+#: :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels per output pixel, counted at the
+#: steepest latitude the clip's optical axis reaches: ``rho = (H / pi) / f / cos(lat)``
+#: (e.g. 90 deg HFOV at 640 px from a 3840-wide source looking up to 35 deg, 75 deg up to
+#: 51 deg, 60 deg up to 62 deg). It costs 2.25 instead of 4 samples per output pixel. On the
+#: worst-case pattern of benchmarks/render.py (blurred noise) 1.5x scores 38.5-46 dB against
+#: a 4x4-supersampled reference within that rule and 2x 41-51 dB; past it 1.5x falls below
+#: the 38 dB goal (37.9 dB at 90 deg looking 45 deg up, 35.8 at 60 deg up), so such clips
+#: take 2x (tests/test_render.py checks both sides).
 LIGHT_SUPERSAMPLE = 1.5
-LIGHT_SUPERSAMPLE_MAX_RHO = 2.0
+LIGHT_SUPERSAMPLE_MAX_RHO = 2.35
 
 class _Sampler(MapSampler):
     """Sampling maps and mip-mapped sampling for one camera (K, width, height)."""
@@ -252,32 +254,42 @@ class Projector:
         K: (3, 3) intrinsics of the output view (pixel centres at integer coordinates).
         width, height: output size in pixels.
         antialias: when the view minifies the source, render at :data:`LIGHT_SUPERSAMPLE`
-            (a centre footprint up to :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, and an
-            even size) or :data:`SUPERSAMPLE` times the size with trilinear mip-mapping and
-            filter down (default); otherwise, and for views that magnify everywhere,
-            plain bilinear. The factor depends only on K, the size and the source size, so
-            every frame of a clip uses the same one.
+            (a centre footprint up to :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels at
+            ``max_latitude_deg``, and an even size) or :data:`SUPERSAMPLE` times the size with
+            trilinear mip-mapping and filter down (default); otherwise, and for views that
+            magnify everywhere, plain bilinear.
+        max_latitude_deg: the largest |latitude| (degrees) the optical axis of the views to be
+            rendered reaches (for a clip: over its whole trajectory; see
+            :func:`max_axis_latitude_deg`). Looking up or down widens the footprint by
+            1 / cos(latitude). The supersampling factor depends only on K, the size, the
+            source size and this, so every frame of a clip uses the same one.
 
     The projector precomputes the view's rays once; :meth:`render` then costs one
     sampling-map evaluation and one ``cv2.remap`` per mip level used.
     """
 
-    def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True):
+    def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True,
+                 max_latitude_deg: float = 0.0):
         self.K = check_intrinsics(K)
         if int(width) != width or int(height) != height or width < 2 or height < 2:
             raise InvalidInputError(f"output size must be integers >= 2; got {width}x{height}")
+        if not (isinstance(max_latitude_deg, (int, float, np.floating)) and 0.0 <= max_latitude_deg <= 90.0):
+            raise InvalidInputError(f"max_latitude_deg must be a number in [0, 90]; got {max_latitude_deg!r} "
+                                    "(the largest |latitude| of the views' optical axis, e.g. "
+                                    "max_axis_latitude_deg(rotations))")
         self.width, self.height = int(width), int(height)
         self.antialias = bool(antialias)
+        self.max_latitude_deg = float(max_latitude_deg)
         self._direct = _Sampler(self.K, self.width, self.height)
         self._supers: dict[float, _Sampler] = {}  # by factor, built on first use
 
     def supersample_factor(self, src_height: int) -> float | None:
         """The supersampling factor anti-aliased views from a source ``src_height`` rows high
-        use (None without anti-aliasing). The footprint at the view centre, looking at the
-        horizon, is ``rho = (H / pi) / f`` source pixels per output pixel."""
+        use (None without anti-aliasing). The footprint at the view centre, at latitude
+        ``max_latitude_deg``, is ``rho = (H / pi) / f / cos(lat)`` source pixels per output pixel."""
         if not self.antialias:
             return None
-        rho = float(self._direct._rho(1.0, 1.0, src_height))
+        rho = float(self._direct._rho(1.0, math.cos(math.radians(self.max_latitude_deg)), src_height))
         even = self.width % 2 == 0 and self.height % 2 == 0
         return LIGHT_SUPERSAMPLE if even and rho <= LIGHT_SUPERSAMPLE_MAX_RHO else float(SUPERSAMPLE)
 
@@ -291,9 +303,10 @@ class Projector:
         return self._supers[ss]
 
     @classmethod
-    def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True) -> "Projector":
+    def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True,
+                  max_latitude_deg: float = 0.0) -> "Projector":
         """Projector for a square-pixel view of horizontal field of view ``hfov_deg``."""
-        return cls(intrinsics_from_hfov(width, height, hfov_deg), width, height, antialias)
+        return cls(intrinsics_from_hfov(width, height, hfov_deg), width, height, antialias, max_latitude_deg)
 
     def maps(self, rig_from_view: np.ndarray, src_width: int, src_height: int) -> SampleMaps:
         """Sampling maps of the view at output resolution (``lod`` = log2 of source px per output px)."""
@@ -375,7 +388,16 @@ def render_perspective(
 
     For many frames of one view size build a :class:`Projector` once instead.
     """
-    return Projector(K, width, height, antialias).render(equirect, rig_from_view)
+    R = check_rotation(rig_from_view, "rig_from_view")
+    return Projector(K, width, height, antialias, max_axis_latitude_deg(R)).render(equirect, R)
+
+
+def max_axis_latitude_deg(rig_from_view: np.ndarray) -> float:
+    """Largest |latitude| in degrees of the optical axis (the view's +z) over (..., 3, 3) rotations:
+    what :class:`Projector`'s ``max_latitude_deg`` wants for a clip."""
+    R = check_rotation(rig_from_view, "rig_from_view")
+    _, lat = rays_to_lonlat(R[..., :, 2])
+    return float(min(90.0, np.degrees(np.abs(lat)).max(initial=0.0)))
 
 
 class YUV420Projector:
@@ -389,11 +411,12 @@ class YUV420Projector:
     height must be even.
     """
 
-    def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True):
+    def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True,
+                 max_latitude_deg: float = 0.0):
         if width % 2 or height % 2:
             raise InvalidInputError(f"4:2:0 output needs an even size; got {width}x{height}")
-        self.luma = Projector(K, width, height, antialias)
-        self.chroma = Projector(scale_intrinsics(K, 0.5), width // 2, height // 2, antialias)
+        self.luma = Projector(K, width, height, antialias, max_latitude_deg)
+        self.chroma = Projector(scale_intrinsics(K, 0.5), width // 2, height // 2, antialias, max_latitude_deg)
 
     def render(self, planes, rig_from_view: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Render (Y, U, V) planes (uint8 arrays or :class:`EquirectSource`) -> (Y, U, V) of the view."""

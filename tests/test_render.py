@@ -11,12 +11,14 @@ from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.geometry import (
     equirect_rays_to_pixels,
     intrinsics_from_hfov,
+    minification,
     pinhole_pixels_to_rays,
     pixel_grid,
     scale_intrinsics,
 )
 from orbit_dataset.images import read_image
 from orbit_dataset.render import (
+    LIGHT_SUPERSAMPLE_MAX_RHO,
     MAP_TOLERANCE_PX,
     EquirectSource,
     Projector,
@@ -208,9 +210,10 @@ def test_supersampled_maps_within_tolerance():
     grids, factors = set(), set()
     for i, R in enumerate(random_rotations(16, seed=11)):
         w, h = [(640, 360), (360, 640), (512, 384), (384, 512)][i % 4]
-        K = intrinsics_from_hfov(w, h, rng.uniform(60, 120))
+        hfov = rng.uniform(60, 120)
+        K = intrinsics_from_hfov(w, h, hfov)
         ss, maps = Projector(K, w, h).plan(R, 3840, 1920)
-        assert ss == (1.5 if 1920 / np.pi / K[0, 0] <= 2.0 else 2.0)
+        assert ss == (1.5 if minification(3840, w, hfov) <= LIGHT_SUPERSAMPLE_MAX_RHO else 2.0)
         factors.add(ss)
         grids.add(maps.coarse[0] if maps.coarse else "exact")
         sw, sh = round(w * ss), round(h * ss)
@@ -267,17 +270,33 @@ def test_antialiasing_against_supersampled_reference():
 
 
 def test_light_supersampling_meets_the_quality_goal():
-    """A 90 deg view at 640 px (1.9 source px per output px at its centre) takes the lighter
-    1.5x supersampling, and still scores >= 38 dB against the 4x4 reference (bilinear: ~33)."""
+    """A 90 deg view at 640 px (1.9 source px per output px at its centre, looking at the horizon)
+    takes the lighter 1.5x supersampling while its axis stays within 35 deg of the horizon, and
+    still scores >= 38 dB against the 4x4 reference (bilinear: ~33); looking further up or down
+    widens the footprint by 1 / cos(latitude): 1.5x would fall below 38 dB, so 2x is used."""
     src = high_frequency_pattern()
     K = intrinsics_from_hfov(640, 360, 90)
     assert Projector(K, 640, 360).supersample_factor(1920) == 1.5
+    assert Projector(K, 640, 360, max_latitude_deg=35).supersample_factor(1920) == 1.5
+    assert Projector(K, 640, 360, max_latitude_deg=45).supersample_factor(1920) == 2.0
     assert Projector(intrinsics_from_hfov(640, 360, 120), 640, 360).supersample_factor(1920) == 2.0
-    for pitch in (10, 35):
+    for pitch in (10, 35, 45, 60):
         R = rotation_from_ypr(40, pitch, 2)
         ref = supersampled_reference(src, R, K, 640, 360)
         assert psnr(render_perspective(src, R, K, 640, 360, antialias=False), ref) < 34
-        assert psnr(render_perspective(src, R, K, 640, 360, antialias=True), ref) >= 38
+        assert psnr(render_perspective(src, R, K, 640, 360, antialias=True), ref) >= 38, pitch
+        if pitch == 60:
+            assert psnr(Projector(K, 640, 360, max_latitude_deg=0).render(src, R), ref) < 37
+
+
+def test_clip_latitude_sets_one_factor_for_the_whole_clip():
+    from orbit_dataset.render import max_axis_latitude_deg
+
+    R = rotation_from_ypr(np.array([0.0, 50.0, -120.0]), np.array([5.0, -41.5, 20.0]), np.array([0.0, 10.0, -5.0]))
+    assert max_axis_latitude_deg(R) == pytest.approx(41.5)
+    assert max_axis_latitude_deg(R[0]) == pytest.approx(5.0)
+    with pytest.raises(InvalidInputError, match="max_latitude_deg"):
+        Projector(intrinsics_from_hfov(64, 32, 90), 64, 32, max_latitude_deg=95)
 
 
 def _level_image(src: EquirectSource, level: int, map_x, map_y):
