@@ -185,7 +185,9 @@ def main() -> None:
               f"({src.stat().st_size * 8 / (args.frames / 30) / 1e6:.0f} Mb/s, made in {time.perf_counter() - t0:.0f} s)")
         pipe = bench_pipeline(src, args.frames, tmp, args.rounds)
     dec = pipe["decode"]
-    print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, the builder's encoder: x264 superfast crf 20, CAVLC)")
+    job = ClipJob(Path("x.mp4"), np.eye(3), 2, 2, [0.0], np.eye(3)[None])
+    print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, the builder's encoder: "
+          f"x264 {job.preset} crf {job.crf}, {job.x264_params})")
     dcpu = pipe["decode_cpu"] * 1e3
     print(f"   decode only (open + YUV planes)           {dec:6.1f} source frames/s, {dcpu:5.1f} CPU ms/frame")
     for flag in (False, True):
