@@ -9,6 +9,10 @@
    limit) next to decode + render + encode of one 640x360 clip through
    builder/pipeline.py (anti-aliasing off and on), and of four clips sharing
    one decode; their ratio.
+4. Where the pipeline's CPU goes: CPU ms per frame of the clip's thread (render, encode)
+   inside the 1-clip pipeline, and what added work costs the decoder: decode-only with
+   4 and 8 CPU ms per frame of busy work beside it (arithmetic in cache, or streaming
+   through memory), as a ratio to decode-only.
 
 Usage: python benchmarks/render.py [--frames 150] [--views 60] [--rounds 3]
 """
@@ -150,6 +154,59 @@ def bench_pipeline(path: Path, n: int, tmp: Path, rounds: int) -> dict:
     return best
 
 
+def bench_cpu_split(path: Path, n: int, tmp: Path) -> dict:
+    """CPU ms per frame (``time.thread_time`` of the clip's thread) of rendering and of encoding,
+    inside a 1-clip pipeline like :func:`render_source` (same reader, projector and writer)."""
+    from orbit_dataset.render import YUV420Projector, max_axis_latitude_deg
+
+    times = np.arange(n) / 30.0
+    rot = rotation_from_ypr(np.linspace(-60, 60, n), np.linspace(-10, 10, n), 0.0)
+    K = intrinsics_from_hfov(640, 360, 90)
+    job = ClipJob(tmp / "split.mp4", K, 640, 360, times, rot)
+    out = {}
+    for aa in (False, True):
+        proj = YUV420Projector(K, 640, 360, antialias=aa, max_latitude_deg=max_axis_latitude_deg(rot))
+        spent = np.zeros(2)
+        with VideoReader(path) as reader, VideoWriter(job.output, 640, 360, 30, crf=job.crf, preset=job.preset,
+                                                      gop=job.gop, rgb_input=False, threads=job.encoder_threads,
+                                                      x264_params=job.x264_params) as writer:
+            for i, frame in enumerate(reader.frames_at(times, format="yuv420p", prefetch=4)):
+                t0 = time.thread_time()
+                planes = proj.render(tuple(EquirectSource(p) for p in frame.data), rot[i])
+                t1 = time.thread_time()
+                writer.write_yuv420(*planes)
+                spent += (t1 - t0, time.thread_time() - t1)
+        out[aa] = spent / n * 1e3
+    return out
+
+
+def bench_contention(path: Path) -> dict:
+    """Decode-only frames/s with 4 or 8 CPU ms of busy work per frame in the consuming thread, as a
+    ratio to decode-only: arithmetic on arrays that stay in cache, or a 4 MB add streaming memory."""
+    small = np.random.default_rng(0).random((48, 48)).astype(np.float32)
+    big = np.random.default_rng(0).random((1024, 1024)).astype(np.float32)
+    dst = np.empty_like(big)
+    work = {"arithmetic": lambda: [cv2.GaussianBlur(small, (7, 7), 2.0) for _ in range(20)],
+            "memory": lambda: cv2.add(big, big, dst=dst)}
+
+    def run(kind, ms):
+        t0, count = time.perf_counter(), 0
+        with VideoReader(path) as r:
+            for _ in r.frames(format="yuv420p", prefetch=4):
+                c0 = time.thread_time()
+                while kind and time.thread_time() - c0 < ms / 1e3:
+                    work[kind]()
+                count += 1
+        return count / (time.perf_counter() - t0)
+
+    out = {}
+    for kind in work:
+        for ms in (4, 8):
+            base = run(None, 0)
+            out[(kind, ms)] = run(kind, ms) / base
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=150, help="frames of the 4K source video (default 150)")
@@ -184,6 +241,8 @@ def main() -> None:
         print(f"\n3. Pipeline on a {args.frames}-frame 3840x1920 H.264 source "
               f"({src.stat().st_size * 8 / (args.frames / 30) / 1e6:.0f} Mb/s, made in {time.perf_counter() - t0:.0f} s)")
         pipe = bench_pipeline(src, args.frames, tmp, args.rounds)
+        split = bench_cpu_split(src, args.frames, tmp)
+        cont = bench_contention(src)
     dec = pipe["decode"]
     job = ClipJob(Path("x.mp4"), np.eye(3), 2, 2, [0.0], np.eye(3)[None])
     print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, the builder's encoder: "
@@ -199,6 +258,15 @@ def main() -> None:
                   f"source frames/s = {fps / dec:.2f}x decode-only ({fps * n_clips:5.1f} clip frames/s); "
                   f"{cpu:5.1f} CPU ms/frame = {dcpu / cpu:.2f}x decode-only")
     print("   (the CPU ratio is what the pipeline costs over decoding; wall-clock ratios also move with other load)")
+
+    print("\n4. Where the pipeline's CPU goes (1 clip, HFOV 90; CPU ms per frame of the clip's thread)")
+    for flag, (render, encode) in split.items():
+        print(f"   {'anti-aliased' if flag else 'bilinear    '}: render {render:4.1f} + encode {encode:4.1f} = "
+              f"{render + encode:4.1f} CPU ms")
+    print("   decode-only with busy work beside it, as a ratio to decode-only (each measured in turn):")
+    for kind in ("arithmetic", "memory"):
+        r4, r8 = cont[(kind, 4)], cont[(kind, 8)]
+        print(f"   {kind:10s}: 4 ms {r4:.3f}x, 8 ms {r8:.3f}x ({(r4 - r8) / 4:.3f}x per added CPU ms)")
 
 
 if __name__ == "__main__":
