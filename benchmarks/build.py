@@ -97,19 +97,28 @@ def decode_only(release, cache: Path) -> float:
 
 def split_times(release, cache: Path, work: Path) -> dict:
     """Single-threaded decode / project / encode / verify per frame over the first source's clips."""
+    import cv2
+
+    cv2.setNumThreads(1)  # OpenCV's own pool would otherwise split the remaps over 2 cores
     from orbit_builder.sources import fetch_source
     from orbit_builder.verify import check_clip_video
-    from orbit_dataset.render import EquirectSource, YUV420Projector
+    from orbit_builder.pipeline import ClipJob
+    from orbit_dataset.render import EquirectSource, YUV420Projector, max_axis_latitude_deg
     from orbit_dataset.video import VideoReader, VideoWriter
 
     sid = release.clips[0].source_id
     clips = [c for c in release.clips if c.source_id == sid]
     path = fetch_source(release.sources[sid], cache)
     times = np.unique(np.concatenate([c.source_times for c in clips]))
-    projs = {c.id: YUV420Projector(c.K, c.width, c.height) for c in clips}
     rots = {c.id: c.rig_from_view() for c in clips}
-    writers = {c.id: VideoWriter(work / f"{c.id}.mp4", c.width, c.height, c.fps, rgb_input=False, threads=1)
-               for c in clips}
+    # the builder's projector (one supersampling factor per clip) and encoder settings
+    projs = {c.id: YUV420Projector(c.K, c.width, c.height, max_latitude_deg=max_axis_latitude_deg(rots[c.id]))
+             for c in clips}
+    jobs = {c.id: ClipJob(work / f"{c.id}.mp4", c.K, c.width, c.height, c.source_times, rots[c.id], fps=c.fps)
+            for c in clips}
+    writers = {k: VideoWriter(j.output, j.width, j.height, j.fps, crf=j.crf, preset=j.preset, gop=j.gop,
+                              rgb_input=False, threads=j.encoder_threads, x264_params=j.x264_params)
+               for k, j in jobs.items()}
     t_dec = t_proj = t_enc = 0.0
     n_src = n_clip = 0
     with VideoReader(path, threads=1) as r:

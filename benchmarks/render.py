@@ -13,6 +13,7 @@
    inside the 1-clip pipeline, and what added work costs the decoder: decode-only with
    4 and 8 CPU ms per frame of busy work beside it (arithmetic in cache, or streaming
    through memory), as a ratio to decode-only.
+5. The clip encoder: x264 CPU, bytes and PSNR, plain superfast vs the builder's options.
 
 Usage: python benchmarks/render.py [--frames 150] [--views 60] [--rounds 3]
 """
@@ -30,7 +31,7 @@ import numpy as np
 
 from orbit_builder.pipeline import ClipJob, render_source
 from orbit_dataset.geometry import equirect_rays_to_pixels, intrinsics_from_hfov, pinhole_pixels_to_rays, pixel_grid, scale_intrinsics
-from orbit_dataset.render import EquirectSource, Projector
+from orbit_dataset.render import EquirectSource, Projector, YUV420Projector, max_axis_latitude_deg
 from orbit_dataset.rotations import rotation_from_ypr
 from orbit_dataset.video import VideoReader, VideoWriter
 
@@ -156,9 +157,18 @@ def bench_pipeline(path: Path, n: int, tmp: Path, rounds: int) -> dict:
 
 def bench_cpu_split(path: Path, n: int, tmp: Path) -> dict:
     """CPU ms per frame (``time.thread_time`` of the clip's thread) of rendering and of encoding,
-    inside a 1-clip pipeline like :func:`render_source` (same reader, projector and writer)."""
-    from orbit_dataset.render import YUV420Projector, max_axis_latitude_deg
+    inside a 1-clip pipeline like :func:`render_source` (same reader, projector and writer).
+    OpenCV runs single-threaded here, so that all of the rendering is in that thread (its own
+    pool would do part of each remap elsewhere; the pipeline's speed is the same either way)."""
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        return _cpu_split(path, n, tmp)
+    finally:
+        cv2.setNumThreads(threads)
 
+
+def _cpu_split(path: Path, n: int, tmp: Path) -> dict:
     times = np.arange(n) / 30.0
     rot = rotation_from_ypr(np.linspace(-60, 60, n), np.linspace(-10, 10, n), 0.0)
     K = intrinsics_from_hfov(640, 360, 90)
@@ -207,6 +217,32 @@ def bench_contention(path: Path) -> dict:
     return out
 
 
+def bench_encoder(path: Path, n: int, tmp: Path) -> dict:
+    """x264 CPU ms per frame (one thread), bytes and luma PSNR against the uncompressed render,
+    plain superfast vs the builder's options, on one anti-aliased 640x360 clip of ``path``."""
+    times = np.arange(n) / 30.0
+    rot = rotation_from_ypr(np.linspace(-60, 60, n), np.linspace(-10, 10, n), 0.0)
+    K = intrinsics_from_hfov(640, 360, 90)
+    proj = YUV420Projector(K, 640, 360, max_latitude_deg=max_axis_latitude_deg(rot))
+    with VideoReader(path) as r:
+        clip = [tuple(p.copy() for p in proj.render(tuple(EquirectSource(p) for p in f.data), rot[i]))
+                for i, f in enumerate(r.frames_at(times, format="yuv420p"))]
+    job = ClipJob(tmp / "enc.mp4", K, 640, 360, times, rot)
+    out = {}
+    for name, params in (("plain superfast", ""), ("the builder's", job.x264_params)):
+        c0 = time.process_time()
+        with VideoWriter(job.output, 640, 360, 30, crf=job.crf, preset=job.preset, gop=job.gop, rgb_input=False,
+                         threads=1, x264_params=params) as w:
+            for planes in clip:
+                w.write_yuv420(*planes)
+        cpu = (time.process_time() - c0) / n * 1e3
+        with VideoReader(job.output) as r:
+            mse = np.mean([np.mean((f.data[0].astype(np.float64) - planes[0]) ** 2)
+                           for f, planes in zip(r.frames(format="yuv420p"), clip)])
+        out[name] = (cpu, job.output.stat().st_size, 10 * np.log10(255.0**2 / mse))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=150, help="frames of the 4K source video (default 150)")
@@ -243,6 +279,7 @@ def main() -> None:
         pipe = bench_pipeline(src, args.frames, tmp, args.rounds)
         split = bench_cpu_split(src, args.frames, tmp)
         cont = bench_contention(src)
+        enc = bench_encoder(src, args.frames, tmp)
     dec = pipe["decode"]
     job = ClipJob(Path("x.mp4"), np.eye(3), 2, 2, [0.0], np.eye(3)[None])
     print(f"   (best of {args.rounds} alternating rounds; 640x360 clips, HFOV 90, the builder's encoder: "
@@ -267,6 +304,12 @@ def main() -> None:
     for kind in ("arithmetic", "memory"):
         r4, r8 = cont[(kind, 4)], cont[(kind, 8)]
         print(f"   {kind:10s}: 4 ms {r4:.3f}x, 8 ms {r8:.3f}x ({(r4 - r8) / 4:.3f}x per added CPU ms)")
+
+    print("\n5. The clip encoder (x264 superfast crf 20, one thread; one anti-aliased 640x360 clip)")
+    (c0, b0, p0), (c1, b1, p1) = enc["plain superfast"], enc["the builder's"]
+    for name, (cpu, size, db) in enc.items():
+        print(f"   {name:16s}: {cpu:4.2f} CPU ms/frame, {size / 1e6:5.2f} MB, luma PSNR {db:5.2f} dB vs the render")
+    print(f"   the builder's options: {1 - c1 / c0:.0%} less CPU, {b1 / b0 - 1:+.0%} bytes, {p1 - p0:+.2f} dB")
 
 
 if __name__ == "__main__":

@@ -37,10 +37,10 @@ class ClipJob:
             (one x264 thread per clip: decoding is the bottleneck and owns the cores).
         x264_params: extra x264 options. The default, CAVLC entropy coding, no
             sub-macroblock partition search and a fixed pattern of 3 B-frames (no adaptive
-            B-frame decision, which runs a low-resolution analysis of every frame), costs 32 %
-            less encoder CPU than plain superfast for the same PSNR and about 9 % more bytes (measured
-            on rendered 640x360 clips): the pipeline is bound by CPU, and the encoder is its
-            largest cost after decoding.
+            B-frame decision, which runs a low-resolution analysis of every frame), costs a
+            third less encoder CPU than plain superfast for the same PSNR and about 8 % more
+            bytes (benchmarks/render.py, section 5): the pipeline is bound by CPU, and the
+            encoder is its largest cost after decoding.
     """
 
     output: Path

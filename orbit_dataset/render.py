@@ -34,8 +34,8 @@ How a view is rendered
    sample), and blends the two nearest levels (trilinear mip-mapping), each level
    alone within :data:`LOD_PURE` of it ("brilinear": a footprint that barely
    crosses a level boundary needs one level). Each level is sampled only inside
-   the rectangles (bands of rows) where its blend weight is non-zero. Magnified views (rho <= 1) use level 0 only: bilinear, as sharp
-   as the source. Chroma (:class:`YUV420Projector`) is mip-mapped at its own size.
+   the rectangles (bands of rows) where its blend weight is non-zero. Magnified
+   views (rho <= 1) use level 0 only: bilinear, as sharp as the source. Chroma (:class:`YUV420Projector`) is mip-mapped at its own size.
 4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
    the same inputs give the same bytes.
 """
@@ -43,6 +43,7 @@ How a view is rendered
 from __future__ import annotations
 
 import math
+import numbers
 
 import cv2
 import numpy as np
@@ -204,9 +205,10 @@ def _shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarra
     2: the 2 x 2 box (``cv2.resize(..., INTER_AREA)``, exact at an integer factor).
     1.5: ``cv2.resize(..., INTER_LINEAR)``, which weights supersamples 3k, 3k + 1, 3k + 2
     as (3/4, 1/4) and (1/4, 3/4) per axis: a two-tap filter centred on each output pixel.
-    A box of 1.5 supersamples (2/3, 1/3) is off-centre by 1/12 of one, and against the
-    4x4-supersampled reference scored 0.5-2.7 dB lower on the patterns of
-    benchmarks/render.py (OpenCV's area resize is also 25x slower at 1.5). Samples 3k..3k+2
+    A box of 1.5 supersamples (2/3, 1/3) is off-centre by 1/12 of one: against the
+    4x4-supersampled reference it scored 0.3-2.5 dB lower on the pannellum photo and
+    0.4-2.8 dB lower on blurred noise at 60-75 deg HFOV, about the same (-0.2 to +0.4 dB)
+    on blurred noise at 90 deg (OpenCV's area resize is also 25x slower at 1.5). Samples 3k..3k+2
     are read for outputs 2k, 2k + 1 only, so a block that starts and ends on a multiple
     of 3 gives the same pixels alone as inside the whole image.
     """
@@ -259,37 +261,45 @@ class Projector:
             trilinear mip-mapping and filter down (default); otherwise, and for views that
             magnify everywhere, plain bilinear.
         max_latitude_deg: the largest |latitude| (degrees) the optical axis of the views to be
-            rendered reaches (for a clip: over its whole trajectory; see
-            :func:`max_axis_latitude_deg`). Looking up or down widens the footprint by
-            1 / cos(latitude). The supersampling factor depends only on K, the size, the
-            source size and this, so every frame of a clip uses the same one.
+            rendered reaches: looking up or down widens the footprint by 1 / cos(latitude).
+            For a clip pass :func:`max_axis_latitude_deg` of its whole trajectory: the
+            supersampling factor then depends only on K, the size, the source size and this,
+            so every frame of the clip uses the same one (the builder does). None (default):
+            each view's own latitude, as good for every view but a clip that crosses the
+            threshold switches factor between frames.
 
     The projector precomputes the view's rays once; :meth:`render` then costs one
     sampling-map evaluation and one ``cv2.remap`` per mip level used.
     """
 
     def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True,
-                 max_latitude_deg: float = 0.0):
+                 max_latitude_deg: float | None = None):
         self.K = check_intrinsics(K)
         if int(width) != width or int(height) != height or width < 2 or height < 2:
             raise InvalidInputError(f"output size must be integers >= 2; got {width}x{height}")
-        if not (isinstance(max_latitude_deg, (int, float, np.floating)) and 0.0 <= max_latitude_deg <= 90.0):
-            raise InvalidInputError(f"max_latitude_deg must be a number in [0, 90]; got {max_latitude_deg!r} "
+        if max_latitude_deg is not None and (isinstance(max_latitude_deg, bool)
+                                             or not isinstance(max_latitude_deg, numbers.Real)
+                                             or not 0.0 <= max_latitude_deg <= 90.0):
+            raise InvalidInputError(f"max_latitude_deg must be None or a number in [0, 90]; got {max_latitude_deg!r} "
                                     "(the largest |latitude| of the views' optical axis, e.g. "
                                     "max_axis_latitude_deg(rotations))")
         self.width, self.height = int(width), int(height)
         self.antialias = bool(antialias)
-        self.max_latitude_deg = float(max_latitude_deg)
+        self.max_latitude_deg = None if max_latitude_deg is None else float(max_latitude_deg)
         self._direct = _Sampler(self.K, self.width, self.height)
         self._supers: dict[float, _Sampler] = {}  # by factor, built on first use
 
-    def supersample_factor(self, src_height: int) -> float | None:
+    def supersample_factor(self, src_height: int, rig_from_view: np.ndarray | None = None) -> float | None:
         """The supersampling factor anti-aliased views from a source ``src_height`` rows high
         use (None without anti-aliasing). The footprint at the view centre, at latitude
-        ``max_latitude_deg``, is ``rho = (H / pi) / f / cos(lat)`` source pixels per output pixel."""
+        ``max_latitude_deg`` (None: that of ``rig_from_view``'s axis; the horizon if no view is
+        given), is ``rho = (H / pi) / f / cos(lat)`` source pixels per output pixel."""
         if not self.antialias:
             return None
-        rho = float(self._direct._rho(1.0, math.cos(math.radians(self.max_latitude_deg)), src_height))
+        lat = self.max_latitude_deg
+        if lat is None:
+            lat = 0.0 if rig_from_view is None else max_axis_latitude_deg(rig_from_view)
+        rho = float(self._direct._rho(1.0, math.cos(math.radians(lat)), src_height))
         even = self.width % 2 == 0 and self.height % 2 == 0
         return LIGHT_SUPERSAMPLE if even and rho <= LIGHT_SUPERSAMPLE_MAX_RHO else float(SUPERSAMPLE)
 
@@ -304,7 +314,7 @@ class Projector:
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float, antialias: bool = True,
-                  max_latitude_deg: float = 0.0) -> "Projector":
+                  max_latitude_deg: float | None = None) -> "Projector":
         """Projector for a square-pixel view of horizontal field of view ``hfov_deg``."""
         return cls(intrinsics_from_hfov(width, height, hfov_deg), width, height, antialias, max_latitude_deg)
 
@@ -338,7 +348,7 @@ class Projector:
 
     def plan(self, R: np.ndarray, src_width: int, src_height: int) -> tuple[float | None, SampleMaps]:
         """(supersampling factor or None, maps) for rendering view R from a source of the given size."""
-        ss = self.supersample_factor(src_height)
+        ss = self.supersample_factor(src_height, R)
         if ss is not None:
             maps = self._super(ss).maps(R, src_width, src_height)
             if maps.lod_max + math.log2(ss) > 0.0:  # minifies somewhere
@@ -388,8 +398,7 @@ def render_perspective(
 
     For many frames of one view size build a :class:`Projector` once instead.
     """
-    R = check_rotation(rig_from_view, "rig_from_view")
-    return Projector(K, width, height, antialias, max_axis_latitude_deg(R)).render(equirect, R)
+    return Projector(K, width, height, antialias).render(equirect, rig_from_view)
 
 
 def max_axis_latitude_deg(rig_from_view: np.ndarray) -> float:
@@ -408,11 +417,12 @@ class YUV420Projector:
     is the view with intrinsics ``scale_intrinsics(K, 0.5)``. With anti-aliasing
     the luma is supersampled and the chroma mip-mapped at its own size (chroma
     aliasing is far less visible, and this halves the cost). Output width and
-    height must be even.
+    height must be even. ``antialias`` and ``max_latitude_deg`` as in :class:`Projector`
+    (for a clip: ``max_axis_latitude_deg`` of its rotations, one factor for all frames).
     """
 
     def __init__(self, K: np.ndarray, width: int, height: int, antialias: bool = True,
-                 max_latitude_deg: float = 0.0):
+                 max_latitude_deg: float | None = None):
         if width % 2 or height % 2:
             raise InvalidInputError(f"4:2:0 output needs an even size; got {width}x{height}")
         self.luma = Projector(K, width, height, antialias, max_latitude_deg)

@@ -9,7 +9,7 @@ import numpy as np
 
 from .geometry import intrinsics_from_hfov, view_rotation
 from .images import IMAGE_SUFFIXES, read_image, write_image
-from .render import Projector, max_axis_latitude_deg
+from .render import Projector
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,6 @@ def render_view_file(pano, output, *, yaw: float = 0.0, pitch: float = 0.0, roll
     width, height = size
     K = intrinsics_from_hfov(width, height, hfov_deg)
     R = view_rotation(yaw, pitch, roll)
-    out = Projector(K, width, height, antialias=antialias,
-                    max_latitude_deg=max_axis_latitude_deg(R)).render(image, R)
+    out = Projector(K, width, height, antialias=antialias).render(image, R)
     write_image(output, out)
     return ViewResult(K, R, out, image.shape[1], image.shape[0], frame_time)

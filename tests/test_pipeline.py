@@ -52,6 +52,21 @@ def test_two_clips_one_pass(source, tmp_path):
         assert psnr(clip[k], expected) > 32
 
 
+def test_each_clip_keeps_one_supersampling_factor_for_its_steepest_view(source, tmp_path):
+    """160 px at 90 deg from the 512-row source reads 2.04 source px per output px at the horizon:
+    the light 1.5x supersampling, unless the clip looks far up somewhere (60 deg: 4.1 px), when
+    the whole clip, its level frames included, takes 2x."""
+    path, _ = source
+    K = intrinsics_from_hfov(160, 90, 90)
+    t = np.arange(12) / 30
+    flat = ClipJob(tmp_path / "flat.mp4", K, 160, 90, t, rotation_from_ypr(np.linspace(0, 40, 12), 5, 0))
+    steep = ClipJob(tmp_path / "steep.mp4", K, 160, 90, t, rotation_from_ypr(0, np.linspace(0, 60, 12), 0))
+    render_source(path, [flat, steep])
+    assert flat._projector.luma.supersample_factor(512) == 1.5
+    assert steep._projector.luma.supersample_factor(512) == 2.0
+    assert steep._projector.luma.supersample_factor(512, steep.rig_from_view[0]) == 2.0  # even where it is level
+
+
 def test_missing_frames_leave_no_partial_clip(source, tmp_path):
     path, _ = source
     K = intrinsics_from_hfov(64, 32, 60)

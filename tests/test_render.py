@@ -213,7 +213,8 @@ def test_supersampled_maps_within_tolerance():
         hfov = rng.uniform(60, 120)
         K = intrinsics_from_hfov(w, h, hfov)
         ss, maps = Projector(K, w, h).plan(R, 3840, 1920)
-        assert ss == (1.5 if minification(3840, w, hfov) <= LIGHT_SUPERSAMPLE_MAX_RHO else 2.0)
+        lat = np.arcsin(-R[1, 2])  # of the optical axis, R's third column (y down)
+        assert ss == (1.5 if minification(3840, w, hfov) / np.cos(lat) <= LIGHT_SUPERSAMPLE_MAX_RHO else 2.0)
         factors.add(ss)
         grids.add(maps.coarse[0] if maps.coarse else "exact")
         sw, sh = round(w * ss), round(h * ss)
@@ -295,8 +296,14 @@ def test_clip_latitude_sets_one_factor_for_the_whole_clip():
     R = rotation_from_ypr(np.array([0.0, 50.0, -120.0]), np.array([5.0, -41.5, 20.0]), np.array([0.0, 10.0, -5.0]))
     assert max_axis_latitude_deg(R) == pytest.approx(41.5)
     assert max_axis_latitude_deg(R[0]) == pytest.approx(5.0)
-    with pytest.raises(InvalidInputError, match="max_latitude_deg"):
-        Projector(intrinsics_from_hfov(64, 32, 90), 64, 32, max_latitude_deg=95)
+    K = intrinsics_from_hfov(640, 360, 90)
+    for bad in (95, -1, True, "30", float("nan")):
+        with pytest.raises(InvalidInputError, match="max_latitude_deg"):
+            Projector(K, 640, 360, max_latitude_deg=bad)
+    assert Projector(K, 640, 360, max_latitude_deg=np.int64(30)).supersample_factor(1920) == 1.5
+    # without a clip-wide latitude, each view uses its own
+    assert Projector(K, 640, 360).supersample_factor(1920, rotation_from_ypr(10, 60, 0)) == 2.0
+    assert Projector(K, 640, 360).supersample_factor(1920, rotation_from_ypr(10, 20, 0)) == 1.5
 
 
 def _level_image(src: EquirectSource, level: int, map_x, map_y):
