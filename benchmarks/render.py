@@ -30,7 +30,8 @@ import cv2
 import numpy as np
 
 from orbit_builder.pipeline import ClipJob, render_source
-from orbit_dataset.geometry import equirect_rays_to_pixels, intrinsics_from_hfov, pinhole_pixels_to_rays, pixel_grid, scale_intrinsics
+from orbit_dataset.geometry import (equirect_rays_to_pixels, intrinsics_from_hfov, pinhole_pixels_to_rays, pixel_grid,
+                                    scale_intrinsics)
 from orbit_dataset.render import EquirectSource, Projector, YUV420Projector, max_axis_latitude_deg
 from orbit_dataset.rotations import rotation_from_ypr
 from orbit_dataset.video import VideoReader, VideoWriter

@@ -59,6 +59,7 @@ class ClipResult:
     error: str | None = None
     seconds: float = 0.0
     match_fraction: float | None = None
+    source_id: str | None = None
 
 
 @dataclass
@@ -88,8 +89,8 @@ class BuildReport:
     def missing(self) -> list[ClipResult]:
         """The failed clips whose source could not be used (a rerun fixes them only if the source
         comes back or is provided with ``--source-dir``)."""
-        bad = tuple(f"source {s} [" for s in self.unavailable)
-        return [r for r in self.failed if (r.error or "").startswith(bad)] if bad else []
+        bad = self.unavailable
+        return [r for r in self.failed if r.source_id in bad]
 
     def _with(self, status):
         return [r for r in self.results if r.status == status]
@@ -310,7 +311,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                 key = clip_key(release, clip, settings)
                 entry = entries.get(clip.id)
                 if entry_is_complete(root, entry, key, want_frames):
-                    report.results.append(ClipResult(clip.id, "skipped"))
+                    report.results.append(ClipResult(clip.id, "skipped", source_id=clip.source_id))
                 elif want_frames and entry_is_complete(root, entry, key):
                     frames_only.setdefault(clip.source_id, []).append(clip)
                 else:
@@ -342,7 +343,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                     if o.status != "failed":
                         _record(manifest, release, settings, o)
                     report.results.append(ClipResult(o.clip_id, o.status, o.error, o.seconds,
-                                                     o.check.match_fraction if o.check else None))
+                                                     o.check.match_fraction if o.check else None,
+                                                     group.source_id))
                 manifest.save()
 
             n_workers = workers if workers is not None else default_workers(len(tasks))

@@ -103,16 +103,21 @@ def _remove_unreferenced_data(root: Path, manifest: Manifest) -> None:
                 shutil.rmtree(d, ignore_errors=True)
 
 
+def stored_releases_dir(root: Path) -> Path:
+    """The folder of ``root`` where builds keep a copy of each release they built (one folder per name)."""
+    return state_dir(root) / "releases"
+
+
 def _store_release(root: Path, release) -> Path:
     """Keep a copy of the release metadata (``orbit verify`` checks against it); returns its folder."""
     from orbit_dataset.release import write_release
 
-    return write_release(release, state_dir(root) / "releases" / release.name, overwrite=True)
+    return write_release(release, stored_releases_dir(root) / release.name, overwrite=True)
 
 
 def stored_release(root: Path, name: str):
     """The release copy a build of ``root`` stored for config ``name``."""
-    folder = state_dir(root) / "releases" / name
+    folder = stored_releases_dir(root) / name
     if not folder.is_dir():
         raise NotABuildError(f"{root} holds no copy of release {name!r} ({folder}); rebuild it with `orbit build`")
     from orbit_dataset.release import load_release

@@ -26,8 +26,8 @@ How a view is rendered
    pole) plain bilinear sampling aliases. The view is rendered supersampled,
    1.5x per axis when its centre footprint, at the steepest latitude the clip looks
    at, is at most :data:`LIGHT_SUPERSAMPLE_MAX_RHO` source pixels, else 2x (the
-   factor is fixed per clip), and filtered down (a 2 x 2 box at 2x, a centred two-tap filter at
-   1.5x: :func:`_shrink`). Each supersample picks its level of a
+   factor is fixed per clip), and filtered down (a 2 x 2 box at 2x, a centred
+   two-tap filter at 1.5x: :func:`_shrink`). Each supersample picks its level of a
    Gaussian mip chain (``cv2.pyrDown`` with horizontal wrap, built lazily once per
    source frame, only in the rows views read, and shared by every clip) from its
    own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels per
@@ -35,7 +35,8 @@ How a view is rendered
    alone within :data:`LOD_PURE` of it ("brilinear": a footprint that barely
    crosses a level boundary needs one level). Each level is sampled only inside
    the rectangles (bands of rows) where its blend weight is non-zero. Magnified
-   views (rho <= 1) use level 0 only: bilinear, as sharp as the source. Chroma (:class:`YUV420Projector`) is mip-mapped at its own size.
+   views (rho <= 1) use level 0 only: bilinear, as sharp as the source. Chroma
+   (:class:`YUV420Projector`) is mip-mapped at its own size.
 4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
    the same inputs give the same bytes.
 """
@@ -208,9 +209,9 @@ def _shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarra
     A box of 1.5 supersamples (2/3, 1/3) is off-centre by 1/12 of one: against the
     4x4-supersampled reference it scored 0.3-2.5 dB lower on the pannellum photo and
     0.4-2.8 dB lower on blurred noise at 60-75 deg HFOV, about the same (-0.2 to +0.4 dB)
-    on blurred noise at 90 deg (OpenCV's area resize is also 25x slower at 1.5). Samples 3k..3k+2
-    are read for outputs 2k, 2k + 1 only, so a block that starts and ends on a multiple
-    of 3 gives the same pixels alone as inside the whole image.
+    on blurred noise at 90 deg (OpenCV's area resize is also 25x slower at 1.5).
+    Samples 3k..3k+2 are read for outputs 2k, 2k + 1 only, so a block that starts and
+    ends on a multiple of 3 gives the same pixels alone as inside the whole image.
     """
     h, w = _shrunk(img.shape, shrink)
     flag = cv2.INTER_AREA if float(shrink).is_integer() else cv2.INTER_LINEAR

@@ -87,12 +87,12 @@ def _release_for(name, data):
     """The release to score: ``name`` as given (embedded or a folder), else the copy a build stored
     in ``data`` (``--release NAME`` of a folder built from an hf:// or moved release; no
     ``--release`` and one release in the folder), else the embedded ``mini``."""
-    from pathlib import Path
+    from orbit_builder.dataset_files import stored_releases_dir
 
     from ..errors import ReleaseNotFoundError
     from ..release import load_release
 
-    stored = Path(data) / ".orbit" / "releases" if data else None
+    stored = stored_releases_dir(data) if data else None
     if name is None:
         names = sorted(p.name for p in stored.iterdir() if p.is_dir()) if stored and stored.is_dir() else []
         return load_release(stored / names[0]) if len(names) == 1 else load_release("mini")
