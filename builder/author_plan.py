@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -186,7 +187,17 @@ class _Planned:
 
 
 def _gt_rate(src: SourceInput) -> float:
-    return 1.0 / float(np.median(np.diff(src.timestamps)))
+    """The source's GT frame rate (median step), snapped to a nominal rate (:func:`snap_rate`)."""
+    return snap_rate(1.0 / float(np.median(np.diff(src.timestamps))))
+
+
+def snap_rate(rate: float) -> float:
+    """``rate`` (frames/s) as the nearest fraction with a denominator of at most 1001 (30, 25,
+    30000/1001 ...) when it is that within 1e-9 relative, else unchanged: a rate measured from
+    float timestamps (1 / median step) is 30.000000000000107, not 30, and would carry the error
+    into every clip's metadata and timestamps."""
+    nominal = float(Fraction(rate).limit_denominator(1001))
+    return nominal if abs(nominal - rate) <= 1e-9 * abs(rate) else rate
 
 
 def _frame_indices(req: ClipRequest, src: SourceInput) -> np.ndarray:

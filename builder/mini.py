@@ -27,7 +27,7 @@ from orbit_dataset.release import EMBEDDED_RELEASES_DIR
 from .author import ClipRequest, Recipe, SourceInput
 
 NAME = "mini"
-VERSION = "1.0.0"
+VERSION = "1.0.1"
 #: Master seed of every clip's rotation seed (orbit_builder.author.draw_seed).
 MASTER_SEED = 20260401
 FPS = 30

@@ -23,7 +23,7 @@ CONVENTIONS = """\
   `c_from_a = c_from_b @ b_from_a`.
 - Units: metres for translations, seconds for time, degrees for every angle a
   user types or reads in metadata (yaw, pitch, roll, HFOV); radians inside the
-  metrics (RPE-r is reported in radians, as in the paper).
+  metrics (RPE-r is built from angles in radians, as eq. 3's acos gives them).
 - Camera axes (OpenCV / COLMAP): +x right, +y down, +z forward (the viewing
   direction). The 360 rig frame uses the same axes: +z is the centre of the
   equirectangular image (longitude 0), +x is longitude +90 deg, -y is up (the

@@ -79,7 +79,7 @@ def test_plan_matches_frames_by_timestamp():
     p = plan_clip(ClipRequest("c", "plan", start_s=0.5, n_frames=10, stride=2), src, master_seed=3)
     np.testing.assert_array_equal(p.source_times, t[15:35:2])
     np.testing.assert_array_equal(p.world_from_rig, w[15:35:2])
-    assert p.fps == pytest.approx(15.0) and p.spec.fps == p.fps and p.spec.n_frames == 10
+    assert p.fps == 15.0 and p.spec.fps == p.fps and p.spec.n_frames == 10  # exactly: the GT rate is snapped
     assert p.spec.seed == draw_seed(3, "c") and p.spec.base_face == "front"
     p = plan_clip(ClipRequest("c", "plan", frame_times=(t[3], t[9], t[20]), fps=10.0, mode="orbit", noise="large",
                               frame_format="4:3-portrait", hfov_deg=44.0, seed=5, failed_faces=("back",)),
@@ -93,6 +93,17 @@ def test_plan_matches_frames_by_timestamp():
         plan_clip(ClipRequest("c", "plan", start_s=1.5, n_frames=20), src, 3)
     with pytest.raises(InvalidInputError, match="is not a GT timestamp"):
         plan_clip(ClipRequest("c", "plan", frame_times=(0.01, 0.5)), src, 3)
+
+
+def test_gt_rates_are_snapped_to_nominal_rates():
+    """1 / median step of float timestamps i / 30 is 30.000000000000107: it is stored as 30, and an
+    NTSC rate as 30000 / 1001; a rate that is no simple fraction stays as measured."""
+    from orbit_builder.author_plan import snap_rate
+
+    assert 1.0 / float(np.median(np.diff(np.arange(300) / 30))) != 30.0
+    assert snap_rate(1.0 / float(np.median(np.diff(np.arange(300) / 30)))) == 30.0
+    assert snap_rate(1.0 / float(np.median(np.diff(np.arange(300) * 1001 / 30000)))) == 30000 / 1001
+    assert snap_rate(29.97) == 29.97 and snap_rate(12.3456789) == 12.3456789
 
 
 def test_author_rejects_bad_requests(tmp_path):
@@ -254,6 +265,7 @@ def test_shipped_mini_equals_its_recipe():
     for req, clip in zip(recipe.clips, rel.clips, strict=True):
         plan = plan_clip(req, sources[req.source_id], recipe.master_seed)
         assert clip.id == req.id and clip.rotation == json.loads(json.dumps(plan.spec.to_dict()))
+        assert clip.fps == plan.fps == 30.0
         assert clip.trajectory_hash == plan.trajectory.hash and clip.tags == plan.tags
         np.testing.assert_array_equal(clip.source_times, plan.source_times)
         np.testing.assert_array_equal(clip.world_from_rig, plan.world_from_rig)

@@ -40,3 +40,15 @@ def test_colmap_conversions():
     q = np.array([0.1, 0.2, 0.3, 0.9])
     np.testing.assert_array_equal(quaternion_xyzw_to_wxyz(q), [0.9, 0.1, 0.2, 0.3])
     np.testing.assert_array_equal(quaternion_wxyz_to_xyzw(quaternion_xyzw_to_wxyz(q)), q)
+
+
+def test_readme_links_to_local_files_resolve():
+    """Every relative link and image in the README names a file of the repository."""
+    import re
+
+    text = README.read_text(encoding="utf-8")
+    targets = [t.split("#")[0] for t in re.findall(r"\]\(([^)\s]+)\)", text)]
+    local = [t for t in targets if t and not re.match(r"[a-z]+:", t)]
+    assert local, "no local links found: the pattern is wrong"
+    missing = [t for t in local if not (README.parent / t).exists()]
+    assert not missing, missing
