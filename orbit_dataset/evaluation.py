@@ -29,6 +29,9 @@ from .trajectory_io import DEFAULT_MAX_DIFF, Trajectory, match_to_frames
 NO_ESTIMATE = "no_estimate"
 NO_MATCH = "no_matching_timestamps"
 CONSTANT_ESTIMATE = "constant_estimate"
+#: Prefix of the reason of a clip with fewer than ``FailureThresholds.min_estimated`` estimated
+#: frames (the reason reads ``'n_estimated<10'``).
+TOO_FEW_ESTIMATED = "n_estimated<"
 
 
 @dataclass(frozen=True)
@@ -38,10 +41,14 @@ class FailureThresholds:
     Attributes:
         ate: metres, or None to ignore ATE.
         rpe_r: paper RPE-r (sqrt of mean radians), or None.
-        rpe_t: paper RPE-t (dimensionless), or None (the default: the paper
+        rpe_t: paper RPE-t (Table 1's, metres), or None (the default: the paper
             does not threshold it).
         rule: ``'any'`` (default: one exceeded threshold fails the clip) or
             ``'all'`` (every enabled threshold must be exceeded).
+        min_estimated: a clip whose method estimated fewer than this many of its
+            frames fails (reason ``'n_estimated<N'``), whatever ``rule`` says; the
+            paper's Fig. 1 counts a method as failed below 10 tracked frames. None
+            (the default) turns the test off.
 
     A clip without an estimate, or with a constant (degenerate) estimate, always
     fails.
@@ -51,6 +58,7 @@ class FailureThresholds:
     rpe_r: float | None = 0.4
     rpe_t: float | None = None
     rule: str = "any"
+    min_estimated: int | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in ("any", "all"):
@@ -59,6 +67,9 @@ class FailureThresholds:
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise InvalidInputError(f"threshold {name} must be a non-negative number or None; got {v!r}")
+        m = self.min_estimated
+        if m is not None and (isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1):
+            raise InvalidInputError(f"min_estimated must be a whole number of frames >= 1, or None; got {m!r}")
 
 
 PAPER_THRESHOLDS = FailureThresholds()
@@ -66,21 +77,25 @@ PAPER_THRESHOLDS = FailureThresholds()
 
 def failure(ate: float | None, rpe_r: float | None, rpe_t: float | None = None, *,
             thresholds: FailureThresholds = PAPER_THRESHOLDS,
-            degenerate: str | None = None) -> tuple[bool, tuple[str, ...]]:
+            degenerate: str | None = None, n_estimated: int | None = None) -> tuple[bool, tuple[str, ...]]:
     """Apply the failure rule to one clip's metrics.
 
     Args:
         ate, rpe_r, rpe_t: the clip's metrics; ``ate is None`` means no estimate.
         thresholds: :class:`FailureThresholds`.
         degenerate: :attr:`ClipMetrics.degenerate` (a constant estimate fails).
+        n_estimated: frames the method estimated, for ``thresholds.min_estimated`` (None: not applied).
 
     Returns:
-        (failed, reasons), reasons like ``('ate>0.4', 'rpe_r>0.4')``; empty when
-        the clip passes.
+        (failed, reasons), reasons like ``('ate>0.4', 'rpe_r>0.4')``; empty when the clip passes.
     """
     if ate is None:
         return True, (NO_ESTIMATE,)
     reasons = [degenerate] if degenerate else []
+    few = thresholds.min_estimated
+    if few is not None and n_estimated is not None and n_estimated < few:
+        reasons.append(f"{TOO_FEW_ESTIMATED}{few}")
+    always = bool(reasons)  # these fail the clip whatever the rule
     exceeded = []
     for name, value in (("ate", ate), ("rpe_r", rpe_r), ("rpe_t", rpe_t)):
         limit = getattr(thresholds, name)
@@ -90,7 +105,7 @@ def failure(ate: float | None, rpe_r: float | None, rpe_t: float | None = None, 
         if exceeded[-1]:
             reasons.append(f"{name}>{limit:g}")
     hit = (any(exceeded) if thresholds.rule == "any" else bool(exceeded) and all(exceeded))
-    if not hit and not degenerate:
+    if not hit and not always:
         return False, ()
     return True, tuple(reasons)
 
@@ -103,7 +118,9 @@ class ClipMetrics:
         clip_id, method: labels.
         has_estimate: False when the method gave no pose that matched a frame.
         ate: Sim(3)-aligned ATE, metres (None without estimate).
-        rpe_t: paper RPE-t (eq. 2, normalised, mean), dimensionless.
+        rpe_t: paper RPE-t as in its Table 1: eq. 2 without the division, mean, metres
+            (``sqrt(mean | ||dg||^2 - ||de||^2 |)``).
+        rpe_t_star: the supplement's normalised RPE*-t (eq. 2 as printed), dimensionless.
         rpe_r: paper RPE-r (eq. 3, mean), sqrt of radians.
         rpe_t_evo: evo RPE translation_part rmse, delta 1 frame, after the same
             Sim(3) alignment (m).
@@ -113,9 +130,9 @@ class ClipMetrics:
             :class:`~orbit_dataset.trajectory_io.FrameMatch`).
         degenerate: None or ``'constant_estimate'``.
         failed, reasons: from :func:`failure`.
+        match_error: with reason :data:`NO_MATCH`, the association error (it names the time spans).
 
-    The defaults describe a clip without an estimate; :func:`evaluate_clip`
-    fills every field.
+    The defaults describe a clip without an estimate; :func:`evaluate_clip` fills every field.
     """
 
     clip_id: str
@@ -127,6 +144,7 @@ class ClipMetrics:
     rpe_t_evo: float | None = None
     rpe_r_evo: float | None = None
     scale: float | None = None
+    rpe_t_star: float | None = None
     n_frames: int = 0
     n_estimated: int = 0
     n_filled: int = 0
@@ -134,6 +152,7 @@ class ClipMetrics:
     degenerate: str | None = None
     failed: bool = True
     reasons: tuple[str, ...] = (NO_ESTIMATE,)
+    match_error: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (reasons as a list)."""
@@ -154,19 +173,17 @@ def evaluate_clip(gt: Trajectory, est: Trajectory | None, *, clip_id: str = "", 
        the first estimate copy it).
     2. Sim(3) Umeyama alignment of the filled estimate to the GT, over all frames.
     3. ATE, paper RPE-t / RPE-r and (``evo_variants``) evo's delta-1 RPE rmse.
-    4. :func:`failure` with ``thresholds``.
+    4. :func:`failure` with ``thresholds`` (and ``n_estimated``, for ``min_estimated``).
 
     Args:
         gt: the clip's ground truth, one pose per frame (F >= 2).
         est: the method's trajectory, or None / empty when it produced nothing.
 
     Returns:
-        :class:`ClipMetrics`; never NaN: a missing estimate gives None metrics
-        and ``failed=True``.
+        :class:`ClipMetrics`; never NaN: a missing estimate gives None metrics and ``failed=True``.
 
     Raises:
-        DegenerateTrajectoryError: the GT has < 2 poses or does not move (a
-            release problem, not the method's).
+        DegenerateTrajectoryError: the GT has < 2 poses or does not move (a release problem).
     """
     n = len(gt)
     if n < 2:
@@ -176,13 +193,15 @@ def evaluate_clip(gt: Trajectory, est: Trajectory | None, *, clip_id: str = "", 
         return ClipMetrics(has_estimate=False, n_filled=n, **base)
     try:
         fm = match_to_frames(est, gt.timestamps, max_diff=max_diff, offset=offset)
-    except AssociationError:
-        return ClipMetrics(has_estimate=False, n_filled=n, reasons=(NO_MATCH,), **base)
+    except AssociationError as exc:
+        return ClipMetrics(has_estimate=False, n_filled=n, reasons=(NO_MATCH,), match_error=str(exc), **base)
     m = trajectory_metrics(gt, fm.trajectory, min_step=min_step, evo_variants=evo_variants)
     sim = m.alignment
-    failed, reasons = failure(m.ate, m.rpe_r, m.rpe_t, thresholds=thresholds, degenerate=sim.degenerate)
+    failed, reasons = failure(m.ate, m.rpe_r, m.rpe_t, thresholds=thresholds, degenerate=sim.degenerate,
+                              n_estimated=fm.n_estimated)
     return ClipMetrics(
-        has_estimate=True, ate=m.ate, rpe_t=m.rpe_t, rpe_r=m.rpe_r, rpe_t_evo=m.rpe_t_evo, rpe_r_evo=m.rpe_r_evo,
+        has_estimate=True, ate=m.ate, rpe_t=m.rpe_t, rpe_t_star=m.rpe_t_star, rpe_r=m.rpe_r, rpe_t_evo=m.rpe_t_evo,
+        rpe_r_evo=m.rpe_r_evo,
         scale=sim.scale, n_estimated=fm.n_estimated, n_filled=fm.n_filled, n_backfilled=fm.n_backfilled,
         degenerate=sim.degenerate, failed=failed, reasons=reasons, **base,
     )
@@ -193,15 +212,14 @@ def rethreshold(results: Iterable[ClipMetrics], thresholds: FailureThresholds) -
     out = []
     for r in results:
         if r.has_estimate:
-            failed, reasons = failure(r.ate, r.rpe_r, r.rpe_t, thresholds=thresholds, degenerate=r.degenerate)
+            failed, reasons = failure(r.ate, r.rpe_r, r.rpe_t, thresholds=thresholds, degenerate=r.degenerate,
+                                      n_estimated=r.n_estimated)
             r = replace(r, failed=failed, reasons=reasons)
         out.append(r)
     return out
 
 
-# --------------------------------------------------------------------------- #
-# Aggregation
-# --------------------------------------------------------------------------- #
+# ------------------------------------------------------------ aggregation
 
 
 def _stat(values: Sequence[float], how: str) -> float | None:
@@ -424,9 +442,7 @@ def clip_set_signature(clip_ids: Iterable[str]) -> str:
     return hashlib.sha256("\n".join(ids).encode("utf-8")).hexdigest()
 
 
-# --------------------------------------------------------------------------- #
-# GT cross-validation (supplement, for release authors)
-# --------------------------------------------------------------------------- #
+# ------------------------------------------------------------ gt cross-validation (supplement, for release authors)
 
 
 @dataclass(frozen=True)
@@ -489,13 +505,13 @@ def cross_validate(gt, est, *, ate_factor: float = 2.0, rpe_r_max: float = 0.2, 
     tau = tau_threshold(gt, offset=tau_offset, squared=squared_tau)
     limits = {"ate": ate_factor * tau, "rpe_r": rpe_r_max, "rpe_t": rpe_t_max}
     checks = {"ate": m.ate < limits["ate"] and m.alignment.degenerate is None,
-              "rpe_r": m.rpe_r < rpe_r_max, "rpe_t": m.rpe_t < rpe_t_max}
-    return CrossValidation(all(checks.values()), m.ate, tau, m.rpe_r, m.rpe_t, checks, limits)
+              "rpe_r": m.rpe_r < rpe_r_max, "rpe_t": m.rpe_t_star < rpe_t_max}
+    return CrossValidation(all(checks.values()), m.ate, tau, m.rpe_r, m.rpe_t_star, checks, limits)
 
 
 __all__ = [
     "CONSTANT_ESTIMATE", "ClipMetrics", "CrossValidation", "FailureSweep", "FailureThresholds", "GROUP_METRICS",
-    "GroupCell", "GroupTable", "NO_ESTIMATE", "NO_MATCH", "PAPER_THRESHOLDS", "Table1Row", "by_group", "clip_set_signature",
-    "cross_validate", "evaluate_clip", "failure", "failure_sweep", "rethreshold", "summarize",
-    "summarize_methods", "tau_threshold",
+    "GroupCell", "GroupTable", "NO_ESTIMATE", "NO_MATCH", "PAPER_THRESHOLDS", "TOO_FEW_ESTIMATED", "Table1Row",
+    "by_group", "clip_set_signature", "cross_validate", "evaluate_clip", "failure", "failure_sweep", "rethreshold",
+    "summarize", "summarize_methods", "tau_threshold",
 ]

@@ -9,7 +9,7 @@ correspondence (pose i of one goes with pose i of the other): use
 :func:`orbit_dataset.trajectory_io.associate` (evo's rule) or
 :func:`orbit_dataset.trajectory_io.match_to_frames` (the paper's fill rule) first.
 
-Choices the paper leaves open (see ``docs/metrics.md``):
+Choices the paper leaves open (README.md, section *Metrics*, "Choices the paper leaves open"):
 
 * **Means, not sums.** Eqs. (1)-(3) are written as square roots of *sums*; a sum
   grows with clip length, so a fixed threshold (0.4, 0.2, 1.0) would mean
@@ -191,9 +191,14 @@ def _angle_atan2(r: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(sin2, axis=1), cos2)
 
 
+def _plain(value):
+    """A numpy scalar as the Python number it holds (so messages do not show ``np.float64(...)``)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
 def _check_delta(delta, n: int) -> int:
     if int(delta) != delta or delta < 1:
-        raise InvalidInputError(f"delta must be a positive integer number of frames; got {delta!r}")
+        raise InvalidInputError(f"delta must be a positive integer number of frames; got {_plain(delta)!r}")
     if delta >= n:
         raise DegenerateTrajectoryError(f"delta={delta} frames leaves no pair among {n} poses")
     return int(delta)
@@ -207,7 +212,9 @@ def rpe_t_paper(gt, est, *, delta: int = 1, align: str = "sim3", normalized: boo
     over the steps with ``||g_i - g_{i+d}|| > min_step``; ``e`` are the camera
     centres of the estimate after ``align`` (Sim(3) by default: only its scale
     matters). Dimensionless; 0 when every step has the right length, 1 for a
-    constant estimate. This normalised form is also the supplement's RPE*-t.
+    constant estimate. This normalised form is the supplement's RPE*-t; the RPE-T
+    of the paper's Table 1 (and of :mod:`orbit_dataset.evaluation`) is the
+    undivided ``normalized=False`` (see the README, "Choices the paper leaves open").
 
     Args:
         gt, est: (N, 4, 4) poses or :class:`Trajectory`, N >= 2, in correspondence.
@@ -311,11 +318,11 @@ def rpe_evo(gt, est, *, delta: float = 1, unit: str = "frames", pose_relation: s
     e = sim.apply_poses(e)
     if unit == "frames":
         if int(delta) != delta or delta < 1:
-            raise InvalidInputError(f"delta must be a positive integer for unit='frames'; got {delta!r}")
+            raise InvalidInputError(f"delta must be a positive integer for unit='frames'; got {_plain(delta)!r}")
         pairs = _pairs_by_index(len(g), int(delta), all_pairs)
     elif unit in ("meters", "m"):
         if not delta > 0:
-            raise InvalidInputError(f"delta must be positive metres; got {delta!r}")
+            raise InvalidInputError(f"delta must be positive metres; got {_plain(delta)!r}")
         pairs = _pairs_by_path((g if pairs_from_reference else e)[:, :3, 3], float(delta),
                                float(delta) * rel_delta_tol, all_pairs)
     else:
@@ -375,12 +382,14 @@ class TrajectoryMetrics:
     """The paper's metrics and evo's delta-1 RPE for one trajectory pair.
 
     Attributes:
-        ate: :func:`ate` (m). rpe_t: :func:`rpe_t_paper` (normalised).
+        ate: :func:`ate` (m). rpe_t: ``rpe_t_paper(..., normalized=False)`` (m), the
+        RPE-T of the paper's Table 1. rpe_t_star: :func:`rpe_t_paper` (normalised,
+        dimensionless), the supplement's RPE*-t.
         rpe_r: :func:`rpe_r_paper`. rpe_t_evo: ``rpe_evo(..., align='sim3').rmse``
         (m). rpe_r_evo: ``rpe_evo(..., pose_relation='rotation_angle_rad',
         align='sim3').rmse`` (rad; None unless ``evo_variants``).
         alignment: the Sim(3) applied to the estimate.
-        n_rpe_t_steps: steps used by RPE-t (longer than ``min_step``).
+        n_rpe_t_steps: steps used by RPE*-t (longer than ``min_step``).
     """
 
     ate: float
@@ -390,6 +399,7 @@ class TrajectoryMetrics:
     rpe_r_evo: float | None
     alignment: Similarity
     n_rpe_t_steps: int
+    rpe_t_star: float
 
 
 def trajectory_metrics(gt, est, *, min_step: float = MIN_GT_STEP, evo_variants: bool = True) -> TrajectoryMetrics:
@@ -405,7 +415,8 @@ def trajectory_metrics(gt, est, *, min_step: float = MIN_GT_STEP, evo_variants: 
     sim = _fit(g_pos, e_raw, "sim3")
     e_pos = sim.apply_points(e_raw)
     ate_v = math.sqrt(float(np.mean(np.sum((g_pos - e_pos) ** 2, axis=1))))
-    rpe_t, n_steps = _rpe_t_positions(g_pos, e_pos, 1, True, min_step)
+    rpe_t, _ = _rpe_t_positions(g_pos, e_pos, 1, False, min_step)
+    rpe_t_star, n_steps = _rpe_t_positions(g_pos, e_pos, 1, True, min_step)
     rot_err = _rotation_errors(g[:, :3, :3], e[:, :3, :3], 1)
     rpe_r = math.sqrt(float(np.mean(rotation_angle(rot_err))))
     rpe_t_evo = rpe_r_evo = None
@@ -416,7 +427,7 @@ def trajectory_metrics(gt, est, *, min_step: float = MIN_GT_STEP, evo_variants: 
         tp = sim.scale * np.sum(e[:-1, :3, :3] * np.diff(e_raw, axis=0)[:, :, None], axis=1)
         rpe_t_evo = math.sqrt(float(np.mean(np.sum((tp - tq) ** 2, axis=1))))
         rpe_r_evo = math.sqrt(float(np.mean(_angle_atan2(rot_err) ** 2)))
-    return TrajectoryMetrics(ate_v, rpe_t, rpe_r, rpe_t_evo, rpe_r_evo, sim, n_steps)
+    return TrajectoryMetrics(ate_v, rpe_t, rpe_r, rpe_t_evo, rpe_r_evo, sim, n_steps, rpe_t_star)
 
 
 __all__ = [

@@ -19,7 +19,10 @@ missing prediction file, or one that cannot be read, is a failed clip (reasons
 Prediction folders hold one file per clip named by clip id (see
 :func:`~orbit_dataset.trajectory_io.find_predictions`): TUM with clip times ``i / fps`` in
 seconds, or KITTI / COLMAP / ``.npy`` numbered by frame. NaN/inf poses count as dropped frames;
-KITTI and ``.npy`` rotation blocks are projected onto SO(3). Library code: never prints.
+KITTI and ``.npy`` rotation blocks that are a rotation up to a uniform scale are projected onto
+SO(3), others (reflections, shears) make the file unreadable. Clips whose timestamps matched no
+frame, or fewer than half (:meth:`EvalReport.match_problems`), are warned about
+(:func:`~orbit_dataset.report_text.format_warnings`). Library code: never prints.
 """
 
 from __future__ import annotations
@@ -37,8 +40,9 @@ import numpy as np
 from . import __version__
 from .errors import DegenerateTrajectoryError, InvalidInputError, OrbitError, OrbitFileNotFoundError
 from .files import atomic_write_bytes, atomic_write_text
-from .evaluation import (PAPER_THRESHOLDS, ClipMetrics, FailureSweep, FailureThresholds, GroupTable, Table1Row,
-                         by_group, clip_set_signature, evaluate_clip, failure_sweep, summarize_methods)
+from .report_text import format_warnings
+from .evaluation import (NO_MATCH, PAPER_THRESHOLDS, ClipMetrics, FailureSweep, FailureThresholds, GroupTable,
+                         Table1Row, by_group, clip_set_signature, evaluate_clip, failure_sweep, summarize_methods)
 from .trajectory_io import DEFAULT_MAX_DIFF, Trajectory, detect_format, find_predictions, read_trajectory
 
 #: ``ClipMetrics.reasons`` of a clip whose prediction file is missing / cannot be read.
@@ -54,6 +58,9 @@ CSV_NAMES = {"clips": "clips.csv", "table1": "table1.csv", "table2": "table2_cha
 #: Metrics ranked (easiest / hardest group) in Table 2 and in the rotation-pattern table.
 TABLE2_METRICS = ("ate_median", "rpe_r_mean")
 ROTATION_METRICS = ("rpe_r_mean", "ate_median")
+#: A clip whose prediction matched fewer than this fraction of its frames is warned about (the
+#: other frames were filled by copying): its timestamps are likely in another unit or offset.
+FEW_MATCHED_FRACTION = 0.5
 
 
 # --------------------------------------------------------------------------- inputs
@@ -239,6 +246,15 @@ class EvalReport:
     def method_results(self, method: str) -> list[ClipMetrics]:
         return [r for r in self.results if r.method == method]
 
+    def match_problems(self, method: str) -> dict:
+        """Clips of ``method`` whose timestamps matched badly: ``{"no_match": {clip: association
+        error}, "few_matched": {clip: {"n_estimated", "n_frames"}}}``; few is below
+        :data:`FEW_MATCHED_FRACTION` of the clip's frames."""
+        rs = self.method_results(method)
+        return {"no_match": {r.clip_id: r.match_error or "" for r in rs if NO_MATCH in r.reasons},
+                "few_matched": {r.clip_id: {"n_estimated": r.n_estimated, "n_frames": r.n_frames} for r in rs
+                                if r.has_estimate and r.n_estimated < FEW_MATCHED_FRACTION * r.n_frames}}
+
     def to_dict(self) -> dict:
         """JSON-ready dict (no NaN: missing statistics are None)."""
         return {
@@ -251,7 +267,8 @@ class EvalReport:
                       "selected_ids": list(self.selected), "evaluated_ids": list(self.evaluated),
                       "no_local_render_ids": dict(self.no_local_render)},
             "clip_info": {c: dict(i) for c, i in self.clip_info.items()},
-            "methods": [m.to_dict() for m in self.methods],
+            "methods": [{**m.to_dict(), **self.match_problems(m.name), "warnings": format_warnings(self, m.name)}
+                        for m in self.methods],
             "table1": [r.to_dict() for r in self.table1],
             "table2": self.table2.to_dict(), "rotation_patterns": self.rotation.to_dict(),
             "ate_sweep": self.sweep.to_dict(),
@@ -444,12 +461,33 @@ def _csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def check_out_dir(out_dir) -> Path:
+    """``out_dir`` as a Path, after checking that a report can be written there: it is a folder, or
+    can be made one (the nearest existing folder above it is writable and nothing on the way is a
+    file). Call it before a long evaluation.
+
+    Raises:
+        InvalidInputError: ``out_dir`` or a parent of it is a file, or the folder is not writable.
+    """
+    out = Path(out_dir)
+    for p in (out, *out.absolute().parents):
+        if not p.exists():
+            continue
+        if not p.is_dir():
+            what = "is a file" if p == out else f"is under {str(p)!r}, which is a file"
+            raise InvalidInputError(f"report folder {str(out)!r} {what}; choose a folder for --out (it is created "
+                                    "if missing), or --out - to write no files")
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise InvalidInputError(f"report folder {str(out)!r}: cannot write in {str(p)!r}; choose a writable "
+                                    "folder for --out, or --out - to write no files")
+        break
+    return out
+
+
 def write_report(report: EvalReport, out_dir) -> list[Path]:
     """Write report.json and the CSV files (:data:`CSV_NAMES`) into ``out_dir``, each atomically.
     Floats are written exactly (shortest repr); missing values are empty cells."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InvalidInputError(f"report folder {str(out)!r} is a file; choose a folder for --out")
+    out = check_out_dir(out_dir)
     paths = [write_json(report, out / JSON_NAME)]
     for key, rows in csv_tables(report).items():
         paths.append(atomic_write_text(out / CSV_NAMES[key], _csv_text(rows)))
@@ -457,7 +495,8 @@ def write_report(report: EvalReport, out_dir) -> list[Path]:
 
 
 __all__ = [
-    "CSV_NAMES", "ClipTrajectories", "EvalReport", "JSON_NAME", "MethodInput", "NOT_BUILT", "NO_PREDICTION", "STALE",
-    "UNREADABLE", "VIDEO_MISSING", "atomic_write_bytes", "atomic_write_text", "csv_tables", "evaluate_predictions",
-    "local_renders", "parse_method", "read_report", "write_json", "write_report",
+    "CSV_NAMES", "ClipTrajectories", "EvalReport", "FEW_MATCHED_FRACTION", "JSON_NAME", "MethodInput", "NOT_BUILT",
+    "NO_PREDICTION", "STALE", "UNREADABLE", "VIDEO_MISSING", "atomic_write_bytes", "atomic_write_text",
+    "check_out_dir", "csv_tables", "evaluate_predictions", "local_renders", "parse_method", "read_report",
+    "write_json", "write_report",
 ]

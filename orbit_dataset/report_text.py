@@ -62,15 +62,65 @@ def format_header(report) -> str:
                      f"{len(report.no_local_render)} without a local render (not evaluated)")
     subset = "" if report.complete else f" (a subset; all {n_sel} clips: {report.selected_signature[:16]})"
     lines.append(f"clip set signature {report.signature[:16]} over {_count(n_ev, 'clip')}{subset}")
-    t = report.thresholds
-    rule = " or ".join(f"{name} > {v:g}" for name, v in (("ATE", t.ate), ("RPE-R", t.rpe_r), ("RPE-T", t.rpe_t))
-                       if v is not None) or "no estimate only"
-    lines.append(f"failure: no estimate, or {rule}" if t.rule == "any" else f"failure: all of {rule}")
+    lines.append(f"failure: {failure_rule_text(report.thresholds)}")
     for m in report.methods:
-        extra = f", {_count(len(m.not_evaluated), 'prediction')} not evaluated" if m.not_evaluated else ""
+        problems = report.match_problems(m.name)
+        extra = "".join(f", {_count(n, noun)} {what}" for n, noun, what in (
+            (len(problems["no_match"]), "clip", "matching no frame"),
+            (len(problems["few_matched"]), "clip", "with under half of the frames matched"),
+            (len(m.not_evaluated), "prediction", "not evaluated")) if n)
         lines.append(f"  {m.name}: {_count(m.n_predictions, 'prediction file')}; {len(m.no_prediction)} of the "
                      f"evaluated clips without a prediction, {len(m.unreadable)} unreadable{extra}")
     return "\n".join(lines)
+
+
+def failure_rule_text(t) -> str:
+    """The failure rule of :class:`~orbit_dataset.evaluation.FailureThresholds` ``t`` in words,
+    e.g. ``"no estimate, or ATE > 0.4 or RPE-R > 0.4"``."""
+    always = "no estimate" + (f", fewer than {_count(t.min_estimated, 'estimated frame')}"
+                              if t.min_estimated is not None else "")
+    tests = [f"{name} > {v:g}" for name, v in (("ATE", t.ate), ("RPE-R", t.rpe_r), ("RPE-T", t.rpe_t))
+             if v is not None]
+    if not tests:
+        return f"{always} or a constant estimate only (no ATE / RPE-R / RPE-T threshold)"
+    if len(tests) > 1 and t.rule == "all":
+        return f"{always}, or all of {' and '.join(tests)}"
+    return f"{always}, or {' or '.join(tests)}"
+
+
+#: The likely cause of clips that matched no frame, or few of them.
+TIME_HINT = ("the timestamps are likely in another unit (frame indices, Unix time) or offset: TUM files need the "
+             "clip time i / fps in seconds, frame 0 at 0.0")
+
+
+def format_warnings(report, method: str | None = None) -> list[str]:
+    """What ``orbit eval`` warns about, one line each (without ``"warning: "``), for ``method`` or
+    every method: unreadable predictions, and clips whose timestamps matched no frame or fewer than
+    half of the frames (:meth:`~orbit_dataset.report.EvalReport.match_problems`), with the cause."""
+    tol = f"{report.max_diff:g} s" if report.max_diff is not None else "min(0.01 s, 0.49 / fps)"
+    out = []
+    for m in report.methods:
+        if method is not None and m.name != method:
+            continue
+        out += [f"{m.name}: clip {c}: unreadable prediction ({why})" for c, why in m.unreadable.items()]
+        problems = report.match_problems(m.name)
+        none, few = problems["no_match"], problems["few_matched"]
+        if none:
+            out.append(f"{m.name}: {_listed(list(none), 'clip')} matched no frame within --max-diff {tol}, so "
+                       f"{'they count' if len(none) > 1 else 'it counts'} as failed without an estimate; "
+                       f"{TIME_HINT} (first: {next(iter(none.values()))})")
+        if few:
+            counts = [f"{c}: {v['n_estimated']} of {v['n_frames']}" for c, v in few.items()]
+            out.append(f"{m.name}: {_listed(counts, 'clip')} matched fewer than half of the frames within "
+                       f"--max-diff {tol}; the other frames were filled with copies of the last estimate. "
+                       f"Unless the method really dropped them, {TIME_HINT}")
+    return out
+
+
+def _listed(labels: Sequence[str], noun: str, limit: int = 5) -> str:
+    """``"3 clips (c0, c1, c2)"``, the labels cut after ``limit``."""
+    more = f", and {len(labels) - limit} more" if len(labels) > limit else ""
+    return f"{_count(len(labels), noun)} ({', '.join(labels[:limit])}{more})"
 
 
 def format_table1(report) -> str:
@@ -115,7 +165,7 @@ def format_report(report, highlight: Highlight | None = None, tag_order: Sequenc
 
     order = tuple(tag_order) or ("speed", "crowd", "ego", "fluid", "light", "texture")
     parts = [format_header(report), "",
-             "Table 1: methods (ATE in metres; RPE-R sqrt of mean radians; mean ± std over clips with an estimate)",
+             "Table 1: methods (ATE and RPE-T in metres; RPE-R sqrt of mean radians; mean ± std over clips with an estimate)",
              format_table1(report), "",
              "Table 2: median ATE (m) and mean RPE-R per challenge (* easiest, ! hardest per method and metric)",
              format_group_table(report.table2, [("ate_median", "ATE"), ("rpe_r_mean", "RPE-R")], "challenge",
@@ -133,4 +183,5 @@ def _count(n: int, noun: str) -> str:
     return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
-__all__ = ["MARKS", "format_group_table", "format_header", "format_report", "format_table1", "render_table"]
+__all__ = ["MARKS", "TIME_HINT", "failure_rule_text", "format_group_table", "format_header", "format_report",
+           "format_table1", "format_warnings", "render_table"]

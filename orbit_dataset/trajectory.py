@@ -58,12 +58,13 @@ class Trajectory:
             )
         bad = ~np.isfinite(stamps)
         if bad.any():
-            raise InvalidInputError(f"timestamp{label} at index {int(np.argmax(bad))} is {stamps[bad][0]}")
+            raise InvalidInputError(f"timestamp{label} at index {int(np.argmax(bad))} is {_show(stamps[bad][0])}; "
+                                    "timestamps must be finite seconds")
         if len(stamps) > 1 and np.any(np.diff(stamps) < 0):
             i = int(np.argmax(np.diff(stamps) < 0))
             raise InvalidInputError(
-                f"timestamps{label} must be non-decreasing; index {i + 1} ({stamps[i + 1]!r}) comes "
-                f"after {stamps[i]!r}. Sort the poses by time first"
+                f"timestamps{label} must be non-decreasing; index {i + 1} ({_show(stamps[i + 1])}) comes "
+                f"after {_show(stamps[i])}. Sort the poses by time first"
             )
         _check_poses(poses, f"pose{label}")
         poses.flags.writeable = False
@@ -140,4 +141,18 @@ def _check_poses(poses: np.ndarray, label: str) -> None:
         det_err = np.abs(np.linalg.det(r) - 1.0)
         row_err = np.abs(poses[:, 3, :] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
         worst = int(np.argmax(np.maximum(np.maximum(err, det_err), row_err)))
+        det = float(np.linalg.det(r[worst]))
+        if det < 0:
+            raise ConventionError(
+                f"{label} at index {worst} has a rotation block with determinant {det:.3g} < 0: a reflection, "
+                "not a rotation, most likely one flipped axis (a left-handed world or another camera axis "
+                "convention); give right-handed world_from_camera poses with OpenCV camera axes (x right, "
+                "y down, z forward), see orbit_dataset.conventions"
+            ) from None
         raise ConventionError(f"{exc} (first bad pose: index {worst})") from None
+
+
+def _show(value) -> str:
+    """``repr`` of a value for a message, with numpy scalars shown as plain Python numbers
+    (``1305031128.690449``, not ``np.float64(1305031128.690449)``)."""
+    return repr(value.item() if isinstance(value, np.generic) else value)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import AssociationError, InvalidInputError
-from .trajectory import Trajectory
+from .trajectory import Trajectory, _show
 
 #: Default time tolerance for associating timestamps, seconds (evo's default).
 DEFAULT_MAX_DIFF = 0.01
@@ -37,7 +37,7 @@ def matching_time_indices(stamps_1, stamps_2, max_diff: float = DEFAULT_MAX_DIFF
     s1 = np.asarray(stamps_1, dtype=np.float64).reshape(-1)
     s2 = np.asarray(stamps_2, dtype=np.float64).reshape(-1) + offset_2
     if not (np.isfinite(max_diff) and max_diff >= 0):
-        raise InvalidInputError(f"max_diff must be a non-negative number of seconds; got {max_diff!r}")
+        raise InvalidInputError(f"max_diff must be a non-negative number of seconds; got {_show(max_diff)}")
     if len(s1) == 0 or len(s2) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     if np.any(np.diff(s2) < 0):
@@ -76,7 +76,7 @@ def associate(reference: Trajectory, estimate: Trajectory, *, max_diff: float = 
     if len(i_short) == 0:
         raise AssociationError(
             f"no timestamps of {estimate.name or 'the estimate'} ({_span(estimate)}) lie within "
-            f"max_diff={max_diff} s of {reference.name or 'the reference'} ({_span(reference)}); "
+            f"max_diff={_show(max_diff)} s of {reference.name or 'the reference'} ({_span(reference)}); "
             "check the time unit (seconds) and offset, or raise max_diff"
         )
     short_m, long_m = short.subset(i_short), long_.subset(i_long)
@@ -145,7 +145,7 @@ def match_to_frames(estimate: Trajectory, frame_timestamps, *, max_diff: float =
     if len(i_frame) == 0:
         raise AssociationError(
             f"{estimate.name or 'the estimate'} ({_span(estimate)}) has no pose within "
-            f"max_diff={max_diff} s of the {len(frames)} frames (t in [{frames[0]:.6f}, {frames[-1]:.6f}]); "
+            f"max_diff={_show(max_diff)} s of the {len(frames)} frames (t in [{frames[0]:.6f}, {frames[-1]:.6f}]); "
             "check the time unit and offset"
         )
     if len(i_est) > 1 and np.any(np.diff(i_est) == 0):

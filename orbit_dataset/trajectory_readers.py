@@ -35,7 +35,11 @@ import numpy as np
 from .conventions import quaternion_wxyz_to_xyzw
 from .errors import ConventionError, InvalidInputError, OrbitFileNotFoundError, TrajectoryFormatError
 from .rotations import ORTHONORMAL_TOL, invert_pose, nearest_rotation, pose_from_quaternion_translation
-from .trajectory import PathLike, Trajectory
+from .trajectory import PathLike, Trajectory, _show
+
+#: The advice of a NaN/inf error; a command line replaces it with its own flag.
+NONFINITE_HINT = "pass nonfinite='drop'"
+ORTHONORMALIZE_HINT = "pass orthonormalize=True"
 
 
 def _open_lines(path: PathLike) -> tuple[Path, list[str]]:
@@ -90,30 +94,69 @@ def _handle_nonfinite(values: np.ndarray, path: Path, linenos: list[int], nonfin
     if nonfinite == "raise":
         lineno = linenos[int(np.argmin(ok))] if linenos else int(np.argmin(ok))
         raise TrajectoryFormatError(
-            f"{path}:{lineno}: NaN or inf in a pose; pass nonfinite='drop' to treat such "
+            f"{path}:{lineno}: NaN or inf in a pose; {NONFINITE_HINT} to treat such "
             "rows as dropped frames"
         )
     return ok
 
 
 def _rigid_from_rows(top: np.ndarray, path: Path, orthonormalize: bool) -> np.ndarray:
-    """(N, 3, 4) pose tops -> (N, 4, 4), optionally projecting the rotation on SO(3)."""
+    """(N, 3, 4) pose tops -> (N, 4, 4), optionally projecting the rotation on SO(3).
+
+    Only a block that is a rotation times a uniform scale ``s > 0`` (a Sim(3) export),
+    up to :data:`ROTATION_SHAPE_TOL`, is projected; a reflection (det < 0) or a block with
+    unequal singular values is refused in both modes, because projecting it would score a
+    different rotation than the method meant.
+    """
     poses = np.zeros((len(top), 4, 4))
     poses[:, :3, :] = top
     poses[:, 3, 3] = 1.0
-    if orthonormalize and len(poses):
-        poses[:, :3, :3] = nearest_rotation(poses[:, :3, :3])
-    elif len(poses):
-        r = poses[:, :3, :3]
+    if not len(poses):
+        return poses
+    r = poses[:, :3, :3]
+    _check_rotation_blocks(r, path)
+    if orthonormalize:
+        poses[:, :3, :3] = nearest_rotation(r)
+    else:
         err = np.abs(np.swapaxes(r, 1, 2) @ r - np.eye(3)).max(axis=(1, 2))
         if err.max() > ORTHONORMAL_TOL:
             i = int(np.argmax(err))
             raise ConventionError(
                 f"{path}: the rotation block of pose {i} is not orthonormal (max |R^T R - I| = "
-                f"{err[i]:.2e}); the file may hold Sim(3) or scaled poses - pass "
-                "orthonormalize=True to project rotations onto SO(3)"
+                f"{err[i]:.2e}); the file may hold Sim(3) or scaled poses - {ORTHONORMALIZE_HINT} "
+                "to project rotations onto SO(3)"
             )
     return poses
+
+
+#: Largest relative spread ``(s_max - s_min) / s_max`` of a rotation block's singular values
+#: that still counts as a (uniformly scaled) rotation; larger is a shear or a non-uniform scale.
+ROTATION_SHAPE_TOL = 1e-2
+
+
+def _check_rotation_blocks(r: np.ndarray, path: Path) -> None:
+    """Refuse (N, 3, 3) blocks that are no rotation up to a uniform scale, naming the first."""
+    det = np.linalg.det(r)
+    if np.any(det < 0):
+        i = int(np.argmax(det < 0))
+        raise ConventionError(
+            f"{path}: the rotation block of pose {i} has determinant {float(det[i]):.3g} < 0: it is a "
+            "reflection, not a rotation, most likely one flipped axis (a left-handed world or another "
+            "camera axis convention). Write right-handed world_from_camera poses with OpenCV camera axes "
+            "(x right, y down, z forward); see orbit_dataset.conventions"
+        )
+    sv = np.linalg.svd(r, compute_uv=False)
+    spread = (sv[:, 0] - sv[:, -1]) / np.maximum(sv[:, 0], np.finfo(float).tiny)
+    bad = (spread > ROTATION_SHAPE_TOL) | (sv[:, 0] <= 1e-12)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        values = ", ".join(f"{float(v):.4g}" for v in sv[i])
+        raise ConventionError(
+            f"{path}: the rotation block of pose {i} is not a rotation: its singular values are ({values}), "
+            f"not equal (a shear or a non-uniform scale; a rotation, or a uniformly scaled one from a Sim(3) "
+            f"export, has three equal ones, within {ROTATION_SHAPE_TOL:g}). Write the 3x3 rotation of "
+            "world_from_camera in the first three columns of each pose"
+        )
 
 
 def _index_timestamps(n: int, timestamps, fps: float | None, what: str) -> np.ndarray:
@@ -129,7 +172,7 @@ def _frame_times(index: np.ndarray, fps: float | None) -> np.ndarray:
     if fps is None:
         return index.astype(np.float64)
     if not (np.isfinite(fps) and fps > 0):
-        raise InvalidInputError(f"fps must be a positive number; got {fps!r}")
+        raise InvalidInputError(f"fps must be a positive number; got {_show(fps)}")
     return index.astype(np.float64) / float(fps)
 
 
@@ -170,8 +213,10 @@ def read_kitti(path: PathLike, *, timestamps=None, fps: float | None = None, non
             frame index when ``fps`` is None.
         fps: frames per second used to turn indices into seconds.
         nonfinite: ``'raise'`` or ``'drop'`` (a dropped row keeps its index).
-        orthonormalize: project each rotation block onto SO(3) (for scaled or
-            slightly non-orthonormal output) instead of raising.
+        orthonormalize: project each rotation block onto SO(3) (for uniformly scaled,
+            Sim(3)-style, or slightly non-orthonormal output) instead of raising. A
+            reflection (det < 0) or a block with unequal singular values always raises
+            ConventionError.
 
     Returns:
         :class:`Trajectory`, poses (N, 4, 4).
@@ -334,7 +379,8 @@ def read_numpy(path: PathLike, *, fps: float | None = None, nonfinite: str = "ra
 
     ``.npy``: an (N, 4, 4) or (N, 3, 4) ``world_from_camera`` array; timestamps
     are the frame index (or index / ``fps``). ``.npz``: key ``poses`` as above and
-    optional ``timestamps`` (N,) seconds.
+    optional ``timestamps`` (N,) seconds. ``nonfinite`` and ``orthonormalize`` are
+    those of :func:`read_kitti` (reflections and non-uniform scales always raise).
     """
     path = Path(path)
     if not path.is_file():

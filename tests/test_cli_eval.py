@@ -133,3 +133,51 @@ def test_errors_through_main(setup, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)  # an ./orbit that is not a build: the error names the way out
     code = cli.main(["eval", str(preds["good"]), "--release", str(folder), "--out", "-"])
     assert code == 1 and "--all-clips" in capsys.readouterr().err
+
+
+def test_out_that_is_a_file_is_refused_before_scoring(setup, tmp_path, capsys, monkeypatch):
+    folder, preds, _ = setup
+    afile = tmp_path / "afile"
+    afile.write_text("keep me")
+    for out in (afile, afile / "sub"):
+        code = cli.main(["eval", str(preds["good"]), "--release", str(folder), "--all-clips", "--out", str(out)])
+        captured = capsys.readouterr()
+        assert code == 1 and "is a file" in captured.err and "--out" in captured.err
+        assert "Table 1" not in captured.out and captured.out == ""  # nothing was evaluated or printed
+    assert afile.read_text() == "keep me"
+
+
+def test_min_estimated_frames_and_the_header_without_thresholds(setup, tmp_path, capsys):
+    folder, preds, _ = setup
+    code, out, _ = run([str(preds["partial"]), "--release", str(folder), "--all-clips", "--out", str(tmp_path),
+                        "--ate-threshold", "none", "--rpe-r-threshold", "none"], capsys)
+    assert code == 0 and "failure: no estimate or a constant estimate only (no ATE / RPE-R / RPE-T threshold)" in out
+    assert "no estimate, or no estimate" not in out
+    assert {r.clip_id for r in read_report(tmp_path).results if r.failed} == {"c2"}  # no prediction
+    code, out, _ = run([str(preds["partial"]), "--release", str(folder), "--all-clips", "--out", str(tmp_path),
+                        "--min-estimated-frames", "26"], capsys)  # c0 has 25 of 30 frames
+    assert code == 0 and "failure: no estimate, fewer than 26 estimated frames, or ATE > 0.4" in out
+    rep = read_report(tmp_path)
+    assert rep.thresholds.min_estimated == 26
+    c0 = next(r for r in rep.results if r.clip_id == "c0")
+    assert c0.failed and c0.reasons == ("n_estimated<26",) and c0.n_estimated == 25
+    assert parse(["p"]).min_estimated_frames is None  # off by default
+    for bad in ("0", "2.5", "x"):
+        with pytest.raises(SystemExit):
+            parse(["p", "--min-estimated-frames", bad])
+
+
+def test_frame_index_timestamps_are_warned_about(setup, tmp_path, capsys):
+    import numpy as np
+
+    from orbit_dataset.trajectory_io import read_trajectory, write_tum
+
+    folder, preds, _ = setup
+    wrong = tmp_path / "frames"
+    wrong.mkdir()
+    for src in preds["good"].glob("c*.txt"):
+        est = read_trajectory(src)
+        write_tum(wrong / src.name, est.with_timestamps(np.round(est.timestamps * 30)))  # frame index, not seconds
+    code, out, err = run([str(wrong), "--release", str(folder), "--all-clips", "--out", "-"], capsys)
+    assert code == 0 and "6 clips with under half of the frames matched" in out
+    assert "warning: frames: 6 clips (c0: 1 of 30," in err and "another unit" in err and "i / fps" in err

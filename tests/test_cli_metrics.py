@@ -13,9 +13,10 @@ import pytest
 
 import orbit_dataset.cli as cli
 from orbit_dataset.cli import metrics as metrics_cmd
+from orbit_dataset.evaluation import evaluate_clip
 from orbit_dataset.metrics import ate
 from orbit_dataset.rotations import make_pose, rotation_from_ypr
-from orbit_dataset.trajectory_io import Trajectory, write_kitti, write_tum
+from orbit_dataset.trajectory_io import Trajectory, read_tum, write_kitti, write_tum
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "trajectories"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"real trajectories not found at {DATA}")
@@ -76,7 +77,9 @@ def test_tum_pair_and_options(tmp_path, capsys):
     assert report["gt"]["format"] == report["est"]["format"] == "tum"
     assert report["ate"] == pytest.approx(0.0, abs=1e-9) and report["alignment"]["scale"] == pytest.approx(1.0)
     assert report["evo"]["rpe"]["delta"] == 5 and report["evo"]["rpe"]["all_pairs"] is True
-    assert report["failure"] == {"failed": False, "reasons": [], "thresholds": {"ate": 0.1, "rpe_r": 0.4}}
+    assert report["failure"]["failed"] is False and report["failure"]["reasons"] == []
+    assert report["failure"]["thresholds"] == {"ate": 0.1, "rpe_r": 0.4}
+    assert report["failure"]["computed_on"].startswith("the 120 associated pose pairs only (of 120 GT poses)")
     assert "cross_validation" not in report
 
 
@@ -106,3 +109,69 @@ def test_errors_go_through_main(tmp_path, capsys, monkeypatch):
     assert cli.main(["metrics", "--format", "kitti", "--est-format", "tum", str(tmp_path / "k.txt"),
                      str(tmp_path / "gt.txt")]) == 1
     assert "matched by row" in capsys.readouterr().err
+
+
+def test_fill_gives_the_verdict_of_orbit_eval(tmp_path, capsys):
+    gt = helix()
+    keep = np.r_[0:10, 59:len(gt)]  # frames 10-58 dropped
+    est = Trajectory(gt.timestamps[keep], gt.poses[keep])
+    write_tum(tmp_path / "gt.txt", gt)
+    write_tum(tmp_path / "est.txt", est)
+    plain = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "est.txt")], capsys)
+    assert plain["n_matched"] == len(keep) and plain["fill"] is None and plain["failure"]["failed"] is False
+    assert "--fill" in plain["failure"]["computed_on"] and "left out" in plain["failure"]["computed_on"]
+    filled = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "est.txt"), "--fill"], capsys)
+    # what orbit eval computes for this clip
+    direct = evaluate_clip(read_tum(tmp_path / "gt.txt"), read_tum(tmp_path / "est.txt"), max_diff=0.01)
+    assert filled["ate"] == pytest.approx(direct.ate, rel=1e-12) and filled["ate"] > 0.4 > plain["ate"]
+    assert filled["rpe_r"] == pytest.approx(direct.rpe_r, rel=1e-12)
+    assert filled["failure"]["failed"] is direct.failed is True
+    assert filled["failure"]["reasons"] == list(direct.reasons)
+    assert filled["fill"] == {"n_frames": 120, "n_estimated": 71, "n_filled": 49, "n_backfilled": 0}
+    assert filled["failure"]["computed_on"].startswith("all 120 GT poses, 71 estimated and 49 filled")
+
+
+def test_nonfinite_and_orthonormalize_flags_and_their_advice(tmp_path, capsys):
+    gt = helix(60)
+    write_tum(tmp_path / "gt.txt", gt)
+    lines = (tmp_path / "gt.txt").read_text().splitlines()
+    lines[5] = lines[5].split()[0] + " nan nan nan 0 0 0 1"
+    (tmp_path / "nan.txt").write_text("\n".join(lines) + "\n")
+    assert cli.main(["metrics", str(tmp_path / "gt.txt"), str(tmp_path / "nan.txt")]) == 1
+    err = capsys.readouterr().err
+    assert "NaN or inf" in err and "pass --nonfinite drop" in err and "nonfinite='drop'" not in err
+    report = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "nan.txt"), "--nonfinite", "drop"], capsys)
+    assert report["est"]["n_poses"] == 59 and report["n_matched"] == 59
+    filled = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "nan.txt"), "--nonfinite", "drop", "--fill"], capsys)
+    assert filled["fill"]["n_filled"] == 1
+    # KITTI: a Sim(3) export needs --orthonormalize (as orbit eval projects it); dropped rows keep their index
+    write_kitti(tmp_path / "gt.kitti", gt)
+    scaled = np.array(gt.poses)
+    scaled[:, :3, :3] *= 1.5
+    scaled[7, 0, 3] = np.nan
+    np.savetxt(tmp_path / "est.kitti", scaled[:, :3, :].reshape(-1, 12))
+    argv = ["--format", "kitti", str(tmp_path / "gt.kitti"), str(tmp_path / "est.kitti")]
+    assert cli.main(["metrics", *argv, "--nonfinite", "drop"]) == 1
+    err = capsys.readouterr().err
+    assert "pass --orthonormalize" in err and "orthonormalize=True" not in err
+    report = run_json([*argv, "--nonfinite", "drop", "--orthonormalize"], capsys)
+    assert report["association"] == "row index" and report["n_matched"] == 59
+    assert report["ate"] == pytest.approx(0.0, abs=1e-9)
+    mirrored = np.array(gt.poses)
+    mirrored[3, :3, :3] = mirrored[3, :3, :3] @ np.diag([1.0, -1.0, 1.0])
+    np.savetxt(tmp_path / "mirror.kitti", mirrored[:, :3, :].reshape(-1, 12))
+    assert cli.main(["metrics", "--format", "kitti", str(tmp_path / "gt.kitti"), str(tmp_path / "mirror.kitti"),
+                     "--orthonormalize"]) == 1
+    assert "pose 3" in capsys.readouterr().err
+
+
+def test_thresholds_accept_none_like_orbit_eval(tmp_path, capsys):
+    gt = helix()
+    write_tum(tmp_path / "gt.txt", gt)
+    far = Trajectory(gt.timestamps, np.array(gt.poses))
+    write_tum(tmp_path / "est.txt", far)
+    report = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "est.txt"), "--ate-threshold", "none",
+                       "--rpe-r-threshold", "none"], capsys)
+    assert report["failure"]["thresholds"] == {"ate": None, "rpe_r": None}
+    with pytest.raises(SystemExit):
+        parse(["a", "b", "--rpe-r-threshold", "-1"])

@@ -22,6 +22,7 @@ from orbit_dataset.evaluation import (
     CONSTANT_ESTIMATE,
     NO_ESTIMATE,
     NO_MATCH,
+    TOO_FEW_ESTIMATED,
     ClipMetrics,
     FailureThresholds,
     by_group,
@@ -173,7 +174,8 @@ def test_rpe_evo_equals_evo_rpe(real_pairs, evo, est_name, relations, cases, ali
 def test_trajectory_metrics_match_the_separate_functions(real_pairs, est_name):
     gt, est, *_ = real_pairs[est_name]
     m = trajectory_metrics(gt, est)
-    assert m.rpe_t == pytest.approx(rpe_t_paper(gt, est), rel=1e-12)
+    assert m.rpe_t == pytest.approx(rpe_t_paper(gt, est, normalized=False), rel=1e-12)  # Table 1's, metres
+    assert m.rpe_t_star == pytest.approx(rpe_t_paper(gt, est), rel=1e-12)  # the supplement's RPE*-t
     assert m.rpe_r == pytest.approx(rpe_r_paper(gt, est), rel=1e-12)
     assert m.rpe_t_evo == pytest.approx(rpe_evo(gt, est, align="sim3").rmse, rel=1e-9)
     assert m.rpe_r_evo == pytest.approx(
@@ -388,6 +390,35 @@ def test_failure_rules():
         FailureThresholds(rule="most")
 
 
+def test_evaluate_clip_keeps_why_no_timestamp_matched():
+    gt = smooth_trajectory(50)
+    unix = perturbed(gt).with_timestamps(gt.timestamps + 1305031128.690449)  # Unix time, not clip time
+    r = evaluate_clip(gt, unix, clip_id="c", method="m")
+    assert not r.has_estimate and r.reasons == (NO_MATCH,)
+    assert "no pose within" in r.match_error and "1305031128.690449" in r.match_error
+    assert json.loads(json.dumps(r.to_dict()))["match_error"] == r.match_error
+    assert evaluate_clip(gt, perturbed(gt)).match_error is None
+
+
+def test_min_estimated_frames_fails_sparse_estimates_only_when_asked():
+    paper10 = FailureThresholds(min_estimated=10)
+    assert failure(0.1, 0.1, n_estimated=5, thresholds=paper10) == (True, (f"{TOO_FEW_ESTIMATED}10",))
+    assert failure(0.1, 0.1, n_estimated=10, thresholds=paper10) == (False, ())
+    assert failure(0.1, 0.1, n_estimated=5) == (False, ())  # off by default
+    all10 = FailureThresholds(rule="all", min_estimated=10)  # fails whatever the rule
+    assert failure(0.5, 0.1, n_estimated=5, thresholds=all10) == (True, ("n_estimated<10", "ate>0.4"))
+    gt = smooth_trajectory(240)
+    est = perturbed(gt, pos_noise=0.001, rot_noise_deg=0.01).subset(np.arange(5))  # 5 of 240 frames tracked
+    default = evaluate_clip(gt, est, clip_id="c", method="m")
+    assert default.n_estimated == 5 and default.n_filled == 235
+    strict = evaluate_clip(gt, est, clip_id="c", method="m", thresholds=paper10)
+    assert strict.failed and "n_estimated<10" in strict.reasons and strict.ate == default.ate
+    assert rethreshold([default], paper10)[0].reasons == strict.reasons
+    for bad in (0, -3, 2.5, True, "10"):
+        with pytest.raises(InvalidInputError, match="min_estimated"):
+            FailureThresholds(min_estimated=bad)
+
+
 def clip(method, clip_id, ate_v, rpe_r=0.1, rpe_t=0.2, thresholds=FailureThresholds()):
     if ate_v is None:
         return ClipMetrics(clip_id=clip_id, method=method, has_estimate=False, n_frames=10)
@@ -485,3 +516,18 @@ def test_library_never_imports_evo():
             "orbit_dataset.cli.metrics; bad = [m for m in sys.modules if m.split('.')[0] == 'evo']; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_docstrings_point_to_documentation_that_exists():
+    import re
+
+    import orbit_dataset.evaluation as evaluation_mod
+    import orbit_dataset.metrics as metrics_mod
+
+    root = Path(__file__).resolve().parents[1]
+    for mod in (metrics_mod, evaluation_mod):
+        for ref in re.findall(r"docs/[\w./-]+", mod.__doc__ or ""):
+            assert (root / ref).exists(), f"{mod.__name__} points to {ref}, which does not exist"
+    assert "README.md, section *Metrics*" in metrics_mod.__doc__
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    assert "\n## Metrics\n" in readme and "### Choices the paper leaves open" in readme

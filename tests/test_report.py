@@ -21,8 +21,8 @@ from orbit_dataset.evaluation import (FailureThresholds, by_group, clip_set_sign
 from orbit_dataset.report import (CSV_NAMES, JSON_NAME, NO_PREDICTION, NOT_BUILT, STALE, UNREADABLE, VIDEO_MISSING,
                                   EvalReport, evaluate_predictions, local_renders, parse_method, read_report,
                                   write_report)
-from orbit_dataset.report_text import format_report
-from orbit_dataset.trajectory_io import Trajectory, read_trajectory
+from orbit_dataset.report_text import TIME_HINT, failure_rule_text, format_header, format_report, format_warnings
+from orbit_dataset.trajectory_io import Trajectory, read_trajectory, write_tum
 
 TEST_IDS = ["c0", "c1", "c2", "c3", "c4", "c5"]
 
@@ -93,6 +93,58 @@ def test_thresholds_are_applied(rel, preds):
     lenient = evaluate_predictions(rel, {"drift": preds["drift"]}, thresholds=FailureThresholds(ate=5, rpe_r=None))
     assert not any(r.failed for r in lenient.results)
     assert lenient.thresholds.rpe_r is None and lenient.data_dir is None
+
+
+def test_timestamp_unit_mistakes_are_reported_per_method(rel, preds, tmp_path):
+    """TUM times written as frame indices match one frame of each clip (the rest is filled); Unix
+    times match none. Both are scored, so the report must say so, per method, with the cause."""
+    for name, retime in (("frames", lambda t, fps: np.round(t * fps)), ("unix", lambda t, fps: t + 1.7e9)):
+        (tmp_path / name).mkdir()
+        for c in rel.select(split="test"):
+            est = read_trajectory(preds["good"] / f"{c.id}.txt")
+            write_tum(tmp_path / name / f"{c.id}.txt", est.with_timestamps(retime(est.timestamps, c.fps)))
+    rep = evaluate_predictions(rel, {"good": preds["good"], "frames": tmp_path / "frames",
+                                     "unix": tmp_path / "unix"})
+    assert rep.match_problems("good") == {"no_match": {}, "few_matched": {}} and format_warnings(rep, "good") == []
+    frames, unix = rep.match_problems("frames"), rep.match_problems("unix")
+    assert frames == {"no_match": {}, "few_matched": {c: {"n_estimated": 1, "n_frames": 30} for c in TEST_IDS}}
+    assert list(unix["no_match"]) == TEST_IDS and "no pose within" in unix["no_match"]["c0"]
+    header = format_header(rep)
+    assert "frames: 6 prediction files; 0 of the evaluated clips without a prediction, 0 unreadable, 6 clips " \
+           "with under half of the frames matched" in header
+    assert "unix: 6 prediction files; 0 of the evaluated clips without a prediction, 0 unreadable, 6 clips " \
+           "matching no frame" in header
+    (few,) = format_warnings(rep, "frames")
+    assert few.startswith("frames: 6 clips (c0: 1 of 30, c1: 1 of 30, c2: 1 of 30, c3: 1 of 30, c4: 1 of 30, and "
+                          "1 more) matched fewer than half of the frames") and TIME_HINT in few
+    (none,) = format_warnings(rep, "unix")
+    assert none.startswith("unix: 6 clips (c0, c1, c2, c3, c4, and 1 more) matched no frame") and TIME_HINT in none
+    assert "--max-diff min(0.01 s, 0.49 / fps)" in none and "no pose within" in none
+    methods = {m["name"]: m for m in rep.to_dict()["methods"]}
+    assert methods["unix"]["warnings"] == [none] and methods["frames"]["warnings"] == [few]
+    assert methods["frames"]["few_matched"] == frames["few_matched"] and methods["good"]["warnings"] == []
+    write_report(rep, tmp_path / "rep")
+    assert read_report(tmp_path / "rep").to_dict() == rep.to_dict()
+
+
+def test_failure_rule_text_for_every_combination():
+    cases = {
+        FailureThresholds(): "no estimate, or ATE > 0.4 or RPE-R > 0.4",
+        FailureThresholds(ate=None): "no estimate, or RPE-R > 0.4",
+        FailureThresholds(rpe_r=None): "no estimate, or ATE > 0.4",
+        FailureThresholds(ate=None, rpe_r=None):
+            "no estimate or a constant estimate only (no ATE / RPE-R / RPE-T threshold)",
+        FailureThresholds(ate=None, rpe_r=None, rule="all"):
+            "no estimate or a constant estimate only (no ATE / RPE-R / RPE-T threshold)",
+        FailureThresholds(rule="all"): "no estimate, or all of ATE > 0.4 and RPE-R > 0.4",
+        FailureThresholds(ate=None, rule="all"): "no estimate, or RPE-R > 0.4",
+        FailureThresholds(rpe_t=1.0): "no estimate, or ATE > 0.4 or RPE-R > 0.4 or RPE-T > 1",
+        FailureThresholds(min_estimated=10): "no estimate, fewer than 10 estimated frames, or ATE > 0.4 or RPE-R > 0.4",
+        FailureThresholds(ate=None, rpe_r=None, min_estimated=1):
+            "no estimate, fewer than 1 estimated frame or a constant estimate only (no ATE / RPE-R / RPE-T threshold)",
+    }
+    for thresholds, text in cases.items():
+        assert failure_rule_text(thresholds) == text
 
 
 # --------------------------------------------------------------------------- tables

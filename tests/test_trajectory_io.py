@@ -349,3 +349,66 @@ def test_quaternion_reader_normalises(tmp_path):
     (tmp_path / "t.txt").write_text("0 1 2 3 0 0 0 2\n1 1 2 3 0 0 2 2\n")
     traj = read_tum(tmp_path / "t.txt")
     np.testing.assert_allclose(traj.rotations[1], rotation_from_quaternion([0, 0, 1, 1]), atol=1e-15)
+
+
+# --------------------------------------------------------------------------- #
+# Rotation blocks that are no rotation; numbers in messages
+# --------------------------------------------------------------------------- #
+
+
+def _write_kitti_rows(path: Path, poses: np.ndarray) -> Path:
+    np.savetxt(path, poses[:, :3, :].reshape(-1, 12))
+    return path
+
+
+@pytest.mark.parametrize("orthonormalize", [False, True])
+def test_reflected_rotation_blocks_are_refused_naming_file_and_pose(tmp_path, orthonormalize):
+    traj = random_trajectory(6, seed=11)
+    mirrored = np.array(traj.poses)
+    mirrored[3, :3, :3] = mirrored[3, :3, :3] @ np.diag([1.0, -1.0, 1.0])  # one flipped camera axis
+    kitti = _write_kitti_rows(tmp_path / "mirror.txt", mirrored)
+    np.save(tmp_path / "mirror.npy", mirrored)
+    for path, read in ((kitti, read_kitti), (tmp_path / "mirror.npy", read_numpy)):
+        with pytest.raises(ConventionError) as info:
+            read(path, orthonormalize=orthonormalize)
+        msg = str(info.value)
+        assert path.name in msg and "pose 3" in msg and "reflection" in msg and "flipped axis" in msg
+        assert "orbit_dataset.conventions" in msg  # the fix
+    with pytest.raises(ConventionError, match="index 3 .*reflection"):
+        Trajectory(traj.timestamps, mirrored)
+
+
+def test_only_uniformly_scaled_rotation_blocks_are_projected(tmp_path):
+    traj = random_trajectory(6, seed=12)
+    stretched = np.array(traj.poses)
+    stretched[2, :3, :3] = np.diag([1.5, 1.0, 1.0]) @ stretched[2, :3, :3]  # not a rotation at any scale
+    for orthonormalize in (False, True):
+        with pytest.raises(ConventionError, match=r"pose 2 is not a rotation: its singular values are \(1\.5, 1, 1\)"):
+            read_kitti(_write_kitti_rows(tmp_path / "stretch.txt", stretched), orthonormalize=orthonormalize)
+    scaled = np.array(traj.poses)
+    scaled[:, :3, :3] *= 1.5  # a Sim(3) export: uniform scale, accepted on purpose when asked
+    with pytest.raises(ConventionError, match="orthonormalize=True"):
+        read_kitti(_write_kitti_rows(tmp_path / "scaled.txt", scaled))
+    np.testing.assert_allclose(read_kitti(tmp_path / "scaled.txt", orthonormalize=True).rotations, traj.rotations,
+                               atol=1e-12)
+    rng = np.random.default_rng(0)
+    noisy = np.array(traj.poses)
+    noisy[:, :3, :3] += rng.normal(scale=1e-4, size=(6, 3, 3))  # numerical noise: still projected
+    np.save(tmp_path / "noisy.npy", noisy)
+    np.testing.assert_allclose(read_numpy(tmp_path / "noisy.npy", orthonormalize=True).rotations, traj.rotations,
+                               atol=1e-3)
+
+
+def test_messages_show_plain_numbers_not_numpy_reprs(tmp_path):
+    poses = random_trajectory(3).poses
+    with pytest.raises(InvalidInputError) as info:
+        Trajectory(np.array([1305031128.690449, 1305031128.790449, 1305031128.590449]), poses)
+    msg = str(info.value)
+    assert "(1305031128.590449) comes after 1305031128.790449" in msg and "np.float64" not in msg
+    with pytest.raises(InvalidInputError) as info:
+        matching_time_indices([0.0], [0.0], max_diff=np.float64(-0.5))
+    assert "got -0.5" in str(info.value) and "np." not in str(info.value)
+    write_kitti(tmp_path / "k.txt", random_trajectory(3))
+    with pytest.raises(InvalidInputError) as info:
+        read_kitti(tmp_path / "k.txt", fps=np.float64(-30.0))
+    assert "got -30.0" in str(info.value) and "np." not in str(info.value)

@@ -18,7 +18,8 @@ after its folder, or NAME=PRED_DIR.
 
 Only clips with a local render in the dataset folder (--data, default ./orbit when it
 exists) are scored; the others are counted. A clip without a prediction, or with one
-that cannot be read, is a failed clip (the reason is recorded). Every report records the
+that cannot be read, is a failed clip (the reason is recorded); clips whose timestamps
+match no frame, or fewer than half of the frames, are warned about. Every report records the
 release version and fingerprint and a signature of the exact set of clips scored, so
 scores on partly rebuilt data stay comparable: compare reports only when their
 signatures match.
@@ -30,6 +31,7 @@ examples:
   orbit eval preds/colmap --data ./orbit            # the release built into ./orbit
   orbit eval mine=runs/2024-06-01 --release ./my_release --data ./orbit --out report/ --plots
   orbit eval preds/* --ate-threshold 0.2 --rpe-r-threshold none
+  orbit eval preds/colmap --min-estimated-frames 10   # also fail clips tracked on < 10 frames
 """
 
 
@@ -42,6 +44,18 @@ def _threshold(text: str):
         raise argparse.ArgumentTypeError(f"expected a number >= 0 or 'none'; got {text!r}") from None
     if not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0 or 'none'; got {text!r}")
+    return value
+
+
+def _min_frames(text: str):
+    if text.lower() in ("none", "off"):
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of frames >= 1 or 'none'; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of frames >= 1 or 'none'; got {text!r}")
     return value
 
 
@@ -69,6 +83,9 @@ def register(subparsers) -> None:
                    help="a clip fails if ATE > M metres (default 0.4; 'none' ignores ATE)")
     p.add_argument("--rpe-r-threshold", type=_threshold, default=0.4, metavar="X",
                    help="a clip fails if RPE-R > X (default 0.4; 'none' ignores RPE-R)")
+    p.add_argument("--min-estimated-frames", type=_min_frames, default=None, metavar="N",
+                   help="a clip also fails if the method estimated fewer than N of its frames (the paper's Fig. 1 "
+                        "uses 10; default none: off)")
     p.add_argument("--max-diff", type=float, default=None, metavar="SECONDS",
                    help="time tolerance between a prediction and a frame (default min(0.01, 0.49/fps))")
     p.add_argument("--color", choices=("auto", "always", "never"), default="auto",
@@ -107,13 +124,15 @@ def _release_for(name, data):
 def run(args) -> int:
     from ..errors import InvalidInputError, NotABuildError
     from ..evaluation import FailureThresholds
-    from ..report import evaluate_predictions, write_report
-    from ..report_text import format_report
+    from ..report import check_out_dir, evaluate_predictions, write_report
+    from ..report_text import format_report, format_warnings
 
     if args.all_clips and args.data is not None:
         raise InvalidInputError("--all-clips and --data exclude each other; give one")
     data = None if args.all_clips else (args.data if args.data is not None else ("orbit" if os.path.isdir("orbit")
                                                                                  else None))
+    if args.out != "-":
+        check_out_dir(args.out)  # before the evaluation, not after it
     if args.plots:
         if args.out == "-":
             raise InvalidInputError("--plots needs a folder to write to; give --out DIR")
@@ -124,7 +143,8 @@ def run(args) -> int:
     try:
         report = evaluate_predictions(release, args.predictions, data_dir=data,
                                       split=None if args.split == "all" else args.split,
-                                      thresholds=FailureThresholds(ate=args.ate_threshold, rpe_r=args.rpe_r_threshold),
+                                      thresholds=FailureThresholds(ate=args.ate_threshold, rpe_r=args.rpe_r_threshold,
+                                                                   min_estimated=args.min_estimated_frames),
                                       max_diff=args.max_diff, keep_trajectories=args.plots)
     except NotABuildError as exc:
         if args.data is not None:
@@ -132,9 +152,8 @@ def run(args) -> int:
         raise NotABuildError(f"{exc}. (./orbit was used as the dataset folder because it exists; pass --data DIR "
                              "or --all-clips to score every clip)") from None
     print(format_report(report, highlight=_highlight(args.color)))
-    for m in report.methods:
-        for clip_id, why in m.unreadable.items():
-            print(f"warning: {m.name}: clip {clip_id}: unreadable prediction ({why})", file=sys.stderr)
+    for line in format_warnings(report):
+        print(f"warning: {line}", file=sys.stderr)
     if args.out != "-":
         written = write_report(report, args.out)
         if args.plots:
