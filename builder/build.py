@@ -39,8 +39,8 @@ import numpy as np
 from orbit_dataset.errors import BuildError, InvalidInputError, NotABuildError
 from orbit_dataset.loading import DATA_DIR, FRAMES_DIR, MANIFEST_NAME, STATE_DIR, VIDEO_DIR
 
-from .dataset_files import (CARD_NAME, ROWS_PER_SHARD, _store_release, stored_release, write_card,  # noqa: F401
-                            write_dataset)
+from .dataset_files import (CARD_NAME, ROWS_PER_SHARD, _store_release, stored_release,  # noqa: F401
+                            stored_releases_dir, write_card, write_dataset)
 from .group import GroupTask, crashed_group, render_group, reset_workers, run_subprocess, stop_workers, video_rel
 from .progress import BuildEvent, reporter
 from .render_keys import RENDER_KEY_VERSION, RenderSettings, clip_key, entry_is_complete  # noqa: F401
@@ -261,7 +261,10 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
             ``<source_id>.mp4`` files to use instead of the URLs.
         settings: encoder settings (part of each clip's key).
         wait: wait for another build's lock instead of raising ``BuildLockedError``.
-        prune: drop the clips of this release that are not selected (rows and files).
+        prune: drop the clips of this release that are not selected (rows and files). The clips
+            asked for are recorded in the manifest (``selected``: accumulated over builds, the
+            current selection with ``prune``), so that ``orbit status`` tells clips no build asked
+            for from missing ones.
         progress: None, True (tqdm bars on stderr) or a callable taking :class:`BuildEvent`.
         fetch: :class:`orbit_builder.sources.FetchOptions` (allowed URL kinds, keep_sources,
             cookies, downloader settings). A release from ``hf://`` may not use ``file://``
@@ -303,10 +306,18 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
             manifest = Manifest.load(root)
             cfg = manifest.config(release.name)
             entries = cfg["clips"]
+            if not (stored_releases_dir(root) / release.name).is_dir():
+                _store_release(root, release)  # a first build: `orbit status` can report it while it runs
             want_frames = format == "frames"
             todo: dict[str, list] = {}
             frames_only: dict[str, list] = {}
             recorded = json.dumps(entries, sort_keys=True)
+            asked_before = cfg.get("selected")
+            # Every clip a build of this folder was asked for (orbit status tells "not selected" from
+            # "missing"); an older manifest without the list: the clips it has built were asked for.
+            asked = {c.id for c in selected} | (set() if prune else set(entries if asked_before is None else
+                                                                            asked_before))
+            cfg["selected"] = sorted(asked)
             for clip in selected:
                 key = clip_key(release, clip, settings)
                 entry = entries.get(clip.id)
@@ -317,8 +328,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                 else:
                     entries.pop(clip.id, None)
                     todo.setdefault(clip.source_id, []).append(clip)
-            if json.dumps(entries, sort_keys=True) != recorded:
-                manifest.save()  # mtimes refreshed after a copy
+            if json.dumps(entries, sort_keys=True) != recorded or cfg["selected"] != asked_before:
+                manifest.save()  # mtimes refreshed after a copy; the selection recorded
             n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
             emit(BuildEvent("plan", total=n_work, done=len(report.results)))
             tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])],

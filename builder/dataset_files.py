@@ -123,3 +123,59 @@ def stored_release(root: Path, name: str):
     from orbit_dataset.release import load_release
 
     return load_release(folder)
+
+
+# --------------------------------------------------------------------------- hints that work
+
+
+def release_ref(root, config: str) -> str:
+    """What to pass to ``orbit build`` to rebuild ``config`` of ``root``: the ``hf://…@commit`` or
+    release folder its build recorded, the embedded release of that name, else the copy of the
+    release the build stored in ``root`` (always a valid release folder)."""
+    from orbit_dataset.release import embedded_releases
+
+    root = Path(root)
+    try:
+        cfg = Manifest.load(root).data["configs"].get(config) or {}
+    except NotABuildError:
+        cfg = {}
+    origin = cfg.get("origin") or {}
+    if origin.get("commit"):
+        return origin.get("pinned_url") or origin["ref"]
+    if origin.get("ref") and (Path(origin["ref"]) / "release.json").is_file():
+        return origin["ref"]
+    if config in embedded_releases():
+        return config
+    stored = stored_releases_dir(root) / config
+    return str(stored) if stored.is_dir() else config
+
+
+def build_command(root, config: str, clip_ids=None, *, format: str | None = None) -> str:
+    """The ``orbit build`` command line that builds ``clip_ids`` (None: every clip) of ``config``
+    into ``root`` (it resumes and accumulates: what is built stays)."""
+    import shlex
+
+    cmd = f"orbit build {shlex.quote(release_ref(root, config))} --out {shlex.quote(str(root))}"
+    if clip_ids:
+        cmd += " --clips " + " ".join(shlex.quote(c) for c in clip_ids)
+    if format:
+        cmd += f" --format {format}"
+    return cmd
+
+
+def load_hint(root, config: str, split: str | None = "test") -> str:
+    """``datasets.load_dataset(...)`` with the **absolute** path of ``root``: a relative name such as
+    ``"orbit"`` run from another folder makes ``datasets`` serve an older build from its cache."""
+    import json
+
+    path = json.dumps(str(Path(root).resolve()), ensure_ascii=False)
+    tail = f", split={json.dumps(split)}" if split else ""
+    return f"datasets.load_dataset({path}, {json.dumps(config, ensure_ascii=False)}{tail})"
+
+
+def preview(items, n: int = 8) -> str:
+    """``a, b, c, ... (N in all)``: a list for an error message."""
+    items = [str(i) for i in items]
+    if not items:
+        return "none"
+    return ", ".join(items[:n]) + (f", ... ({len(items)} in all)" if len(items) > n else "")

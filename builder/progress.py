@@ -1,9 +1,10 @@
-"""Build progress: events from the library, tqdm bars for the command line."""
+"""Build progress: events from the library; tqdm bars on a terminal, plain lines on stderr otherwise."""
 
 from __future__ import annotations
 
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -96,11 +97,85 @@ class TqdmProgress:
             bar.close()
 
 
-def reporter(progress) -> Callable[[BuildEvent], None]:
+class LineProgress:
+    """Plain progress lines on stderr, for a stderr that is no terminal (a log file, CI, nohup,
+    SLURM), where bars would be hidden: the plan, each source as it is fetched and rendered
+    (with its decoded frames at most every ``interval`` seconds), each finished clip with a running
+    count, and the writing of the rows. Each line is flushed at once."""
+
+    def __init__(self, stream=None, interval: float = 10.0, clock=time.monotonic):
+        self._stream = stream
+        self._interval = interval
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._total = 0
+        self._done = 0
+        self._last: dict[str, float] = {}
+        self._frames: dict[str, int] = {}
+
+    def __call__(self, ev: BuildEvent) -> None:
+        with self._lock:
+            line = self._line(ev)
+            if line:
+                stream = self._stream or sys.stderr
+                print(f"orbit build: {line}", file=stream, flush=True)
+
+    def _line(self, ev: BuildEvent) -> str | None:
+        sid = ev.source_id
+        if ev.kind == "plan":
+            self._total = ev.total or 0
+            return f"{self._total} clip(s) to render, {ev.done or 0} already built"
+        if ev.kind == "fetch":
+            self._last[sid] = self._clock()
+            return f"source {sid}: fetching and checking it"
+        if ev.kind == "download":
+            if self._clock() - self._last.get(sid, float("-inf")) < self._interval:
+                return None
+            self._last[sid] = self._clock()
+            size = f" of {ev.total / 2**20:.1f} MiB" if ev.total else ""
+            return f"source {sid}: downloaded {(ev.done or 0) / 2**20:.1f} MiB{size}"
+        if ev.kind in ("note",):
+            return f"source {sid}: {ev.message}"
+        if ev.kind == "unavailable":
+            return f"source {sid}: {ev.status}: {ev.message}"
+        if ev.kind == "source":
+            self._last[sid] = self._clock()
+            self._frames[sid] = ev.total or 0
+            return f"source {sid}: decoding {ev.total} source frames for its clips"
+        if ev.kind == "frames":
+            if self._clock() - self._last.get(sid, float("-inf")) < self._interval:
+                return None
+            self._last[sid] = self._clock()
+            return f"source {sid}: {ev.done}/{self._frames.get(sid) or '?'} source frames"
+        if ev.kind == "clip":
+            self._done += 1
+            return f"[{self._done}/{self._total}] clip {ev.clip_id}: {ev.status}"
+        if ev.kind == "source_done":
+            return f"source {sid}: all frames decoded; verifying its clips"
+        if ev.kind == "write":
+            return "writing the rows and the dataset card"
+        return None
+
+    def close(self) -> None:
+        pass
+
+
+def reporter(progress, stream=None) -> Callable[[BuildEvent], None]:
+    """The event callback for ``build(progress=...)``: True gives bars on a terminal
+    (:class:`TqdmProgress`) and plain lines otherwise (:class:`LineProgress`); a callable is used
+    as is; None / False: nothing."""
     if progress is True:
-        return TqdmProgress()
+        stream = stream or sys.stderr
+        return TqdmProgress() if _is_terminal(stream) else LineProgress(stream)
     if callable(progress):
         return progress
     return lambda ev: None
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
 
 

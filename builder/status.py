@@ -3,8 +3,10 @@
 For each config (release) built into ``DIR``: the clips with a verified local render
 (the same rule ``orbit eval --data DIR`` uses: :func:`orbit_dataset.report.local_renders`),
 each source's availability record from the build (status ``ok`` or why it could not be
-used, with the downloader's or server's error text), the clips missing with their reason,
-and the :func:`~orbit_dataset.evaluation.clip_set_signature` of the clip subset evaluation
+used, with the downloader's or server's error text), the clips missing with their reason
+(a build was asked for them and did not build them), the clips no build was asked for
+(``not_selected``: a partial build by choice, not missing; needs the selection the build
+records in the manifest), and the :func:`~orbit_dataset.evaluation.clip_set_signature` of the clip subset evaluation
 will report for the split — next to the signature of the full split, so a reader sees at
 once whether a published number was computed on the whole benchmark.
 """
@@ -17,11 +19,18 @@ from pathlib import Path
 from orbit_dataset.errors import NotABuildError
 
 
+#: Statuses ``orbit status`` gives a source the builds have no availability record of (they are
+#: not build outcomes): none of its clips was asked for by a build of the folder, or some were but
+#: no build has fetched it yet (an interrupted build; a folder built before selections were recorded).
+NOT_SELECTED = "not-selected"
+NOT_FETCHED = "not-fetched"
+
+
 @dataclass
 class SourceStatus:
     """One source of a config: its availability ``status`` and ``error`` (the build's record;
-    without one "ok" when all its clips are built, else "not-fetched"), how many of its clips
-    are in the split and how many are built."""
+    without one "ok" when all its clips are built, else :data:`NOT_SELECTED` or :data:`NOT_FETCHED`),
+    how many of its clips are in the split and how many are built."""
 
     source_id: str
     url: str
@@ -34,9 +43,11 @@ class SourceStatus:
 
 @dataclass
 class ConfigStatus:
-    """One config: ``built`` / ``missing`` clip ids of ``split`` (missing: id -> reason), the
-    signatures of the built subset (what ``orbit eval --data`` reports) and of the whole split;
-    ``building``: the pid of a build running on the folder now (the counts may be changing)."""
+    """One config: ``built`` / ``missing`` clip ids of ``split`` (missing: id -> reason; clips a
+    build was asked for and did not build), ``not_selected``: clips no build of the folder was
+    asked for (a partial build by choice: not missing), the signatures of the built subset (what
+    ``orbit eval --data`` reports) and of the whole split; ``building``: the pid of a build running
+    on the folder now (the counts may be changing); ``root``: the folder, absolute."""
 
     config: str
     release_version: str
@@ -50,6 +61,8 @@ class ConfigStatus:
     full_signature: str
     origin: dict | None = None
     building: str | None = None
+    not_selected: list[str] = field(default_factory=list)
+    root: str = ""
 
     @property
     def complete(self) -> bool:
@@ -60,27 +73,41 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
     """The :class:`ConfigStatus` of ``config`` in the dataset folder ``root``.
 
     Raises:
-        NotABuildError: ``root`` is no build folder, or holds no copy of ``config``.
+        NotABuildError: ``root`` is no build folder, or holds no build of ``config`` although
+            ``config`` is a release (the message gives the build command).
+        ReleaseLookupError: ``root`` holds no build of ``config`` and ``config`` names no release
+            either (a typo; the message lists what the folder holds).
+        BuildLockedError: the first build of ``config`` (or of the folder) is running and has
+            recorded nothing yet (the message names its pid).
     """
     from orbit_dataset.evaluation import clip_set_signature
     from orbit_dataset.report import NOT_BUILT, local_renders
 
-    from .build import stored_release
-    from .state import Manifest, lock_holder
+    from .dataset_files import stored_releases_dir
+    from .state import lock_holder
 
     root = Path(root)
-    cfg = Manifest.load(root, must_exist=True).data["configs"].get(config)
+    holder = lock_holder(root)
+    cfg = _manifest(root, holder).data["configs"].get(config)
     if cfg is None:
-        raise NotABuildError(f"{root} holds no build of release {config!r}; build it with `orbit build {config} "
-                             f"--out {root}`")
+        raise _no_such_config(root, config, holder)
+    if not (stored_releases_dir(root) / config).is_dir() and holder:
+        raise _first_build(root, holder, f"the first build of release {config!r}")
+    from .dataset_files import stored_release
+
     release = stored_release(root, config)
     clips = [c for c in release.clips if split is None or c.split == split]
     renders = local_renders(root, release, clips)
     records = cfg.get("sources", {})
+    asked = set(cfg["selected"]) if cfg.get("selected") is not None else None  # None: an older build
     missing: dict[str, str] = {}
+    not_selected: list[str] = []
     for clip in clips:
         reason = renders[clip.id]
         if reason is None:
+            continue
+        if reason == NOT_BUILT and asked is not None and clip.id not in asked:
+            not_selected.append(clip.id)
             continue
         rec = records.get(clip.source_id)
         if reason == NOT_BUILT and rec and rec.get("status") != "ok":
@@ -94,21 +121,67 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
             continue
         rec = records.get(sid, {})
         n_built = sum(renders[c.id] is None for c in mine)
-        status = rec.get("status") or ("ok" if n_built == len(mine) else "not-fetched")  # no record: older build
+        status = rec.get("status")
+        if not status:  # no availability record: no build of this folder has fetched it
+            status = ("ok" if n_built == len(mine) else
+                      NOT_SELECTED if asked is not None and not any(c.id in asked for c in mine) else NOT_FETCHED)
         sources.append(SourceStatus(sid, src.url, status, rec.get("error"), len(mine), n_built, rec))
     return ConfigStatus(config, str(release.version), release.fingerprint(), split, len(clips), built, missing,
                         sources, clip_set_signature(built), clip_set_signature(c.id for c in clips),
-                        cfg.get("origin"), lock_holder(root))
+                        cfg.get("origin"), holder, not_selected, str(root.resolve()))
 
 
 def folder_status(root, configs: list[str] | None = None, split: str | None = "test") -> list[ConfigStatus]:
-    """:func:`config_status` of every config in ``root`` (or of ``configs``)."""
+    """:func:`config_status` of every config in ``root`` (or of ``configs``); raises as it does."""
+    from .state import lock_holder
+
+    holder = lock_holder(root)
+    names = configs or sorted(_manifest(root, holder).data["configs"])
+    if not names:
+        if holder:
+            raise _first_build(Path(root), holder, "its first build")
+        raise NotABuildError(f"{root} has a manifest but no config has been built yet; build one with "
+                             f"`orbit build RELEASE --out {root}` (RELEASE: mini, a release folder or hf://…)")
+    return [config_status(root, name, split) for name in names]
+
+
+def _manifest(root: Path, holder: str | None):
+    """The folder's manifest; a folder whose first build is running (lock held, nothing recorded
+    yet) is reported as such, not as "not an ORBIT dataset folder"."""
     from .state import Manifest
 
-    names = configs or sorted(Manifest.load(root, must_exist=True).data["configs"])
-    if not names:
-        raise NotABuildError(f"{root} has a manifest but no config has been built yet")
-    return [config_status(root, name, split) for name in names]
+    try:
+        return Manifest.load(root, must_exist=True)
+    except NotABuildError:
+        if holder and Path(root).is_dir():
+            raise _first_build(Path(root), holder, "its first build") from None
+        raise
+
+
+def _first_build(root: Path, holder: str, what: str):
+    from orbit_dataset.errors import BuildLockedError
+
+    return BuildLockedError(f"{root}: {what} is running now (pid {holder}) and has recorded no clip yet; run "
+                            f"`orbit status {root}` again in a moment (the build records each source as it "
+                            "finishes), or wait for it to end")
+
+
+def _no_such_config(root: Path, config: str, holder: str | None):
+    """The error for a config the folder holds no build of: a release (suggest building it) or a typo."""
+    from orbit_dataset.errors import ReleaseLookupError
+    from orbit_dataset.release import embedded_releases
+
+    from .dataset_files import preview
+    from .state import Manifest
+
+    held = sorted(Manifest.load(root).data["configs"])
+    has = f"it holds {preview(held)}" if held else "it holds no build yet"
+    if config in embedded_releases() or (Path(config) / "release.json").is_file():
+        running = f"; a build (pid {holder}) is running on it now" if holder else ""
+        return NotABuildError(f"{root} holds no build of release {config!r} ({has}{running}); build it with "
+                              f"`orbit build {config} --out {root}`")
+    return ReleaseLookupError(f"{root} holds no release {config!r} ({has}), and {config!r} is no embedded "
+                              "release or release folder either; name a release the folder holds with --config")
 
 
 def status_dict(st: ConfigStatus) -> dict:
@@ -120,6 +193,8 @@ def status_dict(st: ConfigStatus) -> dict:
 
 def format_status(st: ConfigStatus) -> str:
     """Human-readable lines for ``orbit status``."""
+    from .dataset_files import build_command, load_hint
+
     split = f"split {st.split}" if st.split else "all splits"
     lines = [f"{st.config} (release v{st.release_version}, {st.release_fingerprint[:12]}): "
              f"{len(st.built)} of {st.total} clips of {split} built"]
@@ -129,10 +204,18 @@ def format_status(st: ConfigStatus) -> str:
         o = st.origin
         pin = "" if o.get("pinned", True) else f" (not pinned: rebuild exactly this with {o.get('pinned_url')})"
         lines.append(f"  release from {o.get('ref')}" + (f" at commit {o['commit']}" if o.get("commit") else "") + pin)
-    subset = "the full set" if st.complete else f"a subset of {len(st.built)} clip{'s' * (len(st.built) != 1)}"
+    if st.not_selected:
+        n = len(st.not_selected)
+        lines.append(f"  {n} clip{'s' * (n != 1)} of {split} not selected: no build of this folder asked for "
+                     f"{'them' if n != 1 else 'it'} (not missing; `{build_command(st.root, st.config)}` adds "
+                     f"{'them' if n != 1 else 'it'})")
+    whole = len(st.built) == st.total
+    subset = "the full set" if whole else f"a subset of {len(st.built)} clip{'s' * (len(st.built) != 1)}"
     lines.append(f"  orbit eval --data will report {subset}: clip-set signature {st.signature}")
-    if not st.complete:
+    if not whole:
         lines.append(f"  (all of {split} has signature {st.full_signature})")
+    if st.built:
+        lines.append(f"  load: {load_hint(st.root, st.config, st.split)}")
     width = max((len(s.source_id) for s in st.sources), default=6)
     lines.append("  sources:")
     for s in st.sources:
@@ -149,6 +232,12 @@ def format_status(st: ConfigStatus) -> str:
                 extra += f", {'kept at' if kept else 'from'} {r['file']}"
         elif s.error:
             extra = "  " + s.error.splitlines()[0]
+        elif s.status == NOT_SELECTED:
+            extra = "  none of its clips was asked for by a build of this folder"
+        elif s.status == NOT_FETCHED and st.building:
+            extra = "  not fetched yet (the build running now has not reached it)"
+        elif s.status == NOT_FETCHED:
+            extra = "  no build of this folder has fetched it (an interrupted build, or clips not asked for)"
         lines.append(f"    {s.source_id:<{width}}  {s.status:<18} {s.built}/{s.clips} clips{extra}")
     if st.missing:
         lines.append(f"  missing clips ({len(st.missing)}):")
@@ -156,5 +245,5 @@ def format_status(st: ConfigStatus) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["ConfigStatus", "SourceStatus", "config_status", "folder_status", "format_status", "status_dict",
-           "NotABuildError"]
+__all__ = ["NOT_FETCHED", "NOT_SELECTED", "ConfigStatus", "SourceStatus", "config_status", "folder_status",
+           "format_status", "status_dict", "NotABuildError"]

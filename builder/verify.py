@@ -108,6 +108,12 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
 
     Returns:
         One :class:`ClipVerdict` per clip, in (config, clip id) order.
+
+    Raises:
+        ReleaseLookupError: a clip id of ``clip_ids`` is in none of the releases checked
+            (the message lists the clips the folder holds).
+        NotABuildError: the folder is no build, holds none of ``configs``, or a clip of
+            ``clip_ids`` is in the release but not built (the message gives the build command).
     """
     from orbit_dataset.errors import NotABuildError, OrbitError
 
@@ -118,12 +124,16 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
     root = Path(root)
     manifest = Manifest.load(root, must_exist=True)
     names = sorted(manifest.data["configs"]) if configs is None else list(configs)
-    verdicts = []
-    wanted = None if clip_ids is None else set(clip_ids)
     for name in names:
         if name not in manifest.data["configs"]:
             raise NotABuildError(f"{root} holds no release {name!r}; it has {sorted(manifest.data['configs'])}")
-        release = stored_release(root, name)
+    releases = {name: stored_release(root, name) for name in names}
+    wanted = None if clip_ids is None else set(clip_ids)
+    if wanted is not None:
+        _check_clip_ids(root, manifest, releases, wanted)
+    verdicts = []
+    for name in names:
+        release = releases[name]
         ids = {c.id for c in release.clips}
         for cid, entry in sorted(manifest.data["configs"][name]["clips"].items()):
             if wanted is not None and cid not in wanted:
@@ -151,3 +161,24 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
             if progress is not None:
                 progress(v)
     return verdicts
+
+
+def _check_clip_ids(root: Path, manifest, releases: dict, wanted: set) -> None:
+    """Refuse clip ids that are in none of ``releases`` (a typo would otherwise verify nothing
+    and pass) and ids that are in a release but not built there."""
+    from orbit_dataset.errors import NotABuildError, ReleaseLookupError
+
+    from .dataset_files import build_command, preview
+
+    built = {name: set(manifest.data["configs"][name]["clips"]) for name in releases}
+    held = sorted(set().union(*built.values()))
+    unknown = sorted(wanted - {c.id for r in releases.values() for c in r.clips})
+    where = f"release {next(iter(releases))!r}" if len(releases) == 1 else f"releases {sorted(releases)}"
+    if unknown:
+        raise ReleaseLookupError(f"--clips: {where} of {root} has no clip(s) {unknown}; the folder holds "
+                                 f"{preview(held)} (`orbit status {root}` lists every clip)")
+    unbuilt = sorted(wanted - set(held))
+    if unbuilt:
+        name = next(n for n, r in releases.items() if any(c.id == unbuilt[0] for c in r.clips))
+        raise NotABuildError(f"--clips: clip(s) {unbuilt} of {where} are not built in {root} (it holds "
+                             f"{preview(held)}); build them with `{build_command(root, name, unbuilt)}`")

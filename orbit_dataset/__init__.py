@@ -13,4 +13,18 @@ from .errors import OrbitError
 __version__ = "0.1.0"
 
 __all__ = ["CONVENTIONS", "OrbitError", "__version__", "load"]
-def load(*args, **kwargs): from .loading import load as _load; return _load(*args, **kwargs)  # noqa: E702,E704 - see orbit_dataset.loading.load
+
+
+def __getattr__(name: str):
+    """``orbit_dataset.load`` is :func:`orbit_dataset.loading.load` itself (its signature and
+    docstring show in ``help``), imported on first use so that ``import orbit_dataset`` stays light."""
+    if name == "load":
+        from .loading import load
+
+        globals()["load"] = load
+        return load
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -26,7 +26,7 @@ from typing import Iterable
 import numpy as np
 
 from .conventions import colmap_principal_point, quaternion_xyzw_to_wxyz, world_from_camera_gl
-from .errors import InvalidInputError, NotABuildError
+from .errors import InvalidInputError, NotABuildError, OrbitFileNotFoundError, ReleaseLookupError
 from .loading import FRAME_NAME
 from .rotations import invert_pose, quaternion_from_rotation
 
@@ -117,8 +117,9 @@ def export_rows(rows: Iterable[dict], to: str, out, root=None) -> list[Path]:
     """Export every row to ``out`` in format ``to``; returns the files or folders written.
 
     Layout: ``out/<clip_id>/{cameras,images,points3D}.txt`` (colmap), ``out/<clip_id>.txt`` (tum),
-    ``out/<clip_id>/transforms.json`` (nerfstudio; frames from the row's ``frames_dir`` under
-    ``root`` when there is one).
+    ``out/<clip_id>/transforms.json`` (nerfstudio; ``file_path`` points into the row's
+    ``frames_dir`` under ``root``: with ``root`` given, a row without an image folder raises
+    ``OrbitFileNotFoundError``; without ``root``, into ``images/`` beside transforms.json).
     """
     if to not in FORMATS:
         raise InvalidInputError(f"export format must be one of {FORMATS}; got {to!r}")
@@ -131,10 +132,34 @@ def export_rows(rows: Iterable[dict], to: str, out, root=None) -> list[Path]:
         elif to == "tum":
             written.append(write_tum_row(row, out / f"{cid}.txt"))
         else:
-            frames = row.get("frames_dir")
-            image_dir = Path(root) / frames if (frames and root is not None) else None
+            image_dir = _frames_folder(row, root) if root is not None else None
             written.append(write_nerfstudio(row, out / cid, image_dir=image_dir))
     return written
+
+
+def _frames_folder(row, root) -> Path:
+    """The clip's image folder under ``root``; refuse a clip built without one (``file_path`` would
+    point at nothing)."""
+    _check_frames([row], root)
+    return Path(root) / row["frames_dir"]
+
+
+def _check_frames(rows, root) -> None:
+    """Refuse rows whose clip has no image folder under ``root`` (all of them named in one error)."""
+    lacking = [r for r in rows if not r.get("frames_dir") or not (Path(root) / r["frames_dir"]).is_dir()]
+    if not lacking:
+        return
+    from orbit_builder.dataset_files import build_command, preview
+
+    ids = [r["clip_id"] for r in lacking]
+    lost = [r for r in lacking if r.get("frames_dir")]
+    what = (f"lost its image folder {Path(root) / lost[0]['frames_dir']}" if lost and len(ids) == 1 else
+            "was built without image folders" if len(ids) == 1 else "were built without image folders (or lost them)")
+    cmd = build_command(root, lacking[0]["release"], ids, format="frames")
+    raise OrbitFileNotFoundError(
+        f"clip{'s' * (len(ids) != 1)} {preview(ids)} of {root} {what}: nerfstudio's transforms.json names image "
+        f"files (file_path); add them with `{cmd}` (decodes the built videos, not the sources), or export "
+        "colmap / tum, which need no images")
 
 
 def export(root, to: str, out=None, *, config: str | None = None, clip_ids: Iterable[str] | None = None) -> list[Path]:
@@ -146,6 +171,12 @@ def export(root, to: str, out=None, *, config: str | None = None, clip_ids: Iter
         out: output folder (default ``root/exports/<to>``).
         config: release name (default: the only one in the folder).
         clip_ids: only these clips (default all).
+
+    Raises:
+        NotABuildError: ``root`` is no build, or a clip of ``clip_ids`` is in the release but not
+            built (the message gives the ``orbit build`` command that builds it).
+        ReleaseLookupError: ``config`` is not built in ``root``, or a clip id is not in the release.
+        OrbitFileNotFoundError: nerfstudio, and a clip has no image folder (``--format frames``).
     """
     import pyarrow.parquet as pq
 
@@ -153,20 +184,30 @@ def export(root, to: str, out=None, *, config: str | None = None, clip_ids: Iter
     manifest = root / ".orbit" / "manifest.json"
     if not manifest.is_file():
         raise NotABuildError(f"{root} is not a folder written by `orbit build` (no {manifest})")
+    from orbit_builder.dataset_files import build_command, preview, stored_release
+
     configs = {k: v for k, v in json.loads(manifest.read_text())["configs"].items() if v.get("data_dir")}
     if config is None:
         if len(configs) != 1:
-            raise InvalidInputError(f"{root} holds releases {sorted(configs)}; name one with config=")
+            raise InvalidInputError(f"{root} holds releases {sorted(configs)}; name one with config= (--config)")
         config = next(iter(configs))
     if config not in configs:
-        raise NotABuildError(f"{root} holds no built release {config!r} (it has {sorted(configs)})")
+        raise ReleaseLookupError(f"{root} holds no built release {config!r} (it has {sorted(configs)}); "
+                                 "name one of those with config= (--config)")
     shards = sorted((root / configs[config]["data_dir"]).glob("*.parquet"))
     rows = [r for s in shards for r in pq.read_table(s, use_threads=False).to_pylist()]
     if clip_ids is not None:
         wanted = set(clip_ids)
-        missing = sorted(wanted - {r["clip_id"] for r in rows})
+        built = sorted(r["clip_id"] for r in rows)
+        missing = sorted(wanted - set(built))
+        unknown = sorted(set(missing) - {c.id for c in stored_release(root, config).clips}) if missing else []
+        if unknown:
+            raise ReleaseLookupError(f"release {config!r} has no clip(s) {unknown}; {root} holds "
+                                     f"{preview(built)} (`orbit status {root}` lists every clip)")
         if missing:
-            raise NotABuildError(f"clip(s) {missing} are not built in {root}; build them with "
-                                 f"`orbit build {config} --out {root} --clips {' '.join(missing)}`")
+            raise NotABuildError(f"clip(s) {missing} of release {config!r} are not built in {root} (it holds "
+                                 f"{preview(built)}); build them with `{build_command(root, config, missing)}`")
         rows = [r for r in rows if r["clip_id"] in wanted]
+    if to == "nerfstudio":
+        _check_frames(rows, root)  # refuse before anything is written
     return export_rows(rows, to, Path(out) if out is not None else root / "exports" / to, root=root)

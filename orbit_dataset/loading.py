@@ -253,7 +253,7 @@ def with_frames(dataset, root, frame_range=None, stride: int = 1, decode: bool =
 def load(release: str = "mini", challenges: Iterable[str] | None = None, split: str | None = "test", *,
          root: str | os.PathLike = "orbit", clip_ids: Iterable[str] | None = None, build: bool = True,
          frame_range=None, stride: int = 1, decode: bool = True, threads: int = 0,
-         workers: int | None = None, format: str = "video", progress=None, source_cache=None, cache_dir=None,
+         workers: int | None = None, format: str = "video", progress=True, source_cache=None, cache_dir=None,
          **load_kwargs):
     """Build what is missing of ``release`` in ``root`` and load it with ``datasets``, frames lazily decoded.
 
@@ -265,8 +265,12 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         clip_ids: keep only these clips.
         build: False only loads what is built (raises ``NotABuildError`` if a selected clip is missing).
         frame_range, stride, decode, threads: :class:`FrameDecoder` options.
-        workers, format, progress: passed to the build (``orbit_builder.build.build``);
-            source_cache: its source cache (default ``root/.orbit/sources``).
+        workers, format: passed to the build (``orbit_builder.build.build``); source_cache: its
+            source cache (default ``root/.orbit/sources``).
+        progress: the build's progress, when something has to be built: True (default) draws
+            bars on stderr on a terminal and writes plain progress lines to stderr otherwise (as
+            ``datasets`` shows its own bars); None or False: silent; or a callable taking
+            ``orbit_builder.progress.BuildEvent``. Nothing is shown when everything is built.
         cache_dir, load_kwargs: passed to ``datasets.load_dataset``.
 
     Returns:

@@ -285,3 +285,48 @@ def test_worker_processes_die_with_a_killed_build(rel, cache, tmp_path):
     time.sleep(0.3)
     videos = out / "videos" / "tiny"
     assert not [p for p in videos.iterdir() if not p.name.startswith(".")] if videos.exists() else True
+
+
+# --------------------------------------------------------------------------- progress without a terminal
+
+
+def test_progress_lines_when_stderr_is_no_terminal(rel, cache, tmp_path, capsys):
+    """CI, nohup, SLURM: bars would be hidden, so each source and each finished clip is one line."""
+    report = build(rel, tmp_path / "orbit", clip_ids=["a-crowd", "b-fluid"], cache_dir=cache, progress=True,
+                   workers=1)
+    assert report.ok
+    cap = capsys.readouterr()
+    lines = cap.err.splitlines()
+    assert cap.out == "" and "orbit build: 2 clip(s) to render, 0 already built" in lines
+    assert "orbit build: source street-a: fetching and checking it" in lines
+    assert sorted(line.split("] ")[1] for line in lines if line.startswith("orbit build: [")) == [
+        "clip a-crowd: rendered", "clip b-fluid: rendered"]
+    assert sum(line.startswith("orbit build: [2/2] ") for line in lines) == 1
+
+
+def test_line_progress_throttles_frames_and_bars_stay_for_terminals():
+    import io
+
+    from orbit_builder.progress import BuildEvent, LineProgress, TqdmProgress, reporter
+
+    now = [0.0]
+    out = io.StringIO()
+    p = LineProgress(out, interval=10.0, clock=lambda: now[0])
+    p(BuildEvent("plan", total=1, done=0))
+    p(BuildEvent("source", source_id="s", total=300))
+    for i in range(1, 301):
+        now[0] = i * 0.1  # 30 s of decoding: a line at 10, 20 and 30 s, not one per frame
+        p(BuildEvent("frames", source_id="s", done=i))
+    p(BuildEvent("clip", clip_id="c", status="rendered"))
+    lines = out.getvalue().splitlines()
+    assert [line for line in lines if "source frames" in line and "/" in line] == [
+        "orbit build: source s: 100/300 source frames", "orbit build: source s: 200/300 source frames",
+        "orbit build: source s: 300/300 source frames"]
+    assert lines[-1] == "orbit build: [1/1] clip c: rendered"
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    assert isinstance(reporter(True, stream=Tty()), TqdmProgress)
+    assert isinstance(reporter(True, stream=io.StringIO()), LineProgress)

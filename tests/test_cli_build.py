@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -37,7 +38,7 @@ def test_build_verify_export(release_dir, tmp_path, capsys):
     argv = ["build", str(folder), "--out", str(out), "--cache-dir", str(cache), "--challenges", "crowd", "--quiet"]
     assert cli.main(argv) == 0
     text = capsys.readouterr().out
-    assert "2 rendered" in text and 'load_dataset("' in text
+    assert "2 rendered" in text and f'load_dataset("{out.resolve()}", "tiny", split="test")' in text
     assert cli.main(argv) == 0 and "2 already built" in capsys.readouterr().out
 
     assert cli.main(["verify", str(out)]) == 0
@@ -72,3 +73,47 @@ def test_errors_are_reported_not_raised(release_dir, tmp_path, capsys):
     (tmp_path / "a-file").write_text("x")
     assert cli.main(["build", str(folder), "--out", str(tmp_path / "a-file"), "--quiet"]) == 1
     assert "is a file, not a folder" in capsys.readouterr().err
+
+
+def test_the_load_hint_names_the_folder_absolutely(release_dir, tmp_path, monkeypatch, capsys):
+    """`orbit build mini` (relative --out) prints a load_dataset call that works from any folder:
+    a bare "orbit" elsewhere makes `datasets` serve whatever it cached under that name."""
+    import re
+
+    from datasets import load_dataset
+
+    folder, cache = release_dir
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["build", str(folder), "--out", "orbit", "--cache-dir", str(cache), "--clips", "b-fluid",
+                     "--quiet"]) == 0
+    hint = re.search(r'load it: datasets\.load_dataset\("([^"]+)", "tiny", split="test"\)',
+                     capsys.readouterr().out)
+    assert hint, "no load hint printed"
+    assert hint.group(1) == str(tmp_path / "orbit") and Path(hint.group(1)).is_absolute()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    ds = load_dataset(hint.group(1), "tiny", split="test", cache_dir=str(tmp_path / "hf"))
+    assert ds["clip_id"] == ["b-fluid"]
+
+
+def test_verify_refuses_unknown_and_unbuilt_clips(release_dir, tmp_path, capsys):
+    import shlex
+
+    folder, cache = release_dir
+    out = tmp_path / "orbit"
+    assert cli.main(["build", str(folder), "--out", str(out), "--cache-dir", str(cache), "--clips", "b-fluid",
+                     "--quiet"]) == 0
+    capsys.readouterr()
+    assert cli.main(["verify", str(out), "--clips", "nope"]) == 1  # a typo verifies nothing: not a pass
+    cap = capsys.readouterr()
+    assert "0 of 0 clips ok" not in cap.out
+    assert "has no clip(s) ['nope']" in cap.err and "the folder holds b-fluid" in cap.err
+    assert cli.main(["verify", str(out), "--clips", "b-fluid", "a-plain", "--quick"]) == 1  # in the release, not built
+    err = capsys.readouterr().err
+    assert "clip(s) ['a-plain']" in err and "not built" in err
+    cmd = shlex.split(err.split("`")[1])  # the build command it suggests works as given
+    assert cli.main(cmd[1:] + ["--cache-dir", str(cache), "--quiet"]) == 0
+    assert cli.main(["verify", str(out), "--clips", "b-fluid", "a-plain", "--quick"]) == 0
+    assert "2 of 2 clips ok" in capsys.readouterr().out
+

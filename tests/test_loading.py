@@ -77,6 +77,37 @@ def test_load_without_build_and_argument_errors(loaded, tmp_path):
     assert tag_filters() is None
 
 
+def test_orbit_dataset_load_is_the_documented_function():
+    import inspect
+    import pydoc
+    import subprocess
+
+    from orbit_dataset import loading
+
+    assert orbit_dataset.load is loading.load
+    assert "root" in inspect.signature(orbit_dataset.load).parameters
+    text = pydoc.render_doc(orbit_dataset.load, renderer=pydoc.plaintext)  # what help() shows
+    assert "frame_range=None" in text and "Build what is missing" in text and "*args" not in text
+    assert "load" in dir(orbit_dataset)
+    # still lazy: importing the package does not import the loader
+    code = "import sys, orbit_dataset; assert 'orbit_dataset.loading' not in sys.modules; orbit_dataset.load"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_load_shows_build_progress_on_stderr_only_when_it_builds(tmp_path, capsys):
+    rel, work = tiny()
+    root = tmp_path / "orbit"
+    ds = _load(rel, root, work, clip_ids=["b-fluid"], decode=False)
+    cap = capsys.readouterr()
+    assert cap.out == ""  # library code prints nothing on stdout
+    assert "[1/1] clip b-fluid: rendered" in cap.err  # stderr is no terminal here: plain lines
+    assert ds["clip_id"] == ["b-fluid"]
+    _load(rel, root, work, clip_ids=["b-fluid"], decode=False)
+    assert "orbit build:" not in capsys.readouterr().err  # nothing to build: silent
+    _load(rel, tmp_path / "quiet", work, clip_ids=["b-fluid"], decode=False, progress=None)
+    assert "orbit build:" not in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- geometry of what the loader returns
 
 

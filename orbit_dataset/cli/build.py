@@ -32,7 +32,9 @@ Re-running skips clips that are complete and verified, and finishes what a kille
 build left (no partial clip is ever visible; a killed download resumes). A second
 build on the same folder fails at once with "locked" (or waits, with --wait).
 
-Load the result with:  datasets.load_dataset("DIR", "RELEASE", split="test")
+Load the result with:  datasets.load_dataset("/absolute/path/to/DIR", "RELEASE", split="test")
+(the command prints it with DIR's absolute path: a bare "orbit" run from another folder
+makes `datasets` serve an older build from its cache under that name)
 """
 
 EXAMPLES = """\
@@ -92,6 +94,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from orbit_builder.build import build
+    from orbit_builder.dataset_files import load_hint
     from orbit_builder.sources import ALL_KINDS, FetchOptions
     from orbit_dataset.errors import InvalidInputError
 
@@ -114,9 +117,9 @@ def run(args) -> int:
               (" (HF_HUB_OFFLINE: from the local cache)" if o.get("from_cache") else "") +
               ("" if o["pinned"] else f"; not pinned: rebuild exactly this with {o['pinned_url']}"))
     print(report.summary())
-    split = args.split or "test"
+    hint = load_hint(report.out, report.config, args.split or "test")  # absolute: see load_hint
     if report.ok:
-        print(f'load it: datasets.load_dataset("{args.out}", "{report.config}", split="{split}")')
+        print(f"load it: {hint}")
         return 0
     missing, failed = len(report.missing), len(report.failed) - len(report.missing)
     if missing:
@@ -125,6 +128,5 @@ def run(args) -> int:
     if failed:
         print(f"orbit build: {failed} clip(s) failed; re-run to retry them", file=sys.stderr)
     if report.rows:
-        print(f'the {report.rows} built clip(s) load with: datasets.load_dataset("{args.out}", "{report.config}", '
-              f'split="{split}")')
+        print(f"the {report.rows} built clip(s) load with: {hint}")
     return 1

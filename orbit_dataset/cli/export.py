@@ -12,7 +12,8 @@ centres at integer coordinates) to:
   colmap      OUT/<clip>/cameras.txt, images.txt, points3D.txt (PINHOLE; cam_from_world,
               w-first quaternions, principal point + 0.5; image names 000000.png ...)
   tum         OUT/<clip>.txt: timestamp tx ty tz qx qy qz qw (world_from_camera, clip time)
-  nerfstudio  OUT/<clip>/transforms.json (OpenGL camera axes; frames from --format frames)
+  nerfstudio  OUT/<clip>/transforms.json (OpenGL camera axes; file_path points into the
+              clip's image folder, so the clips must be built with --format frames)
 """
 
 

@@ -11,11 +11,15 @@ Read DIR/.orbit (no decoding, no lock) and print, per release built into DIR:
 how many clips of the split have a verified local render, every source's
 availability (ok, removed, private, geo-blocked, rate-limited, unreachable,
 format-unavailable, checksum-mismatch, corrupt, wrong-projection, ...) with the
-error text the build recorded, the clips that are missing and why, and the
+error text the build recorded, the clips that are missing and why, the clips no
+build was asked for (not-selected: a partial build by choice, not missing), the
 clip-set signature that `orbit eval --data DIR` will report for that subset
-(next to the full split's signature).
+(next to the full split's signature), and the load_dataset call (absolute path).
+Sources without a record: not-selected (none of their clips was asked for) or
+not-fetched (asked for, but no build has fetched them yet).
 
-Exit status: 0 when every clip of the split is built, 1 otherwise.
+Exit status: 0 when every clip of the split that a build was asked for is built,
+1 otherwise (clips missing, a first build still running, no build of --config).
 """
 
 EXAMPLES = """\
