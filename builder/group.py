@@ -137,10 +137,13 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     def on_bytes(done, total):
         emit(BuildEvent("download", source_id=sid, done=int(done), total=total))
 
+    def on_rendered(done, total):
+        emit(BuildEvent("synthesize", source_id=sid, done=int(done), total=int(total)))
+
     try:
         fetched = acquire_source(source, Path(task.cache_dir), local_dir=task.local_dir, options=options,
                                  needed_until_s=needed[1], needed_from_s=needed[0], release_dir=task.release_dir,
-                                 progress=on_bytes, hold=True,
+                                 progress=on_bytes, hold=True, render_progress=on_rendered,
                                  notify=lambda text: emit(BuildEvent("note", source_id=sid, message=text)))
     except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
         exc = _as_orbit_error(exc)

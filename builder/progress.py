@@ -13,7 +13,7 @@ from typing import Callable
 class BuildEvent:
     """A progress event: ``kind`` is "plan" (total = clips to render, done = clips skipped),
     "fetch" (a source is being fetched or rendered), "download" (done = bytes so far, total = bytes
-    or None), "note" (a line worth telling: a retried download), "unavailable" (the source could not
+    or None), "synthesize" (a ``synthetic://`` source is rendered: done / total frames), "note" (a line worth telling: a retried download), "unavailable" (the source could not
     be used: status, message), "source" (its clips start: total = source frames to decode),
     "frames" (done = frames decoded so far), "clip" (a clip finished: status rendered, failed,
     frames or missing), "source_done", "write" (shards and card)."""
@@ -57,6 +57,14 @@ class TqdmProgress:
                 if ev.total and bar.total != ev.total:
                     bar.total = ev.total
                 bar.update(ev.done - bar.n)
+            elif ev.kind == "synthesize":
+                bar = self._downloads.get(ev.source_id)
+                if bar is None:
+                    bar = self._downloads[ev.source_id] = self._bar(
+                        total=ev.total, desc=f"render source {ev.source_id}", unit="frame", leave=False)
+                bar.update(ev.done - bar.n)
+                if ev.done >= ev.total:
+                    self._close_download(ev.source_id)
             elif ev.kind == "note":
                 self._tqdm.write(f"source {ev.source_id}: {ev.message}", file=sys.stderr)
             elif ev.kind == "unavailable":
@@ -134,6 +142,11 @@ class LineProgress:
             self._last[sid] = self._clock()
             size = f" of {ev.total / 2**20:.1f} MiB" if ev.total else ""
             return f"source {sid}: downloaded {(ev.done or 0) / 2**20:.1f} MiB{size}"
+        if ev.kind == "synthesize":
+            if ev.done < ev.total and self._clock() - self._last.get(sid, float("-inf")) < self._interval:
+                return None
+            self._last[sid] = self._clock()
+            return f"source {sid}: rendered {ev.done}/{ev.total} frames of the synthetic world"
         if ev.kind in ("note",):
             return f"source {sid}: {ev.message}"
         if ev.kind == "unavailable":

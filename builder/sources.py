@@ -283,7 +283,8 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
 def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
                    needed_until_s: float | None = None, release_dir=None,
                    progress: Callable[[int, int | None], None] | None = None, hold: bool = False,
-                   needed_from_s: float | None = None, notify: Callable[[str], None] | None = None) -> FetchedSource:
+                   needed_from_s: float | None = None, notify: Callable[[str], None] | None = None,
+                   render_progress: Callable[[int, int], None] | None = None) -> FetchedSource:
     """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
 
     Args:
@@ -297,6 +298,7 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             to be in the file, after the time offset).
         release_dir: folder of the release, for ``file://`` paths relative to it.
         progress: ``(bytes done, total or None)`` while downloading.
+        render_progress: ``(frames done, frames in all)`` while a ``synthetic://`` source renders.
         notify: called with a line of text for things worth telling a user while it works
             (a download retried after an error, and how long it waits).
         hold: return with a shared lease on a downloaded source held (use the result as a
@@ -324,7 +326,8 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             if not path.is_file():
                 from orbit_dataset.synthetic import render_video
 
-                render_video(source.url, path)  # VideoWriter writes a temporary name, then renames
+                # VideoWriter writes a temporary name, then renames
+                render_video(source.url, path, progress=render_progress)
     elif provider == "local":
         path = local_path(source.url, release_dir)
         if not path.is_file():

@@ -330,3 +330,36 @@ def test_line_progress_throttles_frames_and_bars_stay_for_terminals():
 
     assert isinstance(reporter(True, stream=Tty()), TqdmProgress)
     assert isinstance(reporter(True, stream=io.StringIO()), LineProgress)
+
+
+def test_synthetic_sources_report_their_render_progress(rel, tmp_path):
+    """A synthetic:// source rendered into an empty cache sends (frames done, in all) as it goes:
+    the bar (or line) that fills the wait before its clips start."""
+    events = []
+    report = build(rel, tmp_path / "orbit", clip_ids=["a-crowd"], cache_dir=tmp_path / "fresh-cache",
+                   progress=events.append, workers=1)
+    assert report.ok
+    synth = [(e.done, e.total) for e in events if e.kind == "synthesize"]
+    src = rel.sources[rel.clip("a-crowd").source_id]
+    n = round(src.fps * src.duration_s)
+    assert synth == [(i, n) for i in range(1, n + 1)]
+    kinds = [e.kind for e in events]
+    assert kinds.index("fetch") < kinds.index("synthesize") < kinds.index("source")
+
+
+def test_line_progress_of_a_synthetic_render_is_throttled():
+    import io
+
+    from orbit_builder.progress import BuildEvent, LineProgress
+
+    now = [0.0]
+    out = io.StringIO()
+    p = LineProgress(out, interval=10.0, clock=lambda: now[0])
+    p(BuildEvent("fetch", source_id="s"))
+    for i in range(1, 301):
+        now[0] = i * 0.1
+        p(BuildEvent("synthesize", source_id="s", done=i, total=300))
+    assert [line for line in out.getvalue().splitlines() if "rendered" in line] == [
+        "orbit build: source s: rendered 100/300 frames of the synthetic world",
+        "orbit build: source s: rendered 200/300 frames of the synthetic world",
+        "orbit build: source s: rendered 300/300 frames of the synthetic world"]

@@ -259,7 +259,7 @@ def locate_scene_points(spec: SyntheticWorldSpec | str, i: int, points: np.ndarr
 
 
 def render_video(spec: SyntheticWorldSpec | str, path: str | os.PathLike, *, crf: int = 18, gop: int = 30,
-                 lossless: bool = False, writer_factory=None) -> str:
+                 lossless: bool = False, writer_factory=None, progress=None) -> str:
     """Render every frame of ``spec`` and encode them to a video at ``path`` (H.264 mp4 by default).
 
     Args:
@@ -268,6 +268,7 @@ def render_video(spec: SyntheticWorldSpec | str, path: str | os.PathLike, *, crf
         crf, gop, lossless: encoder settings of :class:`orbit_dataset.video.VideoWriter`.
         writer_factory: ``f(path, width, height, fps, crf=, gop=, lossless=)`` returning a context
             manager with ``write_rgb(frame)``; default :class:`orbit_dataset.video.VideoWriter`.
+        progress: called as ``progress(frames done, frames in all)`` after each frame.
 
     Returns:
         The path written, as a string. Frame ``i`` has timestamp ``i / fps``.
@@ -280,4 +281,6 @@ def render_video(spec: SyntheticWorldSpec | str, path: str | os.PathLike, *, crf
                         lossless=lossless) as writer:
         for i in range(spec.n_frames):
             writer.write_rgb(world.render(i))
+            if progress is not None:
+                progress(i + 1, spec.n_frames)
     return os.fspath(path)
