@@ -83,7 +83,7 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
     from orbit_dataset.evaluation import clip_set_signature
     from orbit_dataset.report import NOT_BUILT, local_renders
 
-    from .dataset_files import stored_releases_dir
+    from .dataset_files import stored_release, stored_releases_dir
     from .state import lock_holder
 
     root = Path(root)
@@ -93,8 +93,6 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
         raise _no_such_config(root, config, holder)
     if not (stored_releases_dir(root) / config).is_dir() and holder:
         raise _first_build(root, holder, f"the first build of release {config!r}")
-    from .dataset_files import stored_release
-
     release = stored_release(root, config)
     clips = [c for c in release.clips if split is None or c.split == split]
     renders = local_renders(root, release, clips)
@@ -171,7 +169,7 @@ def _no_such_config(root: Path, config: str, holder: str | None):
     from orbit_dataset.errors import ReleaseLookupError
     from orbit_dataset.release import embedded_releases
 
-    from .dataset_files import preview
+    from .dataset_files import build_command, preview
     from .state import Manifest
 
     held = sorted(Manifest.load(root).data["configs"])
@@ -179,7 +177,7 @@ def _no_such_config(root: Path, config: str, holder: str | None):
     if config in embedded_releases() or (Path(config) / "release.json").is_file():
         running = f"; a build (pid {holder}) is running on it now" if holder else ""
         return NotABuildError(f"{root} holds no build of release {config!r} ({has}{running}); build it with "
-                              f"`orbit build {config} --out {root}`")
+                              f"`{build_command(root, config)}`")
     return ReleaseLookupError(f"{root} holds no release {config!r} ({has}), and {config!r} is no embedded "
                               "release or release folder either; name a release the folder holds with --config")
 

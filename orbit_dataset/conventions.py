@@ -86,6 +86,15 @@ CUBE_FACES: dict[str, tuple[float, float, float]] = {
 #: Horizontal field of view of the paper's rig cube faces, in degrees.
 CUBE_FACE_HFOV_DEG = 120.0
 
+#: What to tell someone whose "rotation" has determinant -1 (a reflection): the fix, in the
+#: terms of the conventions above.
+REFLECTION_ADVICE = (
+    "a reflection, not a rotation, most likely one flipped axis (a left-handed world or another "
+    "camera axis convention, e.g. OpenGL's without the diag(1, -1, -1, 1) flip); give right-handed "
+    "world_from_camera poses with OpenCV camera axes (x right, y down, z forward), as "
+    "orbit_dataset.conventions declares"
+)
+
 
 def world_from_camera_gl(world_from_camera: np.ndarray) -> np.ndarray:
     """Convert OpenCV-axes poses to OpenGL/nerfstudio camera axes.

@@ -42,6 +42,7 @@ from scipy.spatial.transform import Rotation
 from .alignment import ALIGNMENTS, Similarity, _fit, _pair, fit_alignment, umeyama
 from .errors import DegenerateTrajectoryError, InvalidInputError
 from .rotations import rotation_angle
+from .trajectory import _show
 
 #: evo PoseRelation values that :func:`rpe_evo` supports (:func:`ape` is translation_part).
 POSE_RELATIONS = ("translation_part", "rotation_angle_rad", "rotation_angle_deg", "rotation_part",
@@ -191,14 +192,9 @@ def _angle_atan2(r: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(sin2, axis=1), cos2)
 
 
-def _plain(value):
-    """A numpy scalar as the Python number it holds (so messages do not show ``np.float64(...)``)."""
-    return value.item() if isinstance(value, np.generic) else value
-
-
 def _check_delta(delta, n: int) -> int:
     if int(delta) != delta or delta < 1:
-        raise InvalidInputError(f"delta must be a positive integer number of frames; got {_plain(delta)!r}")
+        raise InvalidInputError(f"delta must be a positive integer number of frames; got {_show(delta)}")
     if delta >= n:
         raise DegenerateTrajectoryError(f"delta={delta} frames leaves no pair among {n} poses")
     return int(delta)
@@ -318,11 +314,11 @@ def rpe_evo(gt, est, *, delta: float = 1, unit: str = "frames", pose_relation: s
     e = sim.apply_poses(e)
     if unit == "frames":
         if int(delta) != delta or delta < 1:
-            raise InvalidInputError(f"delta must be a positive integer for unit='frames'; got {_plain(delta)!r}")
+            raise InvalidInputError(f"delta must be a positive integer for unit='frames'; got {_show(delta)}")
         pairs = _pairs_by_index(len(g), int(delta), all_pairs)
     elif unit in ("meters", "m"):
         if not delta > 0:
-            raise InvalidInputError(f"delta must be positive metres; got {_plain(delta)!r}")
+            raise InvalidInputError(f"delta must be positive metres; got {_show(delta)}")
         pairs = _pairs_by_path((g if pairs_from_reference else e)[:, :3, 3], float(delta),
                                float(delta) * rel_delta_tol, all_pairs)
     else:

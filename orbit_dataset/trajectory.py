@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import REFLECTION_ADVICE
 from .errors import ConventionError, InvalidInputError
 from .rotations import check_pose, pose_from_quaternion_translation
 
@@ -143,12 +144,8 @@ def _check_poses(poses: np.ndarray, label: str) -> None:
         worst = int(np.argmax(np.maximum(np.maximum(err, det_err), row_err)))
         det = float(np.linalg.det(r[worst]))
         if det < 0:
-            raise ConventionError(
-                f"{label} at index {worst} has a rotation block with determinant {det:.3g} < 0: a reflection, "
-                "not a rotation, most likely one flipped axis (a left-handed world or another camera axis "
-                "convention); give right-handed world_from_camera poses with OpenCV camera axes (x right, "
-                "y down, z forward), see orbit_dataset.conventions"
-            ) from None
+            raise ConventionError(f"{label} at index {worst} has a rotation block with determinant {det:.3g} < 0: "
+                                  f"{REFLECTION_ADVICE}") from None
         raise ConventionError(f"{exc} (first bad pose: index {worst})") from None
 
 

@@ -32,14 +32,14 @@ from typing import Callable
 
 import numpy as np
 
-from .conventions import quaternion_wxyz_to_xyzw
+from .conventions import REFLECTION_ADVICE, quaternion_wxyz_to_xyzw
 from .errors import ConventionError, InvalidInputError, OrbitFileNotFoundError, TrajectoryFormatError
 from .rotations import ORTHONORMAL_TOL, invert_pose, nearest_rotation, pose_from_quaternion_translation
 from .trajectory import PathLike, Trajectory, _show
 
-#: The advice of a NaN/inf error; a command line replaces it with its own flag.
-NONFINITE_HINT = "pass nonfinite='drop'"
-ORTHONORMALIZE_HINT = "pass orthonormalize=True"
+#: The advice of a NaN/inf / a non-orthonormal error, for the library and the command line.
+NONFINITE_HINT = "pass nonfinite='drop' (`orbit metrics --nonfinite drop`)"
+ORTHONORMALIZE_HINT = "pass orthonormalize=True (`orbit metrics --orthonormalize`)"
 
 
 def _open_lines(path: PathLike) -> tuple[Path, list[str]]:
@@ -139,12 +139,8 @@ def _check_rotation_blocks(r: np.ndarray, path: Path) -> None:
     det = np.linalg.det(r)
     if np.any(det < 0):
         i = int(np.argmax(det < 0))
-        raise ConventionError(
-            f"{path}: the rotation block of pose {i} has determinant {float(det[i]):.3g} < 0: it is a "
-            "reflection, not a rotation, most likely one flipped axis (a left-handed world or another "
-            "camera axis convention). Write right-handed world_from_camera poses with OpenCV camera axes "
-            "(x right, y down, z forward); see orbit_dataset.conventions"
-        )
+        raise ConventionError(f"{path}: the rotation block of pose {i} has determinant {float(det[i]):.3g} < 0: "
+                              f"{REFLECTION_ADVICE}")
     sv = np.linalg.svd(r, compute_uv=False)
     spread = (sv[:, 0] - sv[:, -1]) / np.maximum(sv[:, 0], np.finfo(float).tiny)
     bad = (spread > ROTATION_SHAPE_TOL) | (sv[:, 0] <= 1e-12)

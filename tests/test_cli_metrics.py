@@ -139,7 +139,7 @@ def test_nonfinite_and_orthonormalize_flags_and_their_advice(tmp_path, capsys):
     (tmp_path / "nan.txt").write_text("\n".join(lines) + "\n")
     assert cli.main(["metrics", str(tmp_path / "gt.txt"), str(tmp_path / "nan.txt")]) == 1
     err = capsys.readouterr().err
-    assert "NaN or inf" in err and "pass --nonfinite drop" in err and "nonfinite='drop'" not in err
+    assert "NaN or inf" in err and "orbit metrics --nonfinite drop" in err
     report = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "nan.txt"), "--nonfinite", "drop"], capsys)
     assert report["est"]["n_poses"] == 59 and report["n_matched"] == 59
     filled = run_json([str(tmp_path / "gt.txt"), str(tmp_path / "nan.txt"), "--nonfinite", "drop", "--fill"], capsys)
@@ -153,7 +153,7 @@ def test_nonfinite_and_orthonormalize_flags_and_their_advice(tmp_path, capsys):
     argv = ["--format", "kitti", str(tmp_path / "gt.kitti"), str(tmp_path / "est.kitti")]
     assert cli.main(["metrics", *argv, "--nonfinite", "drop"]) == 1
     err = capsys.readouterr().err
-    assert "pass --orthonormalize" in err and "orthonormalize=True" not in err
+    assert "orbit metrics --orthonormalize" in err
     report = run_json([*argv, "--nonfinite", "drop", "--orthonormalize"], capsys)
     assert report["association"] == "row index" and report["n_matched"] == 59
     assert report["ate"] == pytest.approx(0.0, abs=1e-9)

@@ -171,6 +171,16 @@ def test_rpe_evo_equals_evo_rpe(real_pairs, evo, est_name, relations, cases, ali
 
 
 @pytest.mark.parametrize("est_name", [p[1] for p in PAIRS])
+def test_table1_rpe_t_is_eq2_undivided_on_evos_alignment(real_pairs, est_name):
+    """Table 1's RPE-T from evo's own Sim(3)-aligned positions and numpy: sqrt(mean | |dg|^2 - |de|^2 |)."""
+    gt, est, ref_gt, ref_est = real_pairs[est_name]
+    g = ref_gt.positions_xyz
+    e = evo_aligned(ref_gt, ref_est, "sim3").positions_xyz
+    dg, de = (np.sum(np.diff(p, axis=0) ** 2, axis=1) for p in (g, e))
+    assert trajectory_metrics(gt, est).rpe_t == pytest.approx(math.sqrt(np.mean(np.abs(dg - de))), rel=1e-6)
+
+
+@pytest.mark.parametrize("est_name", [p[1] for p in PAIRS])
 def test_trajectory_metrics_match_the_separate_functions(real_pairs, est_name):
     gt, est, *_ = real_pairs[est_name]
     m = trajectory_metrics(gt, est)

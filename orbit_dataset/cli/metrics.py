@@ -88,22 +88,13 @@ def register(subparsers) -> None:
 
 
 def _read(path: str, fmt: str | None, args):
-    from ..errors import ConventionError, TrajectoryFormatError
     from ..trajectory_io import detect_format, read_trajectory
-    from ..trajectory_readers import NONFINITE_HINT, ORTHONORMALIZE_HINT
 
     fmt = fmt or detect_format(path)
     options = {} if fmt == "colmap" else {"nonfinite": args.nonfinite}
     if fmt in ("kitti", "npy"):
         options["orthonormalize"] = args.orthonormalize
-    try:
-        return fmt, read_trajectory(path, fmt, fps=args.fps, **options)
-    except (TrajectoryFormatError, ConventionError) as exc:  # name this command's flags, not the Python keywords
-        text = str(exc).replace(NONFINITE_HINT, "pass --nonfinite drop").replace(ORTHONORMALIZE_HINT,
-                                                                                  "pass --orthonormalize")
-        if text == str(exc):
-            raise
-        raise type(exc)(text) from None
+    return fmt, read_trajectory(path, fmt, fps=args.fps, **options)
 
 
 def compute(args) -> dict:
