@@ -9,7 +9,7 @@
    project, encode and verify (decode back + fingerprint), single-threaded.
 4. Peak memory against clip length: one 150-frame and one 1200-frame clip built from a
    looping 1024x512 source, each in its own child process.
-5. Loader decoding: frames/s of ``orbit_dataset.loading.decode_frames`` on the built
+5. Loader decoding: frames/s of ``orbit_dataset.dataset.loading.decode_frames`` on the built
    640x360 (and 360x640) clips, one decoder thread, pinned to one core.
 
 Usage: python benchmarks/build.py [--release mini] [--cores 2] [--workers 2]
@@ -53,8 +53,8 @@ if job["kind"] == "build":
     cpu = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     out["cpu_s"] = sum(u.ru_utime + u.ru_stime for u in cpu)
 elif job["kind"] == "decode":
-    from orbit_dataset.loading import decode_frames
-    from orbit_builder.state import Manifest
+    from orbit_dataset.dataset.loading import decode_frames
+    from orbit_builder.build.state import Manifest
     m = Manifest.load(job["out"])
     rates = {}
     for cid, e in sorted(m.data["configs"][rel.name]["clips"].items()):
@@ -82,8 +82,8 @@ def child(job: dict, cores) -> dict:
 
 
 def decode_only(release, cache: Path) -> float:
-    from orbit_builder.sources import fetch_source
-    from orbit_dataset.video import VideoReader
+    from orbit_builder.sources.fetch import fetch_source
+    from orbit_dataset.media.video import VideoReader
 
     n, t = 0, 0.0
     for s in release.sources.values():
@@ -100,11 +100,12 @@ def split_times(release, cache: Path, work: Path) -> dict:
     import cv2
 
     cv2.setNumThreads(1)  # OpenCV's own pool would otherwise split the remaps over 2 cores
-    from orbit_builder.sources import fetch_source
-    from orbit_builder.verify import check_clip_video
-    from orbit_builder.pipeline import ClipJob
-    from orbit_dataset.render import EquirectSource, YUV420Projector, max_axis_latitude_deg
-    from orbit_dataset.video import VideoReader, VideoWriter
+    from orbit_builder.render.clip_check import check_clip_video
+    from orbit_builder.render.pipeline import ClipJob
+    from orbit_builder.sources.fetch import fetch_source
+    from orbit_dataset.media.video import VideoReader, VideoWriter
+    from orbit_dataset.render.perspective import YUV420Projector, max_axis_latitude_deg
+    from orbit_dataset.render.source import EquirectSource
 
     sid = release.clips[0].source_id
     clips = [c for c in release.clips if c.source_id == sid]
@@ -158,11 +159,15 @@ def split_times(release, cache: Path, work: Path) -> dict:
 
 def long_clip_memory(work: Path, cores) -> dict:
     """Peak RSS of building one clip of 150 vs 1200 frames from a looping 1024x512 source."""
-    from orbit_dataset.fingerprint import frame_fingerprint
-    from orbit_dataset.release import SCHEMA_VERSION, Clip, Release, Source, write_release
-    from orbit_dataset.synthesis import sample_clip_spec, synthesize
-    from orbit_dataset.synthetic import parse_synthetic_url, render_frame, trajectory
-    from orbit_dataset.video import VideoWriter
+    from orbit_dataset.media.fingerprint import frame_fingerprint
+    from orbit_dataset.media.video import VideoWriter
+    from orbit_dataset.release.io import write_release
+    from orbit_dataset.release.model import Clip, Release, Source
+    from orbit_dataset.release.schema import SCHEMA_VERSION
+    from orbit_dataset.synthetic import trajectory
+    from orbit_dataset.synthetic.spec import parse_synthetic_url
+    from orbit_dataset.synthetic.world import render_frame
+    from orbit_dataset.views.sampler import sample_clip_spec, synthesize
 
     n = 1200
     world = parse_synthetic_url("synthetic://loop?seed=2&w=1024&h=512&fps=30&frames=8&tags=none")
@@ -195,7 +200,7 @@ def main() -> None:
     ap.add_argument("--cores", type=int, default=2, help="cores the build child may use (default 2)")
     ap.add_argument("--workers", type=int, default=2, help="orbit build --workers (default 2)")
     args = ap.parse_args()
-    from orbit_builder.build import resolve_release
+    from orbit_builder.build.runner import resolve_release
 
     rel = resolve_release(args.release)
     avail = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []

@@ -26,14 +26,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from orbit_dataset.evaluation import (  # noqa: E402
-    by_group,
-    evaluate_clip,
-    failure_sweep,
-    summarize_methods,
-)
-from orbit_dataset.rotations import make_pose, rotation_from_ypr  # noqa: E402
-from orbit_dataset.trajectory_io import Trajectory  # noqa: E402
+from orbit_dataset.evaluation.scoring import by_group, evaluate_clip, failure_sweep, summarize_methods
+from orbit_dataset.geometry.rotations import make_pose, rotation_from_ypr  # noqa: E402
+from orbit_dataset.trajectories.container import Trajectory  # noqa: E402
 
 FPS = 30.0
 METHODS = ["accurate", "mono_scale", "drift", "dropper", "fragile", "feedforward"]

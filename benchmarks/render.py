@@ -29,12 +29,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from orbit_builder.pipeline import ClipJob, render_source
-from orbit_dataset.geometry import (equirect_rays_to_pixels, intrinsics_from_hfov, pinhole_pixels_to_rays, pixel_grid,
-                                    scale_intrinsics)
-from orbit_dataset.render import EquirectSource, Projector, YUV420Projector, max_axis_latitude_deg
-from orbit_dataset.rotations import rotation_from_ypr
-from orbit_dataset.video import VideoReader, VideoWriter
+from orbit_builder.render.pipeline import ClipJob, render_source
+from orbit_dataset.geometry.camera import (
+    equirect_pixels_from_rays,
+    intrinsics_from_hfov,
+    pixel_grid,
+    rays_from_pinhole_pixels,
+    scale_intrinsics,
+)
+from orbit_dataset.geometry.rotations import rotation_from_ypr
+from orbit_dataset.media.video import VideoReader, VideoWriter
+from orbit_dataset.render.perspective import Projector, YUV420Projector, max_axis_latitude_deg
+from orbit_dataset.render.source import EquirectSource
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "real360"
 W, H = 3840, 1920
@@ -104,7 +110,7 @@ def bench_aliasing() -> dict:
     K = intrinsics_from_hfov(640, 360, 120)
     R = rotation_from_ypr(40, 10, 2)
     Ks = scale_intrinsics(K, 4)
-    uv = equirect_rays_to_pixels(pinhole_pixels_to_rays(pixel_grid(2560, 1440), Ks) @ R.T, W, H).astype(np.float32)
+    uv = equirect_pixels_from_rays(rays_from_pinhole_pixels(pixel_grid(2560, 1440), Ks) @ R.T, W, H).astype(np.float32)
     big = cv2.remap(pattern, uv[..., 0], np.clip(uv[..., 1], 0, H - 1), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
     ref = cv2.resize(big, (640, 360), interpolation=cv2.INTER_AREA)
     return {aa: psnr(Projector(K, 640, 360, antialias=aa).render(pattern, R), ref) for aa in (False, True)}

@@ -1,4 +1,12 @@
-"""Build progress: events from the library; tqdm bars on a terminal, plain lines on stderr otherwise."""
+"""Progress of every long command, one layer: tqdm bars on a terminal, plain lines on stderr
+otherwise (a log file, CI, nohup, SLURM), where bars would be a stream of carriage returns.
+
+* ``orbit build`` reports :class:`BuildEvent` s (:func:`reporter`: :class:`TqdmProgress` or
+  :class:`LineProgress`);
+* other commands take a bar factory (``progress(total=, desc=, unit=)`` -> an object with
+  ``update(n)`` and ``close()``, tqdm's interface): :func:`stage_bars` gives tqdm on a
+  terminal and :class:`LineBar` otherwise.
+"""
 
 from __future__ import annotations
 
@@ -33,7 +41,7 @@ class TqdmProgress:
     carriage returns); a source that cannot be used is reported on stderr as one line either way."""
 
     def __init__(self):
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: heavy optional dependency
 
         self._tqdm = tqdm
         self._clips = None
@@ -179,16 +187,58 @@ def reporter(progress, stream=None) -> Callable[[BuildEvent], None]:
     as is; None / False: nothing."""
     if progress is True:
         stream = stream or sys.stderr
-        return TqdmProgress() if _is_terminal(stream) else LineProgress(stream)
+        return TqdmProgress() if is_terminal(stream) else LineProgress(stream)
     if callable(progress):
         return progress
     return lambda ev: None
 
 
-def _is_terminal(stream) -> bool:
+def is_terminal(stream) -> bool:
+    """Whether ``stream`` is a terminal (False for a closed stream or one without ``isatty``)."""
     try:
         return bool(stream.isatty())
     except (AttributeError, ValueError):  # no isatty, or a closed stream
         return False
 
 
+class LineBar:
+    """tqdm's interface (``update``, ``close``, ``set_postfix_str``) as plain lines: one when the
+    stage starts, at most one every ``interval`` seconds, and one when it ends."""
+
+    def __init__(self, total=None, desc: str = "", unit: str = "it", *, command: str = "orbit", stream=None,
+                 interval: float = 10.0, clock=time.monotonic, **_ignored):
+        self.total, self.desc, self.unit, self.n = total, desc, unit, 0
+        self._command, self._stream, self._interval, self._clock = command, stream, interval, clock
+        self._last = clock()
+        self._closed = False
+        self._say(f"{desc}: started" + (f" ({total} {unit})" if total else ""))
+
+    def _say(self, text: str) -> None:
+        print(f"{self._command}: {text}", file=self._stream or sys.stderr, flush=True)
+
+    def _count(self) -> str:
+        return f"{self.n}/{self.total} {self.unit}" if self.total else f"{self.n} {self.unit}"
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        if self._clock() - self._last >= self._interval:
+            self._last = self._clock()
+            self._say(f"{self.desc}: {self._count()}")
+
+    def set_postfix_str(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._say(f"{self.desc}: done, {self._count()}")
+
+
+def stage_bars(command: str, stream=None, interval: float = 10.0):
+    """The bar factory of a command: tqdm bars on a terminal, :class:`LineBar` lines otherwise."""
+    stream = stream or sys.stderr
+    if is_terminal(stream):
+        from tqdm.auto import tqdm  # lazy: heavy optional dependency
+
+        return lambda **kw: tqdm(file=stream, leave=False, dynamic_ncols=True, **kw)
+    return lambda **kw: LineBar(command=command, stream=stream, interval=interval, **kw)

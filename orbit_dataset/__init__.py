@@ -7,8 +7,8 @@ axes, pixel centres, equirectangular mapping, Euler order) are declared once in
 :mod:`orbit_dataset.conventions`.
 """
 
-from .conventions import CONVENTIONS
-from .errors import OrbitError
+from orbit_dataset.conventions import CONVENTIONS
+from orbit_dataset.errors import OrbitError
 
 __version__ = "0.1.0"
 
@@ -16,10 +16,10 @@ __all__ = ["CONVENTIONS", "OrbitError", "__version__", "load"]
 
 
 def __getattr__(name: str):
-    """``orbit_dataset.load`` is :func:`orbit_dataset.loading.load` itself (its signature and
+    """``orbit_dataset.load`` is :func:`orbit_dataset.dataset.loading.load` itself (its signature and
     docstring show in ``help``), imported on first use so that ``import orbit_dataset`` stays light."""
     if name == "load":
-        from .loading import load
+        from orbit_dataset.dataset.loading import load
 
         globals()["load"] = load
         return load

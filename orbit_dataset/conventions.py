@@ -1,8 +1,8 @@
 """The one place where orbit-dataset's geometric conventions are declared.
 
 Every other module imports these constants and helpers instead of restating
-them; the README quotes :data:`CONVENTIONS` verbatim (a test keeps the two in
-sync).
+them; ``docs/conventions.md`` quotes :data:`CONVENTIONS` verbatim (a test keeps the
+two in sync).
 
 Frames and naming
 -----------------
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: The text quoted in the README (section "Conventions").
+#: The text quoted in docs/conventions.md.
 CONVENTIONS = """\
 - Poses are `world_from_camera`: a 4x4 matrix [R | t; 0 0 0 1] that maps a point
   in camera coordinates to world coordinates, x_world = R @ x_cam + t. The camera
@@ -118,13 +118,13 @@ def colmap_principal_point(cx: float, cy: float) -> tuple[float, float]:
     return cx + COLMAP_PIXEL_OFFSET, cy + COLMAP_PIXEL_OFFSET
 
 
-def quaternion_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+def quaternion_wxyz_from_xyzw(q: np.ndarray) -> np.ndarray:
     """Reorder (..., 4) quaternions from (x, y, z, w) to COLMAP's (w, x, y, z)."""
     q = np.asarray(q, dtype=np.float64)
     return np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
 
 
-def quaternion_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+def quaternion_xyzw_from_wxyz(q: np.ndarray) -> np.ndarray:
     """Reorder (..., 4) quaternions from COLMAP's (w, x, y, z) to (x, y, z, w)."""
     q = np.asarray(q, dtype=np.float64)
     return np.concatenate([q[..., 1:4], q[..., 0:1]], axis=-1)

@@ -65,6 +65,11 @@ class MissingDependencyError(OrbitError, ImportError):
     install (e.g. ``pip install 'orbit-dataset[plot]'``)."""
 
 
+class SfmError(OrbitError, RuntimeError):
+    """Structure from motion (pycolmap) could not run or produced nothing usable; the message
+    says which stage and what to try."""
+
+
 class SyntheticURLError(InvalidInputError):
     """A ``synthetic://`` source URL or a synthetic-world spec is malformed or out
     of range; the message names the key or value and the accepted form."""

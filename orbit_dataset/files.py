@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import fcntl
 import os
-from contextlib import contextmanager
 import secrets
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 

@@ -6,7 +6,7 @@ across releases. Everything random in orbit-dataset is therefore derived from
 raw 64-bit words through the transforms documented here, so (seed, name) gives
 the same numbers on any platform and any NumPy / SciPy release (up to the last
 bit of ``log``/``sqrt`` in the C library, which trajectory hashes absorb; see
-:func:`orbit_dataset.synthesis.trajectory_hash`).
+:func:`orbit_dataset.views.sampler.trajectory_hash`).
 
 Streams
 -------
@@ -45,7 +45,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.special import ndtri
 
-from .errors import InvalidInputError
+from orbit_dataset.errors import InvalidInputError
 
 #: Version of the key derivation and transforms above; part of every stream key.
 RNG_VERSION = 1

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
-from .. import __version__
-from ..errors import OrbitError
+from orbit_dataset import __version__
+from orbit_dataset.errors import OrbitError
 
 #: Subcommand modules, in the order ``orbit --help`` lists them.
 SUBCOMMANDS = ["build", "status", "verify", "export", "eval", "release", "view", "rotations", "metrics"]
@@ -55,7 +56,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"orbit {args.command}: interrupted (re-run the same command to resume)", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `orbit status DIR | head`: the reader left; not an error of ours
-        import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         return 141

@@ -5,6 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from orbit_builder.build.runner import build
+from orbit_builder.sources.fetch import ALL_KINDS, FetchOptions
+from orbit_dataset.cli import options
+from orbit_dataset.dataset.layout import load_hint
+from orbit_dataset.errors import InvalidInputError
+
 HELP = "render a release's clips locally into a Hugging Face dataset folder (resumable)"
 
 DESCRIPTION = """\
@@ -46,16 +52,6 @@ examples:
 """
 
 
-def _non_negative(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, not {text!r}")
-    return value
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser("build", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -84,7 +80,7 @@ def register(subparsers) -> None:
     p.add_argument("--allow", default=None, metavar="KINDS",
                    help="comma-separated URL kinds sources may use: https,youtube,hf,file,synthetic "
                         "(default all; a release from hf:// may not use file:// unless listed here)")
-    p.add_argument("--max-offset-frames", type=_non_negative, default=5, metavar="N",
+    p.add_argument("--max-offset-frames", type=options.non_negative_int, default=5, metavar="N",
                    help="largest constant time offset (frames) corrected between a download and the release")
     p.add_argument("--wait", action="store_true", help="wait for another build of OUT instead of failing")
     p.add_argument("--prune", action="store_true", help="drop this release's built clips that are not selected")
@@ -93,11 +89,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from orbit_builder.build import build
-    from orbit_builder.dataset_files import load_hint
-    from orbit_builder.sources import ALL_KINDS, FetchOptions
-    from orbit_dataset.errors import InvalidInputError
-
     challenges = [t.strip() for t in args.challenges.split(",") if t.strip()] if args.challenges else None
     allowed = None
     if args.allow:

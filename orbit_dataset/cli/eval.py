@@ -6,6 +6,15 @@ import argparse
 import os
 import sys
 
+from orbit_dataset.cli import options
+from orbit_dataset.dataset.layout import stored_releases_dir
+from orbit_dataset.errors import InvalidInputError, NotABuildError, ReleaseNotFoundError
+from orbit_dataset.evaluation.plots import require_matplotlib, write_plots
+from orbit_dataset.evaluation.report import check_out_dir, evaluate_predictions, write_report
+from orbit_dataset.evaluation.scoring import FailureThresholds
+from orbit_dataset.evaluation.text import format_report, format_warnings
+from orbit_dataset.release.io import load_release
+
 HELP = "score prediction folders on a release: Table 1, Table 2, rotation patterns (JSON, CSV, plots)"
 
 DESCRIPTION = """\
@@ -35,30 +44,6 @@ examples:
 """
 
 
-def _threshold(text: str):
-    if text.lower() in ("none", "off"):
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0 or 'none'; got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0 or 'none'; got {text!r}")
-    return value
-
-
-def _min_frames(text: str):
-    if text.lower() in ("none", "off"):
-        return None
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of frames >= 1 or 'none'; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of frames >= 1 or 'none'; got {text!r}")
-    return value
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -79,11 +64,11 @@ def register(subparsers) -> None:
                         "(needs matplotlib)")
     p.add_argument("--plot-clips", metavar="IDS", default=None,
                    help="comma-separated clip ids to draw top views of (default: every evaluated clip)")
-    p.add_argument("--ate-threshold", type=_threshold, default=0.4, metavar="M",
+    p.add_argument("--ate-threshold", type=options.threshold, default=0.4, metavar="M",
                    help="a clip fails if ATE > M metres (default 0.4; 'none' ignores ATE)")
-    p.add_argument("--rpe-r-threshold", type=_threshold, default=0.4, metavar="X",
+    p.add_argument("--rpe-r-threshold", type=options.threshold, default=0.4, metavar="X",
                    help="a clip fails if RPE-R > X (default 0.4; 'none' ignores RPE-R)")
-    p.add_argument("--min-estimated-frames", type=_min_frames, default=None, metavar="N",
+    p.add_argument("--min-estimated-frames", type=options.min_frames, default=None, metavar="N",
                    help="a clip also fails if the method estimated fewer than N of its frames (the paper's Fig. 1 "
                         "uses 10; default none: off)")
     p.add_argument("--max-diff", type=float, default=None, metavar="SECONDS",
@@ -104,10 +89,7 @@ def _release_for(name, data):
     """The release to score: ``name`` as given (embedded or a folder), else the copy a build stored
     in ``data`` (``--release NAME`` of a folder built from an hf:// or moved release; no
     ``--release`` and one release in the folder), else the embedded ``mini``."""
-    from orbit_builder.dataset_files import stored_releases_dir
 
-    from ..errors import ReleaseNotFoundError
-    from ..release import load_release
 
     stored = stored_releases_dir(data) if data else None
     if name is None:
@@ -122,11 +104,6 @@ def _release_for(name, data):
 
 
 def run(args) -> int:
-    from ..errors import InvalidInputError, NotABuildError
-    from ..evaluation import FailureThresholds
-    from ..report import check_out_dir, evaluate_predictions, write_report
-    from ..report_text import format_report, format_warnings
-
     if args.all_clips and args.data is not None:
         raise InvalidInputError("--all-clips and --data exclude each other; give one")
     data = None if args.all_clips else (args.data if args.data is not None else ("orbit" if os.path.isdir("orbit")
@@ -136,7 +113,6 @@ def run(args) -> int:
     if args.plots:
         if args.out == "-":
             raise InvalidInputError("--plots needs a folder to write to; give --out DIR")
-        from ..report_plots import require_matplotlib
 
         require_matplotlib()  # fail before the evaluation, not after it
     release = _release_for(args.release, data)
@@ -157,8 +133,6 @@ def run(args) -> int:
     if args.out != "-":
         written = write_report(report, args.out)
         if args.plots:
-            from ..report_plots import write_plots
-
             clips = None if args.plot_clips is None else [c for c in args.plot_clips.split(",") if c]
             written += write_plots(report, os.path.join(args.out, "plots"), clips=clips)
         print(f"\nwrote {len(written)} files to {args.out}/ (report.json, CSV tables"

@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import json
 
-from .eval import _threshold  # the same 'none' / number rule as orbit eval
+from orbit_dataset.cli import options
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.evaluation.metrics import ape, rpe_evo, trajectory_metrics
+from orbit_dataset.evaluation.scoring import FailureThresholds, cross_validate, failure
+from orbit_dataset.trajectories.association import associate, match_to_frames
+from orbit_dataset.trajectories.container import Trajectory
+from orbit_dataset.trajectories.files import detect_format, read_trajectory
 
 HELP = "score one estimated trajectory against a ground truth (ATE, RPE) and print JSON"
 
@@ -78,9 +85,9 @@ def register(subparsers) -> None:
     p.add_argument("--orthonormalize", action="store_true",
                    help="kitti/npy: project uniformly scaled (Sim(3)) rotation blocks onto SO(3), as orbit eval "
                         "does, instead of raising (reflections and non-uniform scales still raise)")
-    p.add_argument("--ate-threshold", type=_threshold, default=0.4, metavar="M",
+    p.add_argument("--ate-threshold", type=options.threshold, default=0.4, metavar="M",
                    help="failure if ATE > M metres (default 0.4; 'none' ignores ATE)")
-    p.add_argument("--rpe-r-threshold", type=_threshold, default=0.4, metavar="X",
+    p.add_argument("--rpe-r-threshold", type=options.threshold, default=0.4, metavar="X",
                    help="failure if RPE-r > X (default 0.4; 'none' ignores RPE-r)")
     p.add_argument("--cross-validate", action="store_true",
                    help="also run the supplement's GT cross-validation test")
@@ -88,8 +95,6 @@ def register(subparsers) -> None:
 
 
 def _read(path: str, fmt: str | None, args):
-    from ..trajectory_io import detect_format, read_trajectory
-
     fmt = fmt or detect_format(path)
     options = {} if fmt == "colmap" else {"nonfinite": args.nonfinite}
     if fmt in ("kitti", "npy"):
@@ -99,10 +104,6 @@ def _read(path: str, fmt: str | None, args):
 
 def compute(args) -> dict:
     """The JSON-ready report for parsed ``args`` (library calls only)."""
-    from ..errors import InvalidInputError
-    from ..evaluation import FailureThresholds, cross_validate, failure
-    from ..metrics import ape, rpe_evo, trajectory_metrics
-    from ..trajectory_io import Trajectory, associate, match_to_frames
 
     gt_fmt, gt = _read(args.gt, args.format, args)
     est_fmt = args.est_format or (args.format if args.format not in (None, "euroc") else None)
@@ -180,7 +181,5 @@ def compute(args) -> dict:
 
 
 def run(args) -> int:
-    import json
-
     print(json.dumps(compute(args), indent=2))
     return 0

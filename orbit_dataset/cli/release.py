@@ -3,8 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import json
+import os
 import sys
+from pathlib import Path
+
+from orbit_builder.authoring.author import derive_release
+from orbit_builder.authoring.mini import HEIGHT, SOURCE_FRAMES, mini_recipe
+from orbit_builder.authoring.recipe import load_recipe
+from orbit_dataset.cli import options
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.release.io import format_summary, load_release, release_summary
 
 HELP = "summarise and validate a release, or author one"
 
@@ -30,14 +41,6 @@ examples:
 
 #: Recipes built into the package (orbit_builder.<name>.mini_recipe).
 BUILTIN_RECIPES = ("mini",)
-
-
-def _hfov_range(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"HFOV must be a number of degrees; got {text!r}") from None
-    return value
 
 
 def register(subparsers) -> None:
@@ -69,7 +72,7 @@ def register(subparsers) -> None:
                     help="master seed of the rotation seeds (default: the recipe's; required with --from)")
     au.add_argument("--name", default=None, help="release name (default: the recipe's, or <name>-seed<N>)")
     au.add_argument("--version", default=None, help="release version (default: the recipe's / the source's)")
-    au.add_argument("--hfov-range", nargs=2, type=_hfov_range, metavar=("LOW", "HIGH"), default=None,
+    au.add_argument("--hfov-range", nargs=2, type=options.degrees, metavar=("LOW", "HIGH"), default=None,
                     help="draw HFOVs uniformly from [LOW, HIGH] degrees instead of [30, 120]")
     for comp, choices in (("mode", "original, cinematic, scan, waypoints, roll, orbit"),
                           ("noise", "none, medium, large"),
@@ -86,8 +89,6 @@ def register(subparsers) -> None:
 
 
 def run_info(args) -> int:
-    from ..release import format_summary, load_release, release_summary
-
     release = load_release(args.release, verify_trajectories=not args.no_verify)
     checked = "every rule" + ("" if args.no_verify else " and every trajectory hash")
     if args.json:
@@ -104,22 +105,13 @@ def run_info(args) -> int:
 
 
 def _default_cache():
-    import os
-    from pathlib import Path
-
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "orbit-dataset" / "sources"
 
 
 def run_author(args) -> int:
-    from pathlib import Path
-
-    from ..errors import InvalidInputError
-
     progress = None
     if not args.no_progress:
-        import functools
-
-        from tqdm import tqdm
+        from tqdm import tqdm  # lazy: heavy optional dependency
 
         progress = functools.partial(tqdm, leave=False, file=sys.stderr)
     common = {"out": Path(args.out), "overwrite": args.overwrite,
@@ -129,10 +121,6 @@ def run_author(args) -> int:
                                 ("frame_format", args.force_format)) if v is not None}
     hfov = tuple(args.hfov_range) if args.hfov_range else None
     if args.from_release:
-        from orbit_builder.author import derive_release
-
-        from ..release import load_release
-
         if args.master_seed is None:
             raise InvalidInputError("--from needs --master-seed (the variant's new master seed)")
         base = load_release(args.from_release)
@@ -143,16 +131,12 @@ def run_author(args) -> int:
             raise InvalidInputError("--force-mode/--force-noise/--force-format go with --from; a recipe forces "
                                     "components per clip")
         if args.recipe in BUILTIN_RECIPES:
-            from orbit_builder.mini import HEIGHT, SOURCE_FRAMES, mini_recipe
-
             recipe = mini_recipe(args.frames or SOURCE_FRAMES, args.height or HEIGHT)
         else:
             if args.frames or args.height:
                 raise InvalidInputError("--frames/--height only shrink the built-in mini recipe")
-            from orbit_builder.author import load_recipe
 
             recipe = load_recipe(args.recipe)
-        import dataclasses
 
         changes = {k: v for k, v in (("master_seed", args.master_seed), ("name", args.name),
                                      ("version", args.version), ("hfov_range", hfov)) if v is not None}

@@ -3,6 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
+
+import numpy as np
+
+from orbit_dataset.cli import options
+from orbit_dataset.errors import MissingDependencyError
+from orbit_dataset.views.motion import MODES
+from orbit_dataset.views.sampler import sample_clip_spec, synthesize
 
 HELP = "synthesize the seeded view trajectory of a clip (spec, hash, plot)"
 
@@ -31,26 +39,6 @@ FACE_CHOICES = ("front", "right", "back", "left")
 FORMAT_CHOICES = ("16:9-landscape", "16:9-portrait", "4:3-landscape", "4:3-portrait")
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text, 0)
-        if value < 0:
-            raise ValueError
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer; got {text!r}") from None
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-        if value < 2:
-            raise ValueError
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames must be an integer >= 2; got {text!r}") from None
-    return value
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "rotations",
@@ -59,8 +47,8 @@ def register(subparsers) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--seed", type=_seed, required=True, help="rotation seed (non-negative integer)")
-    p.add_argument("--frames", type=_positive_int, default=300, help="number of frames (default 300)")
+    p.add_argument("--seed", type=options.seed, required=True, help="rotation seed (non-negative integer)")
+    p.add_argument("--frames", type=options.frame_count, default=300, help="number of frames (default 300)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     modes = p.add_mutually_exclusive_group()
     modes.add_argument("--mode", choices=MODE_CHOICES, default=None, help="force the mode (default: sampled)")
@@ -79,11 +67,9 @@ def register(subparsers) -> None:
 
 def _figure(trajectories, path: str) -> None:
     try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: heavy optional dependency
+        from matplotlib.figure import Figure  # lazy: heavy optional dependency
     except ImportError:
-        from ..errors import MissingDependencyError
-
         raise MissingDependencyError(
             "--plot needs matplotlib, which is not installed; install it with "
             "pip install 'orbit-dataset[plot]' (or drop --plot)") from None
@@ -110,8 +96,6 @@ def _figure(trajectories, path: str) -> None:
 
 
 def _write_csv(traj, path: str) -> None:
-    import numpy as np
-
     r = traj.rig_from_view.reshape(-1, 9)
     table = np.column_stack([np.arange(len(traj.times_s)), traj.times_s, traj.yaw_deg, traj.pitch_deg,
                              traj.roll_deg, r])
@@ -120,10 +104,6 @@ def _write_csv(traj, path: str) -> None:
 
 
 def run(args) -> int:
-    import json
-
-    from ..synthesis import MODES, sample_clip_spec, synthesize
-
     modes = list(MODES) if args.all_modes else [args.mode]
     trajectories = []
     for mode in modes:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
+
+from orbit_builder.build.status import folder_status, format_status, status_dict
 
 HELP = "show what a dataset folder has built, which sources are missing and why"
 
@@ -41,10 +44,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    import json
-
-    from orbit_builder.status import folder_status, format_status, status_dict
-
     split = None if args.split == "all" else args.split
     statuses = folder_status(args.dir, args.config, split)
     if args.json:

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
+from orbit_dataset.cli import options
+from orbit_dataset.render.panorama_view import render_view_file
+
 HELP = "render one perspective view of a 360° panorama image or video frame"
 
 DESCRIPTION = """\
@@ -25,17 +30,6 @@ examples:
 """
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    try:
-        w, h = text.lower().split("x")
-        w, h = int(w), int(h)
-        if w <= 0 or h <= 0:
-            raise ValueError
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must look like 640x360 (WIDTHxHEIGHT); got {text!r}") from None
-    return w, h
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "view",
@@ -49,7 +43,7 @@ def register(subparsers) -> None:
     p.add_argument("--pitch", type=float, default=0.0, help="degrees, > 0 looks up (default 0)")
     p.add_argument("--roll", type=float, default=0.0, help="degrees, > 0 turns the camera clockwise (default 0)")
     p.add_argument("--hfov", type=float, default=90.0, help="horizontal field of view, degrees (default 90)")
-    p.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH", help="output size (default 640x360)")
+    p.add_argument("--size", type=options.size, default=(640, 360), metavar="WxH", help="output size (default 640x360)")
     p.add_argument("--time", type=float, default=None, metavar="SECONDS",
                    help="for a video: presentation time of the frame to render (default: first frame)")
     p.add_argument("--no-antialias", action="store_true", help="plain bilinear sampling (aliases when minifying)")
@@ -58,10 +52,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    import numpy as np
-
-    from ..view import render_view_file
-
     result = render_view_file(
         args.pano,
         args.output,

@@ -4,18 +4,23 @@ metres), deterministic from a seed. Each challenge tag (crowd, ego, fluid, light
 speed, texture) is simulated, not just named; see ``docs/synthetic-world.md``.
 
 Conventions: :mod:`orbit_dataset.conventions` (rig and world axes x right, y down,
-z forward; the ground is y = 0).
+z forward; the ground is y = 0). ``orbit_dataset.synthetic.video.render_video`` encodes a
+world to a video file (PyAV); it is not imported here, so metadata code never loads PyAV.
 """
 
-from .spec import CHALLENGE_TAGS, SyntheticWorldSpec, is_synthetic_url, parse_synthetic_url
-from .world import (
+from orbit_dataset.synthetic.spec import (
+    CHALLENGE_TAGS,
+    SyntheticWorldSpec,
+    is_synthetic_url,
+    parse_synthetic_url,
+)
+from orbit_dataset.synthetic.world import (
     LocatedPoints,
     SyntheticWorld,
     get_world,
     iter_frames,
     locate_scene_points,
     render_frame,
-    render_video,
     scene_points,
     trajectory,
 )
@@ -31,7 +36,6 @@ __all__ = [
     "locate_scene_points",
     "parse_synthetic_url",
     "render_frame",
-    "render_video",
     "scene_points",
     "trajectory",
 ]

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..rng import RandomStream
+from orbit_dataset.rng import RandomStream
 
 _TWO_POW_M53 = 2.0**-53
 

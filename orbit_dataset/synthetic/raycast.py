@@ -1,7 +1,7 @@
 """Vectorised ray casting of equirectangular frames against analytic primitives.
 
 Every pixel's ray is fixed in the rig frame (precomputed once per frame size with
-:func:`orbit_dataset.geometry.equirect_pixels_to_rays`), rotated to the world by
+:func:`orbit_dataset.geometry.camera.rays_from_equirect_pixels`), rotated to the world by
 ``world_from_rig`` and intersected with the ground plane, axis-aligned boxes and
 axis-aligned ellipsoids; the nearest hit wins (a depth buffer). Rays of an ego
 object rigidly attached to the rig are intersected once, in the rig frame.
@@ -25,7 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import equirect_pixels_to_rays, equirect_rays_to_pixels, lonlat_to_rays, pixel_grid, rays_to_lonlat
+from orbit_dataset.geometry.camera import (
+    equirect_pixels_from_rays,
+    lonlat_from_rays,
+    pixel_grid,
+    rays_from_equirect_pixels,
+    rays_from_lonlat,
+)
 
 #: Primitive ids in the hit buffer.
 SKY = -1
@@ -54,10 +60,10 @@ class EquirectGrid:
 
     def __init__(self, width: int, height: int):
         self.width, self.height = int(width), int(height)
-        rays = equirect_pixels_to_rays(pixel_grid(self.width, self.height), self.width, self.height)
+        rays = rays_from_equirect_pixels(pixel_grid(self.width, self.height), self.width, self.height)
         self.rays = np.ascontiguousarray(np.moveaxis(rays, -1, 0).astype(np.float32))
         # Affine lon -> u and lat -> v maps, read off the geometry module (not restated here).
-        probe = equirect_rays_to_pixels(lonlat_to_rays(np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 0.5])),
+        probe = equirect_pixels_from_rays(rays_from_lonlat(np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 0.5])),
                                         self.width, self.height)
         self._u0, self._du = float(probe[0, 0]), float(probe[1, 0] - probe[0, 0])
         self._v0, self._dv = float(probe[0, 1]), float((probe[2, 1] - probe[0, 1]) / 0.5)
@@ -122,7 +128,7 @@ def box_windows(grid: EquirectGrid, rig_from_world: np.ndarray, origin: np.ndarr
     unit = rel / np.sqrt(np.sum(rel * rel, axis=-1, keepdims=True))
     cos_step = np.sum(unit[:, :, 1:] * unit[:, :, :-1], axis=-1).reshape(n, -1).min(axis=1)
     margin = np.arccos(np.clip(cos_step, -1.0, 1.0)) / 2 + 1.5 * grid.pixel_angle
-    lon, lat = rays_to_lonlat(unit.reshape(n, -1, 3))
+    lon, lat = lonlat_from_rays(unit.reshape(n, -1, 3))
     up = -rig_from_world[1]  # world direction of the rig's -y axis (the image's north pole)
     north = _ray_box(origin, up, lo, hi)
     south = _ray_box(origin, -up, lo, hi)

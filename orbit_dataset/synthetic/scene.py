@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._rand import Stream
-from .spec import SyntheticWorldSpec
-from .trajectory import Road, camera_path, road, timestamps
+from orbit_dataset.synthetic._rand import Stream
+from orbit_dataset.synthetic.spec import SyntheticWorldSpec
+from orbit_dataset.synthetic.trajectory import Road, camera_path, road, timestamps
 
 #: Ego vehicle body in the rig frame (x right, y down, z forward), metres:
 #: (centre, semi-axes) of the bonnet and of the boot. The camera (origin) is outside both.

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .raycast import EGO, FIRST_OBJECT, GROUND, SKY, FrameHits
-from .scene import CLOUD_HEIGHT_M, MARKER_RING, Ellipsoids, Scene
-from .textures import MipTexture
+from orbit_dataset.synthetic.raycast import EGO, FIRST_OBJECT, GROUND, SKY, FrameHits
+from orbit_dataset.synthetic.scene import CLOUD_HEIGHT_M, MARKER_RING, Ellipsoids, Scene
+from orbit_dataset.synthetic.textures import MipTexture
 
 AMBIENT = 0.5
 DIFFUSE = 0.5

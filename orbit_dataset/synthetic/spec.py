@@ -7,7 +7,6 @@ tags and optional overrides of the tag-derived physical parameters. Two equal
 specs render byte-identical frames on the same machine.
 
 URL form (canonical order, ``to_url`` writes exactly this)::
-
     synthetic://<name>?seed=<int>&w=<int>&h=<int>&fps=<num>&frames=<int>&tags=<tags>[&<key>=<value>...]
 
 * ``<name>``: a label, 1-64 characters from ``[A-Za-z0-9._-]``; it does not
@@ -44,7 +43,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from ..errors import SyntheticURLError
+from orbit_dataset.errors import SyntheticURLError
 
 #: Challenge tags a synthetic world can simulate (each for real; see docs/synthetic-world.md).
 CHALLENGE_TAGS = ("crowd", "ego", "fluid", "light", "speed", "texture")

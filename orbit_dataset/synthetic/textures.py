@@ -22,7 +22,7 @@ import math
 import cv2
 import numpy as np
 
-from ._rand import Stream
+from orbit_dataset.synthetic._rand import Stream
 
 #: Wrapped padding around every mip level in the atlas, texels.
 PAD = 2

@@ -9,7 +9,7 @@ yaw/pitch/roll wobble like a handheld or vehicle-mounted 360 camera.
 
 Conventions: world frame x right, y down (gravity +y), z forward, ground y = 0;
 ``world_from_rig`` 4x4, ``x_world = R x_rig + t``; rig orientation
-``R = Ry(yaw) Rx(pitch) Rz(roll)`` built by :func:`orbit_dataset.rotations.rotation_from_ypr`
+``R = Ry(yaw) Rx(pitch) Rz(roll)`` built by :func:`orbit_dataset.geometry.rotations.rotation_from_ypr`
 (degrees; yaw > 0 turns right). Frame ``i`` is at ``i / fps`` seconds.
 """
 
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotations import make_pose, rotation_from_ypr
-from ._rand import Stream
-from .spec import SyntheticWorldSpec
+from orbit_dataset.geometry.rotations import make_pose, rotation_from_ypr
+from orbit_dataset.synthetic._rand import Stream
+from orbit_dataset.synthetic.spec import SyntheticWorldSpec
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 Conventions (:mod:`orbit_dataset.conventions`): poses are ``world_from_rig``
 4x4 in metres; rig and world axes x right, y down, z forward (ground y = 0);
 frames are equirectangular W x H RGB uint8 arrays (H, W, 3) whose pixel (u, v)
-sees the rig ray :func:`orbit_dataset.geometry.equirect_pixels_to_rays` gives;
+sees the rig ray :func:`orbit_dataset.geometry.camera.rays_from_equirect_pixels` gives;
 frame ``i`` is at ``i / fps`` seconds.
 
 Everything is deterministic: the same spec gives the same bytes on the same
@@ -14,21 +14,20 @@ per-pixel and thread-count independent).
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from ..errors import InvalidInputError
-from ._rand import Stream
-from .raycast import EquirectGrid, FrameHits, cast, intersect_ego
-from .scene import EGO_ELLIPSOIDS_RIG, Ellipsoids, Scene, build_scene
-from .shading import Shader, Textures, ego_colour
-from .spec import SyntheticWorldSpec, parse_synthetic_url
-from .textures import MipTexture, facade_tile, ground_tile, noise_tile, snow_tile
-from .trajectory import trajectory as _trajectory
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.synthetic._rand import Stream
+from orbit_dataset.synthetic.raycast import EquirectGrid, FrameHits, cast, intersect_ego
+from orbit_dataset.synthetic.scene import EGO_ELLIPSOIDS_RIG, Ellipsoids, Scene, build_scene
+from orbit_dataset.synthetic.shading import Shader, Textures, ego_colour
+from orbit_dataset.synthetic.spec import SyntheticWorldSpec, parse_synthetic_url
+from orbit_dataset.synthetic.textures import MipTexture, facade_tile, ground_tile, noise_tile, snow_tile
+from orbit_dataset.synthetic.trajectory import trajectory as _trajectory
 
 #: Standard deviation of the sum of two independent uniform bytes (0..255 each).
 _TRIANGULAR_STD = float(np.sqrt(2 * (256**2 - 1) / 12))
@@ -256,31 +255,3 @@ def locate_scene_points(spec: SyntheticWorldSpec | str, i: int, points: np.ndarr
             c = int(round(c + delta[0])) % w
             r = int(round(r + delta[1]))
     return LocatedPoints(uv, res, vis)
-
-
-def render_video(spec: SyntheticWorldSpec | str, path: str | os.PathLike, *, crf: int = 18, gop: int = 30,
-                 lossless: bool = False, writer_factory=None, progress=None) -> str:
-    """Render every frame of ``spec`` and encode them to a video at ``path`` (H.264 mp4 by default).
-
-    Args:
-        spec: the world (or its ``synthetic://`` URL).
-        path: output file (``.mp4``; ``.mkv`` with ``lossless=True`` for FFV1).
-        crf, gop, lossless: encoder settings of :class:`orbit_dataset.video.VideoWriter`.
-        writer_factory: ``f(path, width, height, fps, crf=, gop=, lossless=)`` returning a context
-            manager with ``write_rgb(frame)``; default :class:`orbit_dataset.video.VideoWriter`.
-        progress: called as ``progress(frames done, frames in all)`` after each frame.
-
-    Returns:
-        The path written, as a string. Frame ``i`` has timestamp ``i / fps``.
-    """
-    spec = _spec(spec)
-    if writer_factory is None:
-        from ..video import VideoWriter as writer_factory  # the package's only PyAV user
-    world = get_world(spec)
-    with writer_factory(os.fspath(path), spec.width, spec.height, spec.fps, crf=crf, gop=gop,
-                        lossless=lossless) as writer:
-        for i in range(spec.n_frames):
-            writer.write_rgb(world.render(i))
-            if progress is not None:
-                progress(i + 1, spec.n_frames)
-    return os.fspath(path)

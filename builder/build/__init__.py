@@ -1,0 +1,13 @@
+"""``orbit build`` / ``verify`` / ``status``: render the selected clips of a release into a
+dataset folder (state, rows, card), re-check built clips, and report what a folder holds.
+"""
+
+
+from orbit_builder.build.runner import BuildReport, build, open_release, resolve_release
+from orbit_builder.build.status import folder_status, format_status
+from orbit_builder.build.verify import verify_folder
+
+__all__ = [
+    "BuildReport", "build", "folder_status", "format_status", "open_release", "resolve_release",
+    "verify_folder"
+]

@@ -1,0 +1,87 @@
+"""Load a built ORBIT dataset folder through Hugging Face ``datasets``, with frames decoded lazily by PyAV.
+
+A folder written by ``orbit build`` (default ``./orbit``) is a plain Hugging Face
+dataset: parquet shards plus a ``README.md`` whose YAML lists one config per
+release. ``datasets.load_dataset("orbit", "mini", split="test")`` reads it with no
+code of ours; :func:`load` adds what ``datasets`` cannot do without torch: it
+builds whatever is missing and sets :class:`~orbit_dataset.dataset.frames.FrameDecoder`
+as the transform, which
+decodes each clip's video with PyAV (:mod:`orbit_dataset.media.video`) into
+``frames`` uint8 (T, H, W, 3), keeping frames, timestamps and poses aligned.
+
+This is the one library module that reaches the builder (``orbit_builder``), lazily and
+only inside :func:`load`, to build what is missing (``tests/orbit_dataset/test_layering.py``
+enforces it). The row schema is :mod:`orbit_dataset.dataset.rows`. Conventions
+(:mod:`orbit_dataset.conventions`): ``world_from_camera`` 4x4, metres, OpenCV
+camera axes; ``K`` has pixel centres at integer coordinates (COLMAP adds 0.5);
+``timestamps`` are clip times ``i / fps`` in seconds, ``source_times`` the same
+frames on the 360° source's timeline.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterable
+
+from orbit_dataset.dataset.frames import with_frames
+from orbit_dataset.dataset.render_keys import missing_clips
+from orbit_dataset.dataset.rows import tag_filters
+from orbit_dataset.errors import InvalidInputError, NotABuildError
+
+
+def load(release: str = "mini", challenges: Iterable[str] | None = None, split: str | None = "test", *,
+         root: str | os.PathLike = "orbit", clip_ids: Iterable[str] | None = None, build: bool = True,
+         frame_range=None, stride: int = 1, decode: bool = True, threads: int = 0,
+         workers: int | None = None, format: str = "video", progress=True, source_cache=None, cache_dir=None,
+         **load_kwargs):
+    """Build what is missing of ``release`` in ``root`` and load it with ``datasets``, frames lazily decoded.
+
+    Args:
+        release: release name (``"mini"`` is embedded in the package) or a release folder.
+        challenges: keep the clips with any of these tags (None: all).
+        split: split to return (``"test"``); None returns a ``DatasetDict`` of every split.
+        root: the dataset folder (created by the build when missing).
+        clip_ids: keep only these clips.
+        build: False only loads what is built (raises ``NotABuildError`` if a selected clip is missing).
+        frame_range, stride, decode, threads: :class:`FrameDecoder` options.
+        workers, format: passed to the build (``orbit_builder.build.build``); source_cache: its
+            source cache (default ``root/.orbit/sources``).
+        progress: the build's progress, when something has to be built: True (default) draws
+            bars on stderr on a terminal and writes plain progress lines to stderr otherwise (as
+            ``datasets`` shows its own bars); None or False: silent; or a callable taking
+            ``orbit_builder.progress.BuildEvent``. Nothing is shown when everything is built.
+        cache_dir, load_kwargs: passed to ``datasets.load_dataset``.
+
+    Returns:
+        ``datasets.Dataset`` (or ``DatasetDict``) with :class:`FrameDecoder` set as its transform:
+        ``row["frames"]`` is uint8 (T, H, W, 3), aligned with ``row["timestamps"]`` and
+        ``row["world_from_camera"]`` (T, 4, 4).
+    """
+    import datasets  # lazy: heavy optional dependency
+
+    root = Path(root)
+    # The one place where the library reaches the builder (tests/test_layering.py allows it):
+    # lazy, so that importing the library never imports the builder.
+    from orbit_builder.build.runner import build as build_release
+    from orbit_builder.build.runner import resolve_release
+
+    rel = resolve_release(release)
+    selected = rel.select(challenges=challenges, clip_ids=clip_ids, split=split)
+    if not selected:
+        raise InvalidInputError(f"no clip of release {rel.name!r} matches challenges={challenges!r}, "
+                                f"clip_ids={clip_ids!r}, split={split!r}")
+    missing = missing_clips(root, rel, selected, format=format)
+    if missing:
+        if not build:
+            raise NotABuildError(f"{len(missing)} selected clip(s) of {rel.name!r} are not built in {root} "
+                                 f"(first: {missing[0]}); call load(..., build=True) or run `orbit build`")
+        report = build_release(rel, root, challenges=challenges, clip_ids=clip_ids, split=split,
+                               workers=workers, format=format, progress=progress, wait=True,
+                               cache_dir=source_cache)
+        report.raise_for_failures()
+    filters = tag_filters(challenges, clip_ids=[c.id for c in selected] if clip_ids is not None else None)
+    if filters is not None:
+        load_kwargs["filters"] = filters
+    ds = datasets.load_dataset(str(root.resolve()), rel.name, split=split, cache_dir=cache_dir, **load_kwargs)
+    return with_frames(ds, root, frame_range=frame_range, stride=stride, decode=decode, threads=threads)

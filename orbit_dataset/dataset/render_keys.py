@@ -1,0 +1,104 @@
+"""Render keys: the hash of everything that decides a clip's pixels, and the manifest-entry check.
+
+A clip is complete when the manifest lists it with its current :func:`clip_key` and its
+video still has the recorded size and mtime (or SHA-256, after a copy):
+:func:`entry_is_complete`. :class:`RenderSettings` are part of the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from orbit_dataset.canonical import canonical_hash, sha256_file
+from orbit_dataset.dataset.layout import FRAME_NAME, Manifest, file_stat
+from orbit_dataset.errors import NotABuildError
+
+#: Bump when the render of identical metadata changes on purpose (re-renders every clip).
+RENDER_KEY_VERSION = 3
+
+#: The default render and encode settings (``antialias``: the renderer's supersampled path;
+#: ``crf``/``preset``/``gop``/``x264_params``: libx264's). The x264 options: CAVLC entropy
+#: coding, no sub-macroblock partition search and a fixed pattern of 3 B-frames (no adaptive
+#: B-frame decision, which runs a low-resolution analysis of every frame) cost a third less
+#: encoder CPU than plain superfast for the same PSNR and about 8 % more bytes
+#: (benchmarks/render.py, section 5).
+RENDER_DEFAULTS = {"crf": 20, "preset": "superfast", "gop": 30, "antialias": True,
+                   "x264_params": "cabac=0:partitions=none:b-adapt=0"}
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Encoder/renderer settings (part of each clip's key: changing one re-renders).
+    None = the default in :data:`RENDER_DEFAULTS` (the render pipeline's ``ClipJob`` uses
+    the same values)."""
+
+    crf: int | None = None
+    preset: str | None = None
+    gop: int | None = None
+    antialias: bool | None = None
+    x264_params: str | None = None
+
+    def job_kwargs(self) -> dict:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    def effective(self) -> dict:
+        """Every setting, defaults filled in (what the render key hashes)."""
+        return {**RENDER_DEFAULTS, **self.job_kwargs()}
+
+
+def clip_key(release, clip, settings: RenderSettings) -> str:
+    """Hash of everything that decides a clip's pixels: source identity, source times, view
+    trajectory, output frame rate, expected fingerprints, render settings."""
+    s = release.sources[clip.source_id]
+    return canonical_hash({
+        "v": RENDER_KEY_VERSION,
+        "source": [s.id, s.url, s.sha256, s.width, s.height, s.fps],
+        "clip": [clip.id, np.asarray(clip.source_times, dtype=np.float64), clip.rotation, clip.trajectory_hash,
+                 float(clip.fps), list(clip.frame_fingerprints)],
+        "settings": settings.effective(),
+    }, compact=False)
+
+
+def entry_is_complete(root: Path, entry: dict | None, key: str, want_frames: bool = False) -> bool:
+    """Whether a manifest entry still describes a complete clip on disk: same render key, and a
+    video with the recorded size and mtime, or (after a copy that changed mtimes) the recorded
+    SHA-256, in which case ``entry``'s mtime is updated. With ``want_frames`` also its image folder."""
+    if not entry or entry.get("key") != key:
+        return False
+    video = Path(root) / entry["video"]
+    try:
+        size, mtime = file_stat(video)
+    except FileNotFoundError:
+        return False
+    if size != entry["video_size"]:
+        return False
+    if mtime != entry["video_mtime_ns"]:
+        if sha256_file(video) != entry["video_sha256"]:
+            return False
+        entry["video_mtime_ns"] = mtime  # same bytes (the folder was copied): remember the new mtime
+    if want_frames:
+        fd = entry.get("frames_dir")
+        if not fd or not (Path(root) / fd / FRAME_NAME.format(entry["n_frames"] - 1)).is_file():
+            return False
+    return True
+
+
+def missing_clips(root, release, clips, format: str = "video", settings: RenderSettings | None = None) -> list[str]:
+    """Ids of ``clips`` (of the :class:`~orbit_dataset.release.Release` ``release``) that a build
+    of ``root`` would still have to render (read-only, no lock)."""
+    settings = settings or RenderSettings()
+    root = Path(root)
+    try:
+        manifest = Manifest.load(root)
+    except NotABuildError:
+        return [c.id for c in clips]
+    cfg = manifest.data["configs"].get(release.name, {})
+    entries = cfg.get("clips", {})
+    missing = [c.id for c in clips
+               if not entry_is_complete(root, entries.get(c.id), clip_key(release, c, settings), format == "frames")]
+    if not missing and cfg.get("release_fingerprint") != release.fingerprint():
+        return [c.id for c in clips]  # same clips, other metadata: the rows must be rewritten
+    return missing

@@ -1,0 +1,61 @@
+"""Render one view of a panorama file (what ``orbit view`` does)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from orbit_dataset.geometry.camera import intrinsics_from_hfov, view_rotation
+from orbit_dataset.media.images import IMAGE_SUFFIXES, read_image, write_image
+from orbit_dataset.media.video import read_frame
+from orbit_dataset.render.perspective import Projector
+from orbit_dataset.synthetic.spec import parse_synthetic_url
+from orbit_dataset.synthetic.world import render_frame
+
+
+@dataclass(frozen=True)
+class ViewResult:
+    """What was rendered: the view's K (3, 3) and rig_from_view (3, 3), and its source."""
+
+    K: np.ndarray
+    rig_from_view: np.ndarray
+    image: np.ndarray
+    source_width: int
+    source_height: int
+    time: float | None
+
+
+def load_panorama(path, time: float | None = None) -> tuple[np.ndarray, float | None]:
+    """An equirectangular RGB frame from an image file, a video at ``time`` seconds,
+    or a ``synthetic://`` world URL (the frame nearest ``time``, default the first).
+
+    Returns (uint8 (H, W, 3), the frame's time, or None for images).
+    """
+    if str(path).startswith("synthetic://"):
+        spec = parse_synthetic_url(str(path))
+        index = min(max(int(round((time or 0.0) * spec.fps)), 0), spec.n_frames - 1)
+        return render_frame(spec, index), index / spec.fps
+    p = Path(path)
+    if p.suffix.lower() in IMAGE_SUFFIXES:
+        return read_image(p), None
+
+    return read_frame(p, 0.0 if time is None else time)[::-1]
+
+
+def render_view_file(pano, output, *, yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0,
+                     hfov_deg: float = 90.0, size: tuple[int, int] = (640, 360), time: float | None = None,
+                     antialias: bool = True) -> ViewResult:
+    """Render the view (yaw, pitch, roll, HFOV; degrees) of ``pano`` to the image file ``output``.
+
+    Conventions: rig_from_view = Ry(yaw) Rx(pitch) Rz(roll); K with square pixels and
+    pixel centres at integer coordinates (see :mod:`orbit_dataset.conventions`).
+    """
+    image, frame_time = load_panorama(pano, time)
+    width, height = size
+    K = intrinsics_from_hfov(width, height, hfov_deg)
+    R = view_rotation(yaw, pitch, roll)
+    out = Projector(K, width, height, antialias=antialias).render(image, R)
+    write_image(output, out)
+    return ViewResult(K, R, out, image.shape[1], image.shape[0], frame_time)
