@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from orbit_builder.build.runner import build
-from orbit_builder.sources.fetch import ALL_KINDS, FetchOptions
 from orbit_dataset.cli import options
-from orbit_dataset.dataset.layout import load_hint
 from orbit_dataset.errors import InvalidInputError
 
 HELP = "render a release's clips locally into a Hugging Face dataset folder (resumable)"
@@ -89,6 +86,10 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from orbit_builder.build.runner import build
+    from orbit_builder.sources.fetch import ALL_KINDS, FetchOptions
+    from orbit_dataset.dataset.layout import load_hint
+
     challenges = [t.strip() for t in args.challenges.split(",") if t.strip()] if args.challenges else None
     allowed = None
     if args.allow:

@@ -7,13 +7,7 @@ import os
 import sys
 
 from orbit_dataset.cli import options
-from orbit_dataset.dataset.layout import stored_releases_dir
 from orbit_dataset.errors import InvalidInputError, NotABuildError, ReleaseNotFoundError
-from orbit_dataset.evaluation.plots import require_matplotlib, write_plots
-from orbit_dataset.evaluation.report import check_out_dir, evaluate_predictions, write_report
-from orbit_dataset.evaluation.scoring import FailureThresholds
-from orbit_dataset.evaluation.text import format_report, format_warnings
-from orbit_dataset.release.io import load_release
 
 HELP = "score prediction folders on a release: Table 1, Table 2, rotation patterns (JSON, CSV, plots)"
 
@@ -89,6 +83,9 @@ def _release_for(name, data):
     """The release to score: ``name`` as given (embedded or a folder), else the copy a build stored
     in ``data`` (``--release NAME`` of a folder built from an hf:// or moved release; no
     ``--release`` and one release in the folder), else the embedded ``mini``."""
+    from orbit_dataset.dataset.layout import stored_releases_dir
+    from orbit_dataset.release.io import load_release
+
 
 
     stored = stored_releases_dir(data) if data else None
@@ -104,6 +101,11 @@ def _release_for(name, data):
 
 
 def run(args) -> int:
+    from orbit_dataset.evaluation.plots import require_matplotlib, write_plots
+    from orbit_dataset.evaluation.report import check_out_dir, evaluate_predictions, write_report
+    from orbit_dataset.evaluation.scoring import FailureThresholds
+    from orbit_dataset.evaluation.text import format_report, format_warnings
+
     if args.all_clips and args.data is not None:
         raise InvalidInputError("--all-clips and --data exclude each other; give one")
     data = None if args.all_clips else (args.data if args.data is not None else ("orbit" if os.path.isdir("orbit")

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from orbit_dataset.dataset.export import export
-
 HELP = "write built clips' ground truth as COLMAP, TUM or nerfstudio files"
 
 DESCRIPTION = """\
@@ -31,6 +29,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from orbit_dataset.dataset.export import export
+
     written = export(args.dir, args.to, args.out, config=args.config, clip_ids=args.clips)
     for path in written:
         print(path)

@@ -7,11 +7,6 @@ import json
 
 from orbit_dataset.cli import options
 from orbit_dataset.errors import InvalidInputError
-from orbit_dataset.evaluation.metrics import ape, rpe_evo, trajectory_metrics
-from orbit_dataset.evaluation.scoring import FailureThresholds, cross_validate, failure
-from orbit_dataset.trajectories.association import associate, match_to_frames
-from orbit_dataset.trajectories.container import Trajectory
-from orbit_dataset.trajectories.files import detect_format, read_trajectory
 
 HELP = "score one estimated trajectory against a ground truth (ATE, RPE) and print JSON"
 
@@ -95,6 +90,8 @@ def register(subparsers) -> None:
 
 
 def _read(path: str, fmt: str | None, args):
+    from orbit_dataset.trajectories.files import detect_format, read_trajectory
+
     fmt = fmt or detect_format(path)
     options = {} if fmt == "colmap" else {"nonfinite": args.nonfinite}
     if fmt in ("kitti", "npy"):
@@ -104,6 +101,11 @@ def _read(path: str, fmt: str | None, args):
 
 def compute(args) -> dict:
     """The JSON-ready report for parsed ``args`` (library calls only)."""
+    from orbit_dataset.evaluation.metrics import ape, rpe_evo, trajectory_metrics
+    from orbit_dataset.evaluation.scoring import FailureThresholds, cross_validate, failure
+    from orbit_dataset.trajectories.association import associate, match_to_frames
+    from orbit_dataset.trajectories.container import Trajectory
+
 
     gt_fmt, gt = _read(args.gt, args.format, args)
     est_fmt = args.est_format or (args.format if args.format not in (None, "euroc") else None)

@@ -4,18 +4,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 import os
 import sys
 from pathlib import Path
 
-from orbit_builder.authoring.author import derive_release
-from orbit_builder.authoring.mini import HEIGHT, SOURCE_FRAMES, mini_recipe
-from orbit_builder.authoring.recipe import load_recipe
 from orbit_dataset.cli import options
 from orbit_dataset.errors import InvalidInputError
-from orbit_dataset.release.io import format_summary, load_release, release_summary
 
 HELP = "summarise and validate a release, or author one"
 
@@ -84,11 +79,13 @@ def register(subparsers) -> None:
     au.add_argument("--frames", type=int, default=None,
                     help="(mini) frames per source, clips scaled alike (default 300; smaller for a quick try)")
     au.add_argument("--height", type=int, default=None, help="(mini) source height in pixels (default 512)")
-    au.add_argument("--no-progress", action="store_true", help="no progress bars")
+    au.add_argument("--no-progress", action="store_true", help="no progress (bars on a terminal, plain lines on stderr otherwise)")
     au.set_defaults(func=run_author)
 
 
 def run_info(args) -> int:
+    from orbit_dataset.release.io import format_summary, load_release, release_summary
+
     release = load_release(args.release, verify_trajectories=not args.no_verify)
     checked = "every rule" + ("" if args.no_verify else " and every trajectory hash")
     if args.json:
@@ -109,11 +106,14 @@ def _default_cache():
 
 
 def run_author(args) -> int:
-    progress = None
-    if not args.no_progress:
-        from tqdm import tqdm  # lazy: heavy optional dependency
+    from orbit_builder.authoring.author import derive_release
+    from orbit_builder.authoring.mini import HEIGHT, SOURCE_FRAMES, mini_recipe
+    from orbit_builder.authoring.recipe import load_recipe
+    from orbit_builder.progress import stage_bars
+    from orbit_dataset.release.io import load_release
 
-        progress = functools.partial(tqdm, leave=False, file=sys.stderr)
+    # bars on a terminal, plain lines on stderr otherwise (as orbit build)
+    progress = None if args.no_progress else stage_bars("orbit release author")
     common = {"out": Path(args.out), "overwrite": args.overwrite,
               "cache_dir": Path(args.cache) if args.cache else _default_cache(),
               "local_dir": Path(args.source_dir) if args.source_dir else None, "progress": progress}

@@ -9,8 +9,6 @@ import numpy as np
 
 from orbit_dataset.cli import options
 from orbit_dataset.errors import MissingDependencyError
-from orbit_dataset.views.motion import MODES
-from orbit_dataset.views.sampler import sample_clip_spec, synthesize
 
 HELP = "synthesize the seeded view trajectory of a clip (spec, hash, plot)"
 
@@ -104,6 +102,9 @@ def _write_csv(traj, path: str) -> None:
 
 
 def run(args) -> int:
+    from orbit_dataset.views.motion import MODES
+    from orbit_dataset.views.sampler import sample_clip_spec, synthesize
+
     modes = list(MODES) if args.all_modes else [args.mode]
     trajectories = []
     for mode in modes:

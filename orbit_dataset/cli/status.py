@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from orbit_builder.build.status import folder_status, format_status, status_dict
-
 HELP = "show what a dataset folder has built, which sources are missing and why"
 
 DESCRIPTION = """\
@@ -44,6 +42,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from orbit_builder.build.status import folder_status, format_status, status_dict
+
     split = None if args.split == "all" else args.split
     statuses = folder_status(args.dir, args.config, split)
     if args.json:

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from orbit_builder.build.verify import verify_folder
-
 HELP = "re-check the built clips of a dataset folder against the release fingerprints"
 
 DESCRIPTION = """\
@@ -31,6 +29,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from orbit_builder.build.verify import verify_folder
+
     show = None if args.json else (lambda v: print(f"{v.status:8s} {v.config}/{v.clip_id}: {v.detail}", flush=True))
     verdicts = verify_folder(args.dir, configs=args.config, clip_ids=args.clips, decode=not args.quick,
                              progress=show)

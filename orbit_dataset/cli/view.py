@@ -7,7 +7,6 @@ import argparse
 import numpy as np
 
 from orbit_dataset.cli import options
-from orbit_dataset.render.panorama_view import render_view_file
 
 HELP = "render one perspective view of a 360° panorama image or video frame"
 
@@ -52,6 +51,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from orbit_dataset.render.panorama_view import render_view_file
+
     result = render_view_file(
         args.pano,
         args.output,
