@@ -70,6 +70,11 @@ class SfmError(OrbitError, RuntimeError):
     says which stage and what to try."""
 
 
+class BaselineError(OrbitError, RuntimeError):
+    """A baseline method (``orbit baseline``) could not run on a clip, or its output could not be read
+    back; the message names the clip, the method and what to check."""
+
+
 class SyntheticURLError(InvalidInputError):
     """A ``synthetic://`` source URL or a synthetic-world spec is malformed or out
     of range; the message names the key or value and the accepted form."""
@@ -309,3 +314,53 @@ class ReleaseLookupError(OrbitError, LookupError):
 
 class ReleaseExistsError(OrbitError, FileExistsError):
     """The output folder of a release already exists (pass overwrite=True to replace it)."""
+
+
+class UnscaledGroundTruthError(InvalidInputError):
+    """A recipe's source has ground truth at SfM scale (``scale_method: "none"``): no metric scale was
+    found; author it anyway with ``accept_unscaled=True`` (``--accept-unscaled``), which records it."""
+
+
+class NotPublishableError(ReleaseError):
+    """A folder cannot be published as a release: it is not a valid release, or it holds files
+    other than the release's own (videos, renders): only metadata is ever uploaded."""
+
+
+class PublishError(OrbitError, RuntimeError):
+    """Publishing a release to the Hugging Face Hub failed (the message keeps the Hub's answer)."""
+
+
+class HubAuthError(PublishError, PermissionError):
+    """The Hub refused the credentials: no token, an invalid one, or one without write access
+    to the repo (HTTP 401/403); the message says how to log in."""
+
+
+class AnnotationRefusedError(OrbitError, ValueError):
+    """``orbit annotate`` refuses a video it cannot give trustworthy ground truth; ``reason`` is one of
+    ``static``, ``cut``, ``too_short``, ``too_dark`` and the message says what was measured and what to do."""
+
+    reason = "refused"
+
+
+class StaticCameraError(AnnotationRefusedError):
+    """The camera does not move (no baseline: SfM cannot triangulate a trajectory)."""
+
+    reason = "static"
+
+
+class ShotCutError(AnnotationRefusedError):
+    """The video is a concatenation of shots (a cut between two frames); annotate each shot on its own."""
+
+    reason = "cut"
+
+
+class VideoTooShortError(AnnotationRefusedError):
+    """Too few frames (or keyframes) in the requested range to reconstruct a trajectory."""
+
+    reason = "too_short"
+
+
+class VideoTooDarkError(AnnotationRefusedError):
+    """The frames are too dark for features to be found."""
+
+    reason = "too_dark"

@@ -1,4 +1,5 @@
-"""``orbit release``: inspect and validate a release (``info``), or author one (``author``)."""
+"""``orbit release``: inspect and validate a release (``info``), author one (``author``), or
+publish one to the Hugging Face Hub (``publish``)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pathlib import Path
 from orbit_dataset.cli import options
 from orbit_dataset.errors import InvalidInputError
 
-HELP = "summarise and validate a release, or author one"
+HELP = "summarise and validate a release, author one, or publish one to the Hub"
 
 DESCRIPTION = """\
 A release is the metadata the package distributes instead of videos: sources
@@ -23,6 +24,9 @@ rotation seed and spec, tags, per-frame fingerprints). See docs/release-format.m
           validating every rule and re-synthesizing every clip's trajectory
   author  render and fingerprint a release from a recipe: the built-in "mini",
           a JSON recipe, or an existing release re-seeded (--from)
+  publish upload a release folder (metadata only: never videos or renders) and a
+          dataset card to a Hugging Face Hub dataset repo; prints the pinned
+          hf://USER/NAME@<commit> that `orbit build` takes
 """
 
 EXAMPLES = """\
@@ -32,10 +36,13 @@ examples:
   orbit release author --recipe mini --out my-mini
   orbit release author --recipe recipe.json --out orbit-v2 --source-dir videos/
   orbit release author --from mini --master-seed 7 --hfov-range 60 90 --out mini-seed7
+  orbit release author --recipe annotated/recipe.json --out my-street --accept-unscaled
+  orbit release publish my-mini --repo alice/orbit-my-mini
+  orbit build hf://alice/orbit-my-mini@<commit printed by publish> --out orbit
 """
 
 #: Recipes built into the package (orbit_builder.<name>.mini_recipe).
-BUILTIN_RECIPES = ("mini",)
+BUILTIN_RECIPES = ("mini", "controls")
 
 
 def register(subparsers) -> None:
@@ -79,8 +86,33 @@ def register(subparsers) -> None:
     au.add_argument("--frames", type=int, default=None,
                     help="(mini) frames per source, clips scaled alike (default 300; smaller for a quick try)")
     au.add_argument("--height", type=int, default=None, help="(mini) source height in pixels (default 512)")
+    au.add_argument("--accept-unscaled", action="store_true",
+                    help='author a recipe whose sources include scale_method "none" (ground truth at SfM scale, '
+                         "not metres); the release records it")
     au.add_argument("--no-progress", action="store_true", help="no progress (bars on a terminal, plain lines on stderr otherwise)")
     au.set_defaults(func=run_author)
+
+    pub = actions.add_parser("publish", help="upload a release's metadata and a card to a Hub dataset repo",
+                             description="Validate a release folder and upload its four files (release.json, "
+                                         "sources.parquet, clips.parquet, SUMMARY.md) and a dataset card (README.md) "
+                                         "in one commit to a Hugging Face Hub dataset repo (created if missing). "
+                                         "A folder holding anything else (videos, renders) is refused: only metadata "
+                                         "is published. Prints hf://USER/NAME@<commit> for `orbit build`.",
+                             epilog="examples:\n  orbit release publish my-mini --repo alice/orbit-my-mini\n"
+                                    "  orbit release publish my-mini --repo my-org/orbit --private --branch v2\n"
+                                    "  HF_TOKEN=hf_... orbit release publish my-mini --repo alice/orbit-my-mini\n\n"
+                                    "token: --token, else HF_TOKEN, else the login of `hf auth login`",
+                             formatter_class=argparse.RawDescriptionHelpFormatter)
+    pub.add_argument("release", help="release folder (as `orbit release author --out` wrote it)")
+    pub.add_argument("--repo", required=True, metavar="USER/NAME", help="Hub dataset repo id (created if missing)")
+    pub.add_argument("--private", action="store_true", help="create the repo private (an existing repo keeps its "
+                                                            "visibility)")
+    pub.add_argument("--branch", default="main", help="branch to commit to (default main; created if missing)")
+    pub.add_argument("--endpoint", default=None, help="Hub URL (default: $HF_ENDPOINT or https://huggingface.co)")
+    pub.add_argument("--token", default=None, help="Hub token with write access (default: $HF_TOKEN or the "
+                                                   "`hf auth login` token; prefer those to a token on the command line)")
+    pub.add_argument("--message", default=None, help="commit message (default: Publish ORBIT release NAME VERSION)")
+    pub.set_defaults(func=run_publish)
 
 
 def run_info(args) -> int:
@@ -123,6 +155,8 @@ def run_author(args) -> int:
     if args.from_release:
         if args.master_seed is None:
             raise InvalidInputError("--from needs --master-seed (the variant's new master seed)")
+        if args.accept_unscaled:
+            raise InvalidInputError("--accept-unscaled goes with --recipe (a variant keeps its release's ground truth)")
         base = load_release(args.from_release)
         release = derive_release(base, master_seed=args.master_seed, name=args.name, version=args.version,
                                  hfov_range=hfov, force=forced or None, **common)
@@ -131,17 +165,32 @@ def run_author(args) -> int:
             raise InvalidInputError("--force-mode/--force-noise/--force-format go with --from; a recipe forces "
                                     "components per clip")
         if args.recipe in BUILTIN_RECIPES:
-            recipe = mini_recipe(args.frames or SOURCE_FRAMES, args.height or HEIGHT)
+            from orbit_builder.authoring.controls import controls_recipe
+
+            make = controls_recipe if args.recipe == "controls" else mini_recipe
+            recipe = make(args.frames or SOURCE_FRAMES, args.height or HEIGHT)
         else:
             if args.frames or args.height:
-                raise InvalidInputError("--frames/--height only shrink the built-in mini recipe")
+                raise InvalidInputError("--frames/--height only shrink the built-in recipes")
 
             recipe = load_recipe(args.recipe)
 
         changes = {k: v for k, v in (("master_seed", args.master_seed), ("name", args.name),
                                      ("version", args.version), ("hfov_range", hfov)) if v is not None}
         recipe = dataclasses.replace(recipe, **changes)
-        release = recipe.author(**common)
+        release = recipe.author(accept_unscaled=args.accept_unscaled, **common)
     print(f"wrote release {release.name!r} {release.version} to {args.out}: {len(release.sources)} sources, "
           f"{len(release.clips)} clips, {release.n_frames} frames; content fingerprint {release.fingerprint()[:16]}")
+    return 0
+
+
+def run_publish(args) -> int:
+    from orbit_builder.authoring.publish import publish_release
+
+    done = publish_release(args.release, args.repo, private=args.private, branch=args.branch,
+                           endpoint=args.endpoint, token=args.token, commit_message=args.message)
+    print(f"published {args.release} to {done.endpoint}/datasets/{done.repo_id} (branch {done.branch}, commit "
+          f"{done.commit_sha}; content fingerprint {done.content_fingerprint[:16]})")
+    print("build it with:")
+    print(f"  orbit build {done.pinned_url}")
     return 0

@@ -30,10 +30,32 @@ with one). As on the Hub, a gated repo's metadata (info, tree) stays public; its
 
 Each commit is a full snapshot of the repo's files (``{path: bytes}``); its sha is 40 hex digits
 derived from the parent and the content, and the branch (``main`` by default) moves to it.
+
+Uploads: the requests ``HfApi.create_repo`` / ``create_branch`` / ``upload_folder`` /
+``upload_file`` make with the Xet protocol off (``HF_HUB_DISABLE_XET=1``, or
+``huggingface_hub.constants.HF_HUB_DISABLE_XET = True``; read from ``hf_api.py``,
+``_commit_api.py``, ``lfs.py``)::
+
+    POST /api/repos/create                              {name, organization, type, visibility}: 200 {url}, 409 exists
+    POST /api/{type}s/{owner}/{name}/branch/{branch}    {startingPoint?}: 200, 409 exists
+    POST /api/validate-yaml                             {content, repoType}: the card's YAML front matter parses
+    POST /api/{type}s/{owner}/{name}/preupload/{rev}    {files: [{path, sample, size}]}: uploadMode, oid
+    POST /[datasets/|spaces/]{owner}/{name}.git/info/lfs/objects/batch   LFS batch: basic transfer actions
+    PUT  /lfs-upload/{sha256}                           LFS content (checked against its sha256 and size)
+    POST /lfs-verify                                    {oid, size}: 200 when stored
+    POST /api/{type}s/{owner}/{name}/commit/{rev}       NDJSON: header, file (base64), lfsFile, deletedFile/Folder
+
+Writes need ``Authorization: Bearer <token>`` with a token of ``hub.tokens`` (``{token: user}``,
+default ``{WRITE_TOKEN: "user"}``): none or another answers ``401`` (as the Hub: "Invalid
+credentials in Authorization header"); a repo outside the user's namespace answers ``403``. A
+private repo (``visibility="private"``) answers reads without a valid token with ``401``
+``RepoNotFound``. ``hub.commit_messages[(repo_type, repo_id)]`` keeps each pushed commit's
+summary; ``hub.uploaded`` the paths of LFS blobs PUT, in order.
 """
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import socket
@@ -46,6 +68,10 @@ from urllib.parse import unquote, urlsplit
 TYPE_SEGMENTS = {"datasets": "dataset", "models": "model", "spaces": "space"}
 URL_PREFIX = {"dataset": "datasets/", "space": "spaces/", "model": ""}
 LFS_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".parquet", ".bin")
+#: The token that may write by default (``FakeHub(tokens=...)`` to change).
+WRITE_TOKEN = "hf_fake_write_token"
+#: What the Hub puts in a new repo's first commit.
+INITIAL_GITATTRIBUTES = b"*.parquet filter=lfs diff=lfs merge=lfs -text\n*.mp4 filter=lfs diff=lfs merge=lfs -text\n"
 
 
 def git_blob_id(data: bytes) -> str:
@@ -60,6 +86,7 @@ class Repo:
     commits: dict = field(default_factory=dict)   # sha -> {path: bytes}
     refs: dict = field(default_factory=dict)      # branch or tag -> sha
     gated: bool = False
+    private: bool = False
 
 
 class _Handler(BaseHTTPRequestHandler):
@@ -117,6 +144,9 @@ class _Handler(BaseHTTPRequestHandler):
         repo = self.server.hub.repos.get((repo_type, repo_id))
         if repo is None:
             self._error(404, "RepoNotFound", "Repository not found", head=head)
+            return None
+        if repo.private and self._user() is None:
+            self._error(401, "RepoNotFound", "Repository not found", head=head)
             return None
         rev = rev or "main"
         sha = repo.refs.get(rev, rev if rev in repo.commits else None)
@@ -238,11 +268,188 @@ class _Handler(BaseHTTPRequestHandler):
         except OSError:
             pass
 
+    # -- uploads ----------------------------------------------------------------------------------------
+    def _user(self) -> str | None:
+        auth = self.headers.get("Authorization") or ""
+        return self.server.hub.tokens.get(auth[7:]) if auth.startswith("Bearer ") else None
+
+    def _body(self) -> bytes:
+        if "chunked" in (self.headers.get("Transfer-Encoding") or "").lower():
+            out = bytearray()
+            while True:
+                size = int(self.rfile.readline().split(b";")[0].strip() or b"0", 16)
+                if size == 0:
+                    while self.rfile.readline() not in (b"\r\n", b"\n", b""):
+                        pass
+                    return bytes(out)
+                out += self.rfile.read(size)
+                self.rfile.readline()
+        return self.rfile.read(int(self.headers.get("Content-Length") or 0))
+
+    def do_PUT(self):
+        self._dispatch_write("PUT")
+
+    def do_POST(self):
+        self._dispatch_write("POST")
+
+    def _dispatch_write(self, method: str):
+        hub: FakeHub = self.server.hub
+        body = self._body()
+        hub.requests.append((method, self.path, {k.lower(): v for k, v in self.headers.items()}))
+        path = urlsplit(self.path).path
+        fault = hub._take("status", path)
+        if fault is not None:
+            return self._error(fault, None, f"injected error {fault}")
+        segs = [unquote(s) for s in path.strip("/").split("/")]
+        if method == "PUT" and len(segs) == 2 and segs[0] == "lfs-upload":
+            return self._lfs_put(segs[1], body)
+        if segs == ["lfs-verify"]:
+            oid = json.loads(body).get("oid")
+            return self._reply(200 if oid in hub.blobs else 404, b"{}")
+        user = self._user()
+        if user is None:  # every other write needs a valid token
+            return self._error(401, None, "Invalid credentials in Authorization header")
+        if segs == ["api", "validate-yaml"]:
+            return self._validate_yaml(json.loads(body))
+        if segs == ["api", "repos", "create"]:
+            return self._create_repo(user, json.loads(body))
+        if len(segs) >= 6 and segs[0] == "api" and segs[1] in TYPE_SEGMENTS:
+            repo_type, repo_id, action = TYPE_SEGMENTS[segs[1]], f"{segs[2]}/{segs[3]}", segs[4]
+            rev = "/".join(segs[5:])
+            if action in ("preupload", "commit", "branch"):
+                repo = self._writable(user, repo_type, repo_id, None if action == "branch" else rev)
+                if repo is not None:
+                    return getattr(self, f"_{action}")(repo, rev, body)
+                return None
+        if len(segs) >= 6 and segs[-4:] == ["info", "lfs", "objects", "batch"]:
+            repo_type = "model"
+            if segs[0] in ("datasets", "spaces"):
+                repo_type, segs = TYPE_SEGMENTS[segs[0]], segs[1:]
+            if len(segs) == 6 and segs[1].endswith(".git"):
+                if self._writable(user, repo_type, f"{segs[0]}/{segs[1][:-4]}", None) is not None:
+                    return self._lfs_batch(json.loads(body))
+                return None
+        return self._error(404, None, f"no such route {method} {path}")
+
+    def _writable(self, user: str, repo_type: str, repo_id: str, rev: str | None):
+        """The repo if ``user`` may write to it (and ``rev`` exists), else None after answering."""
+        repo = self.server.hub.repos.get((repo_type, repo_id))
+        if repo is None:
+            self._error(404, "RepoNotFound", "Repository not found")
+            return None
+        if repo_id.split("/")[0] != user:
+            self._error(403, None, f"You don't have the rights to write to {repo_id}")
+            return None
+        if rev is not None and rev not in repo.refs:
+            self._error(404, "RevisionNotFound", f"Invalid rev id: {rev}")
+            return None
+        return repo
+
+    def _validate_yaml(self, payload: dict):
+        import yaml  # a test helper: pyyaml is a dependency of huggingface_hub
+
+        text = payload.get("content", "")
+        errors = []
+        if text.startswith("---\n"):
+            try:
+                meta = yaml.safe_load(text[4:text.index("\n---", 3)])
+                if not isinstance(meta, dict):
+                    errors.append({"message": "metadata must be a mapping"})
+            except (ValueError, yaml.YAMLError) as exc:
+                errors.append({"message": f"invalid YAML: {exc}"})
+        code = 400 if errors else 200
+        self._reply(code, json.dumps({"errors": errors, "warnings": []}).encode())
+
+    def _create_repo(self, user: str, payload: dict):
+        hub: FakeHub = self.server.hub
+        repo_type = payload.get("type") or "model"
+        repo_id = f"{payload.get('organization') or user}/{payload['name']}"
+        url = f"{hub.endpoint}/{URL_PREFIX[repo_type]}{repo_id}"
+        if repo_id.split("/")[0] != user:
+            return self._error(403, None, f"You don't have the rights to create a repo under {repo_id.split('/')[0]}")
+        if (repo_type, repo_id) in hub.repos:
+            return self._reply(409, json.dumps({"error": "You already created this repo", "url": url}).encode(),
+                               {"X-Error-Message": "You already created this repo"})
+        hub.commit(repo_id, {".gitattributes": INITIAL_GITATTRIBUTES}, repo_type=repo_type)
+        hub.repos[(repo_type, repo_id)].private = payload.get("visibility") == "private"
+        self._reply(200, json.dumps({"url": url, "name": repo_id, "id": repo_id}).encode())
+
+    def _branch(self, repo: Repo, branch: str, body: bytes):
+        if branch in repo.refs:
+            return self._error(409, None, f"Reference refs/heads/{branch} already exists")
+        start = (json.loads(body or b"{}") or {}).get("startingPoint") or "main"
+        repo.refs[branch] = repo.refs.get(start, start)
+        self._reply(200, b"{}")
+
+    def _preupload(self, repo: Repo, rev: str, body: bytes):
+        hub: FakeHub = self.server.hub
+        current = repo.commits[repo.refs[rev]]
+        out = []
+        for f in json.loads(body)["files"]:
+            lfs = hub.is_lfs(f["path"]) or f["size"] > 10_000_000
+            old = current.get(f["path"])
+            oid = None if old is None else (hashlib.sha256(old).hexdigest() if lfs else git_blob_id(old))
+            out.append({"path": f["path"], "uploadMode": "lfs" if lfs else "regular", "shouldIgnore": False,
+                        "oid": oid})
+        self._reply(200, json.dumps({"files": out, "commitOid": repo.refs[rev]}).encode())
+
+    def _lfs_batch(self, payload: dict):
+        hub: FakeHub = self.server.hub
+        objects = []
+        for o in payload["objects"]:
+            entry = {"oid": o["oid"], "size": o["size"], "authenticated": True}
+            if o["oid"] not in hub.blobs:
+                entry["actions"] = {"upload": {"href": f"{hub.endpoint}/lfs-upload/{o['oid']}", "header": {}},
+                                    "verify": {"href": f"{hub.endpoint}/lfs-verify", "header": {}}}
+            objects.append(entry)
+        self._reply(200, json.dumps({"transfer": "basic", "objects": objects}).encode(),
+                    content_type="application/vnd.git-lfs+json")
+
+    def _lfs_put(self, oid: str, body: bytes):
+        if hashlib.sha256(body).hexdigest() != oid:
+            return self._error(400, None, f"content does not match its sha256 {oid}")
+        self.server.hub.blobs[oid] = body
+        self.server.hub.uploaded.append(oid)
+        self._reply(200, b"")
+
+    def _commit(self, repo: Repo, rev: str, body: bytes):
+        hub: FakeHub = self.server.hub
+        lines = [json.loads(line) for line in body.splitlines() if line.strip()]
+        if not lines or lines[0].get("key") != "header":
+            return self._error(400, None, "the first NDJSON line must be the commit header")
+        header = lines[0]["value"]
+        parent = repo.refs[rev]
+        if header.get("parentCommit") not in (None, parent):
+            return self._error(412, None, f"parent commit {header['parentCommit']} is not the head {parent}")
+        files = dict(repo.commits[parent])
+        for line in lines[1:]:
+            key, value = line["key"], line["value"]
+            if key == "file":
+                files[value["path"]] = base64.b64decode(value["content"])
+            elif key == "lfsFile":
+                blob = hub.blobs.get(value["oid"])
+                if blob is None or len(blob) != value["size"]:
+                    return self._error(422, None, f"LFS object {value['oid']} of {value['path']} was not uploaded")
+                files[value["path"]] = blob
+            elif key == "deletedFile":
+                files.pop(value["path"], None)
+            elif key == "deletedFolder":
+                files = {p: v for p, v in files.items() if not p.startswith(value["path"].rstrip("/") + "/")}
+            else:
+                return self._error(400, None, f"unknown commit operation {key!r}")
+        sha = hub.commit(repo.repo_id, files, repo_type=repo.repo_type, branch=rev)
+        hub.commit_messages.setdefault((repo.repo_type, repo.repo_id), []).append(header.get("summary"))
+        url = f"{hub.endpoint}/{URL_PREFIX[repo.repo_type]}{repo.repo_id}/commit/{sha}"
+        self._reply(200, json.dumps({"commitUrl": url, "commitOid": sha, "pullRequestUrl": None}).encode())
+
 
 class FakeHub:
     """A threaded fake Hub on an ephemeral loopback port (see the module docstring)."""
 
-    def __init__(self, lfs_suffixes: tuple = LFS_SUFFIXES):
+    def __init__(self, lfs_suffixes: tuple = LFS_SUFFIXES, tokens: dict | None = None):
+        self.tokens: dict = dict(tokens if tokens is not None else {WRITE_TOKEN: "user"})
+        self.commit_messages: dict = {}
+        self.uploaded: list = []
         self.repos: dict = {}
         self.blobs: dict = {}
         self.requests: list = []
