@@ -178,7 +178,12 @@ def test_drop_mid_download_is_resumed_with_a_range_request(videos, tmp_path):
         dest = download_ytdlp(url, tmp_path / "a.mp4", width=128, height=64, fps=30, options=FAST)
         gets = srv.gets(_path_of(key))
     assert dest.read_bytes() == videos[key]
-    assert len(gets) == 2 and gets[1].get("Range") == "bytes=20000-"
+    # resumed with a Range request, not restarted: from what had reached the disk when the
+    # connection dropped (all 20,000 bytes on an idle machine; on a loaded one the client may
+    # not have read the last kernel buffers before the reset)
+    assert len(gets) == 2 and gets[1].get("Range", "").startswith("bytes=")
+    start = int(gets[1]["Range"].removeprefix("bytes=").rstrip("-"))
+    assert 0 < start <= 20_000
 
 
 def test_part_file_left_by_a_killed_build_is_resumed(videos, tmp_path):
