@@ -6,6 +6,9 @@ import pytest
 
 from tests.support.paths import shared_file
 
+#: Session fixtures shared by several test folders (built only when a test asks for them).
+pytest_plugins = ["tests.support.annotate_fixture"]
+
 
 @pytest.fixture(scope="session")
 def real360():

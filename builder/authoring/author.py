@@ -63,6 +63,8 @@ from orbit_builder.authoring.plan import (
     plan_clip,
 )
 from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.media.video import encoder_versions
+from orbit_dataset.release.expected import expected_bytes_record
 from orbit_dataset.release.io import write_release
 from orbit_dataset.release.model import Clip, Release, Source
 from orbit_dataset.release.schema import CHALLENGE_TAGS, SCHEMA_VERSION
@@ -116,7 +118,7 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
         scratch = Path(workdir) if workdir is not None else Path(tmp)
         scratch.mkdir(parents=True, exist_ok=True)
         cache = Path(cache_dir) if cache_dir is not None else scratch / "cache"
-        release_sources, prints_of = [], {}
+        release_sources, prints_of, expected_of = [], {}, {}
         stage = progress(total=len(sources), desc="sources", unit="source") if progress else None
         for src in sources:
             mine = [p for p in plans if p.request.source_id == src.id]
@@ -132,8 +134,9 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
             if mine:
                 render_dir = scratch / "renders" / src.id
                 render_dir.mkdir(parents=True, exist_ok=True)
-                for plan, fp in zip(mine, fingerprint_clips(video, mine, render_dir, progress, f"render {src.id}")):
-                    prints_of[plan.request.id] = fp
+                for plan, (fp, exp) in zip(mine, fingerprint_clips(video, mine, render_dir, progress,
+                                                                   f"render {src.id}")):
+                    prints_of[plan.request.id], expected_of[plan.request.id] = fp, exp
             if stage is not None:
                 stage.update(1)
         if stage is not None:
@@ -147,7 +150,8 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
         for p in plans]
     record = {"tool": "orbit_builder.authoring.author", "master_seed": int(master_seed),
               "hfov_range_deg": list(hfov_range) if hfov_range else None,
-              "fingerprint_render": render_settings(), **(provenance or {})}
+              "fingerprint_render": render_settings(), **(provenance or {}),
+              "expected_bytes": expected_bytes_record(encoder_versions(), expected_of)}
     release = Release(name=name, version=version, schema_version=SCHEMA_VERSION, description=description,
                       citation=citation, tag_vocabulary=tuple(tag_vocabulary), sources=release_sources,
                       clips=tuple(release_clips), provenance=record)

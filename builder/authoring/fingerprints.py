@@ -19,7 +19,13 @@ from orbit_builder.render.pipeline import ClipJob, render_source
 from orbit_builder.sources.fetch import fetch_source
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.fingerprint import frame_fingerprint, reference_fingerprint
-from orbit_dataset.media.video import VideoReader, probe
+from orbit_dataset.media.video import (
+    X264_PINNED,
+    VideoReader,
+    frame_record_path,
+    probe,
+    read_frame_record,
+)
 from orbit_dataset.release.model import Source
 from orbit_dataset.synthetic.spec import parse_synthetic_url
 
@@ -29,11 +35,11 @@ ProgressFactory = Callable[..., object]
 
 def render_settings() -> dict:
     """The settings of the fingerprinting render: :class:`orbit_builder.render.pipeline.ClipJob`'s defaults
-    (H.264), which are the builder's defaults too."""
-
-
+    (H.264), which are the builder's defaults too, with the x264 options every writer pins
+    (:data:`~orbit_dataset.media.video.X264_PINNED`) and the encoder thread count."""
     return {"codec": "h264", **{f.name: f.default for f in dataclasses.fields(ClipJob)
-                                if f.name in ("crf", "preset", "gop", "antialias", "x264_params")}}
+                                if f.name in ("crf", "preset", "gop", "antialias", "x264_params", "encoder_threads")},
+            "x264_pinned": X264_PINNED}
 
 
 def source_video(src: SourceInput, cache_dir: Path, local_dir) -> Path:
@@ -70,8 +76,12 @@ def fingerprint_source(src: SourceInput, video: Path, fps: float) -> tuple[tuple
 
 
 def fingerprint_clips(video: Path, plans: list[PlannedClip], workdir: Path, progress: ProgressFactory | None,
-                       desc: str) -> list[tuple[str, ...]]:
-    """Render the plans' clips in one decode pass, decode each back, fingerprint every frame."""
+                      desc: str) -> list[tuple[tuple[str, ...], dict]]:
+    """Render the plans' clips in one decode pass, decode each back, fingerprint every frame.
+
+    Returns per clip (fingerprints, expected bytes): the latter ``{"video_sha256", "frame_sha256"
+    (16 hex digits per frame, of the Y, U, V planes handed to the encoder), "x264"}`` from the
+    writer's frame record (:func:`orbit_dataset.media.video.read_frame_record`)."""
 
 
     jobs = [ClipJob(workdir / f"{p.request.id}.mp4", p.spec.K, p.spec.width, p.spec.height, p.source_times,
@@ -97,6 +107,12 @@ def fingerprint_clips(video: Path, plans: list[PlannedClip], workdir: Path, prog
         if len(prints) != plan.spec.n_frames:
             raise InvalidInputError(f"clip {plan.request.id!r}: the render decoded to {len(prints)} frames, "
                                     f"expected {plan.spec.n_frames}")
+        record = read_frame_record(job.output)
+        if record is None or len(record["frame_sha256"]) != plan.spec.n_frames:
+            raise InvalidInputError(f"clip {plan.request.id!r}: the render left no complete frame record "
+                                    f"({frame_record_path(job.output)})")
+        expected = {k: record[k] for k in ("video_sha256", "frame_sha256", "x264")}
         job.output.unlink()
-        out.append(prints)
+        frame_record_path(job.output).unlink()
+        out.append((prints, expected))
     return out

@@ -38,6 +38,7 @@ from typing import Iterable
 
 import numpy as np
 
+from orbit_builder.build.ray_engine import run_groups_on_ray
 from orbit_builder.build.state import FolderLock, clean_partials
 from orbit_builder.build.writer import store_release, write_dataset
 from orbit_builder.progress import BuildEvent, reporter
@@ -65,10 +66,12 @@ from orbit_dataset.dataset.layout import (
 )
 from orbit_dataset.dataset.render_keys import RenderSettings, clip_key, entry_is_complete
 from orbit_dataset.errors import BuildError, InvalidInputError, OrbitFileNotFoundError, UnsafeIdError
+from orbit_dataset.media.video import frame_record_path
 from orbit_dataset.release.io import load_release
 from orbit_dataset.release.schema import id_problem
 
 FORMATS = ("video", "frames")
+ENGINES = ("local", "ray")
 
 
 @dataclass
@@ -95,8 +98,9 @@ class BuildReport:
     config: str
     results: list[ClipResult] = field(default_factory=list)
     render_fingerprint: str = ""
-    source_frames: int = 0
+    source_frames: int = 0  # source frames matched to clips
     clip_frames: int = 0
+    decoded_frames: int = 0  # source frames actually decoded (matched + decoded only to reach them)
     seconds: float = 0.0
     rows: int = 0
     sources: dict = field(default_factory=dict)
@@ -139,7 +143,8 @@ class BuildReport:
         lines = [f"{self.config} -> {self.out}: {len(self.rendered)} rendered, {len(self.skipped)} already built, "
                  f"{len(self._with('frames'))} image folders added, {len(self.failed) - n_missing} failed{missing}; "
                  f"{self.rows} rows; "
-                 f"{self.source_frames} source frames decoded, {self.clip_frames} clip frames written in "
+                 f"{self.source_frames} source frames matched ({self.decoded_frames} decoded), "
+                 f"{self.clip_frames} clip frames written in "
                  f"{self.seconds:.1f} s; render fingerprint {self.render_fingerprint[:16]}"]
         if self.unavailable:
             lines.append(f"  {len(self.unavailable)} of {len(self.sources)} sources could not be used (their clips "
@@ -202,8 +207,14 @@ def _record(manifest: Manifest, release, settings: RenderSettings, outcome) -> N
         "max_distance": check.max_distance}
 
 
-def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit, on_done) -> None:
-    """Run the source groups in this process (workers == 1) or in up to ``workers`` child processes."""
+def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit, on_done, engine: str = "local",
+                address: str | None = None) -> None:
+    """Run the source groups in this process (workers == 1), in up to ``workers`` child processes,
+    or as Ray tasks (``engine="ray"``: :mod:`orbit_builder.build.ray_engine`)."""
+    if engine == "ray":
+        run_groups_on_ray(store_release(root, release), tasks, workers, emit, on_done, address=address)
+        clean_partials(root, release.name)  # what killed tasks left half-written (all tasks are done)
+        return
     if workers == 1 or len(tasks) <= 1:
         for task in tasks:
             on_done(render_group(release, task, emit))
@@ -250,7 +261,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
           clip_ids: Iterable[str] | None = None, split: str | None = None, workers: int | None = None,
           format: str = "video", cache_dir=None, local_dir=None, settings: RenderSettings | None = None,
           wait: bool = False, prune: bool = False, progress=None, decoder_threads: int = 0,
-          fetch=None) -> BuildReport:
+          fetch=None, engine: str = "local", address: str | None = None) -> BuildReport:
     """Render the selected clips of ``release`` into the dataset folder ``out`` and (re)write its rows and card.
 
     Args:
@@ -272,6 +283,9 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
         fetch: :class:`orbit_builder.sources.FetchOptions` (allowed URL kinds, keep_sources,
             cookies, downloader settings). A release from ``hf://`` may not use ``file://``
             sources unless ``fetch.allowed_kinds`` says so.
+        engine: ``"local"`` (worker processes on this machine) or ``"ray"`` (one Ray task per
+            source; ``address`` names a running cluster, None starts a local one with ``workers``
+            CPUs). The driver (this process) alone writes the manifest, rows and card either way.
 
     Returns:
         :class:`BuildReport`; failed clips are listed there (``raise_for_failures()``), the
@@ -284,6 +298,8 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
     if origin and "commit" in origin and fetch.allowed_kinds is None:
         fetch = dataclasses.replace(fetch, allowed_kinds=REMOTE_RELEASE_KINDS)
     release_dir = origin.get("folder", origin["ref"]) if origin else None
+    if engine not in ENGINES:
+        raise InvalidInputError(f"engine must be one of {ENGINES}; got {engine!r}")
     if format not in FORMATS:
         raise InvalidInputError(f"format must be one of {FORMATS}; got {format!r}")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
@@ -351,6 +367,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                            "clips_selected": n_sel}
                     sources_rec[group.source_id] = report.sources[group.source_id] = rec
                 report.source_frames += group.source_frames
+                report.decoded_frames += group.decoded_frames
                 report.clip_frames += group.clip_frames
                 for o in group.outcomes:
                     if o.status != "failed":
@@ -361,7 +378,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                 manifest.save()
 
             n_workers = workers if workers is not None else default_workers(len(tasks))
-            _run_groups(root, release, tasks, n_workers, emit, on_done)
+            _run_groups(root, release, tasks, n_workers, emit, on_done, engine, address)
             if not fetch.keep_sources:  # bounded disk: downloads whose selected clips are all built go
                 for sid in sorted({c.source_id for c in selected}):
                     if all(c.id in entries for c in selected if c.source_id == sid):
@@ -435,6 +452,7 @@ def _check_folder(root: Path) -> None:
 
 def _remove_clip_files(root: Path, entry: dict) -> None:
     (root / entry["video"]).unlink(missing_ok=True)
+    frame_record_path(root / entry["video"]).unlink(missing_ok=True)
     if entry.get("frames_dir"):
         shutil.rmtree(root / entry["frames_dir"], ignore_errors=True)
 

@@ -14,7 +14,9 @@ from orbit_builder.render.clip_check import check_clip_video
 from orbit_dataset.canonical import sha256_file
 from orbit_dataset.dataset.layout import Manifest, build_command, stored_release
 from orbit_dataset.errors import NotABuildError, OrbitError, ReleaseLookupError
+from orbit_dataset.media.video import read_frame_record
 from orbit_dataset.messages import preview
+from orbit_dataset.release.expected import compare_exact, expected_bytes
 
 
 @dataclass
@@ -28,13 +30,15 @@ class ClipVerdict:
     status: str
     detail: str = ""
     match_fraction: float | None = None
+    first_differing_frame: int | None = None
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.status in ("ok", "encoder")
 
 
-def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, progress=None) -> list[ClipVerdict]:
+def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, exact: bool = False,
+                  progress=None) -> list[ClipVerdict]:
     """Re-check every clip recorded in ``root``'s manifest against the stored release copy.
 
     Args:
@@ -42,6 +46,12 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
         configs: only these releases (default all in the folder); clip_ids: only these clips.
         decode: decode each clip and compare frame count, timestamps and fingerprints (else
             only the recorded SHA-256 is checked).
+        exact: also compare each clip's bytes with the release's expected bytes
+            (:mod:`orbit_dataset.release.expected`): status "ok" when identical, "encoder" when
+            the frames are identical but a different encoder/library version (named) wrote other
+            bytes (still ok), "pixels" with the first differing frame, "bytes" (same frames and
+            versions, other bytes), "unknown" (no frame record beside the video) or "no-expected"
+            (the release carries no expected bytes).
         progress: optional ``callable(verdict)`` called after each clip.
 
     Returns:
@@ -69,6 +79,7 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
     for name in names:
         release = releases[name]
         ids = {c.id for c in release.clips}
+        expected = expected_bytes(release) if exact else None
         for cid, entry in sorted(manifest.data["configs"][name]["clips"].items()):
             if wanted is not None and cid not in wanted:
                 continue
@@ -77,7 +88,7 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
                 v = ClipVerdict(name, cid, "missing", f"{entry['video']} does not exist; `orbit build` re-renders it")
             elif cid not in ids:
                 v = ClipVerdict(name, cid, "mismatch", f"clip {cid!r} is not in the stored release {name!r}")
-            elif sha256_file(video) != entry["video_sha256"]:
+            elif (sha := sha256_file(video)) != entry["video_sha256"]:
                 v = ClipVerdict(name, cid, "changed", f"{entry['video']} differs from the file the build verified")
             elif not decode:
                 v = ClipVerdict(name, cid, "ok", "SHA-256 as built")
@@ -91,10 +102,22 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, pro
                                     check.problem or f"{check.n_frames} frames, {check.match_fraction:.0%} match "
                                                      f"their fingerprints (worst {check.max_distance} bits)",
                                     check.match_fraction)
+            if exact and v.ok:
+                v = _exact_verdict(name, cid, video, sha, expected)
             verdicts.append(v)
             if progress is not None:
                 progress(v)
     return verdicts
+
+
+def _exact_verdict(config: str, cid: str, video: Path, sha: str, expected: dict | None) -> ClipVerdict:
+    """``--exact``: the clip's bytes against the release's expected bytes."""
+    if expected is None or cid not in expected["clips"]:
+        return ClipVerdict(config, cid, "no-expected", f"release {config!r} records no expected bytes for {cid!r}: "
+                                                       "re-author it with this version of orbit to check bytes")
+    r = compare_exact(expected["clips"][cid], expected["versions"], sha, read_frame_record(video))
+    status = {"identical": "ok"}.get(r.status, r.status)
+    return ClipVerdict(config, cid, status, r.detail, first_differing_frame=r.first_frame)
 
 
 def _check_clip_ids(root: Path, manifest, releases: dict, wanted: set) -> None:

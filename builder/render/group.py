@@ -85,9 +85,10 @@ class GroupOutcome:
 
     source_id: str
     outcomes: list[ClipOutcome] = field(default_factory=list)
-    source_frames: int = 0
+    source_frames: int = 0  # source frames matched to clips
     clip_frames: int = 0
     source: dict = field(default_factory=dict)
+    decoded_frames: int = 0  # source frames the decoder produced (matched + decoded to reach them)
 
     def fail(self, clips, message: str) -> None:
         """Record every clip of ``clips`` as failed with ``message``."""
@@ -251,6 +252,7 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
         try:
             stats = render_source(path, jobs, decoder_threads=task.decoder_threads, on_frame=on_frame)
             out.source_frames, out.clip_frames = stats.source_frames, stats.clip_frames
+            out.decoded_frames = stats.decoded_frames
         except OrbitError as exc:
             out.fail(clips, f"rendering from source {sid}: {exc}")
             clips = []  # the frames-only clips below still get their image folders from their videos
@@ -322,7 +324,8 @@ def outcome_from_json(data: dict) -> GroupOutcome:
         o = dict(o)
         o["check"] = ClipCheck(**o["check"]) if o["check"] else None
         outcomes.append(ClipOutcome(**o))
-    return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"], data.get("source", {}))
+    return GroupOutcome(data["source_id"], outcomes, data["source_frames"], data["clip_frames"], data.get("source", {}),
+                        data.get("decoded_frames", 0))
 
 
 #: Worker processes running now (so that an interrupted build can stop them at once), and

@@ -4,7 +4,9 @@ A source frame is decoded once (as 4:2:0 planes: no RGB conversion of the 4K
 frame), wrapped in :class:`~orbit_dataset.render.EquirectSource` planes whose
 mip levels are shared, and projected into each clip that uses it; each clip
 is encoded as it goes. Frames are matched to clips by source timestamp, never
-by index. Decoding runs ahead in a background thread (bounded queue), so
+by index. Only the frames the clips need are decoded, plus those between them where
+decoding through is cheaper than seeking to the next keyframe
+(:mod:`orbit_builder.render.decode_plan`). Decoding runs ahead in a background thread (bounded queue), so
 projection and encoding overlap it; memory stays bounded whatever the clip
 length.
 """
@@ -17,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from orbit_builder.render.decode_plan import DecodePlan, plan_decode
 from orbit_dataset.dataset.render_keys import RENDER_DEFAULTS
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.video import VideoReader, VideoWriter
@@ -58,6 +61,7 @@ class ClipJob:
     gop: int = RENDER_DEFAULTS["gop"]
     lossless: bool = False
     encoder_threads: int = 1
+    frame_record: bool = True  # frame hashes beside the video (VideoWriter's frame_record)
     x264_params: str = RENDER_DEFAULTS["x264_params"]
     _projector: YUV420Projector | None = field(default=None, repr=False)
 
@@ -76,15 +80,21 @@ class ClipJob:
 
 @dataclass
 class RenderStats:
-    """What :func:`render_source` did: frames decoded, clip frames written, per clip paths."""
+    """What :func:`render_source` did: source frames matched to clips (``source_frames``), source
+    frames the decoder actually produced (``decoded_frames``: matched ones plus those decoded only
+    to reach them), seeks, clip frames written, per clip paths, and the decode plan followed."""
 
     source_frames: int = 0
     clip_frames: int = 0
     outputs: list[Path] = field(default_factory=list)
+    decoded_frames: int = 0
+    seeks: int = 0
+    plan: DecodePlan | None = None
 
 
 def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None, prefetch: int = 4,
-                  decoder_threads: int = 0, on_frame: Callable[[int], None] | None = None) -> RenderStats:
+                  decoder_threads: int = 0, on_frame: Callable[[int], None] | None = None,
+                  decode_plan: bool = True) -> RenderStats:
     """Render every clip in ``jobs`` from one decode pass over the video ``source``.
 
     Args:
@@ -95,6 +105,9 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
         decoder_threads: FFmpeg decoder threads (0 = FFmpeg's choice).
         on_frame: called with the number of clip frames written after each source frame
             (for progress bars).
+        decode_plan: seek between runs of needed frames where that is cheaper than decoding
+            through (from the stream's keyframe times); False decodes every frame from the
+            first needed one to the last. The clips are the same either way.
 
     Returns:
         :class:`RenderStats`. A clip's file appears only once it is complete.
@@ -117,8 +130,15 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
             job._projector = YUV420Projector(job.K, job.width, job.height, antialias=job.antialias,
                                              max_latitude_deg=max_axis_latitude_deg(job.rig_from_view))
         with VideoReader(source, threads=decoder_threads) as reader:
+            fps = float(reader.info.fps) if reader.info.fps else 30.0
+            tolerance = 0.5 / fps if tolerance is None else tolerance
+            seek_at: tuple[int, ...] = ()
+            if decode_plan and len(unique_times) > 1:
+                stats.plan = plan_decode(unique_times, fps, reader.keyframe_times(), tolerance=tolerance)
+                seek_at = stats.plan.seek_at
             for frame, members in zip(
-                reader.frames_at(unique_times, tolerance=tolerance, format="yuv420p", prefetch=prefetch), groups
+                reader.frames_at(unique_times, tolerance=tolerance, format="yuv420p", prefetch=prefetch,
+                                 seek_at=seek_at), groups
             ):
                 planes = tuple(EquirectSource(p) for p in frame.data)
                 stats.source_frames += 1
@@ -129,6 +149,7 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
                         writers[k] = VideoWriter(job.output, job.width, job.height, job.fps, crf=job.crf,
                                                  preset=job.preset, gop=job.gop, lossless=job.lossless, rgb_input=False,
                                                  color=reader.info.color, threads=job.encoder_threads,
+                                                 frame_record=job.frame_record,
                                                  x264_params=job.x264_params)
                     writers[k].write_yuv420(*job._projector.render(planes, job.rig_from_view[i]))
                     stats.clip_frames += 1
@@ -136,6 +157,7 @@ def render_source(source, jobs: list[ClipJob], *, tolerance: float | None = None
                         stats.outputs.append(writers.pop(k).close())
                 if on_frame is not None:
                     on_frame(stats.clip_frames)
+            stats.decoded_frames, stats.seeks = reader.decoded_frames, reader.seeks
     finally:
         for writer in writers.values():  # only incomplete clips are left here
             writer._abort()

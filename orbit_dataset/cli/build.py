@@ -35,6 +35,17 @@ Re-running skips clips that are complete and verified, and finishes what a kille
 build left (no partial clip is ever visible; a killed download resumes). A second
 build on the same folder fails at once with "locked" (or waits, with --wait).
 
+--plan prints, without fetching or building anything, the source frames the build will
+decode (clips spread over a long source are reached by seeking to the keyframe before
+each run of needed frames), the bytes it will download and a predicted wall time from
+per-frame costs measured on this machine (benchmarks/release_scale.py stores them).
+
+--engine ray runs each source as a Ray task (pip install 'orbit-dataset[ray]'): a local
+cluster of --workers CPUs, or the running cluster at --address (`ray start --head` on the
+head node, `ray start --address HEAD:6379` on the others, then --address HEAD:6379). The
+output folder must be on a filesystem every node sees; this process alone writes the
+manifest, rows and card, and a task that dies is run again.
+
 Load the result with:  datasets.load_dataset("/absolute/path/to/DIR", "RELEASE", split="test")
 (the command prints it with DIR's absolute path: a bare "orbit" run from another folder
 makes `datasets` serve an older build from its cache under that name)
@@ -46,6 +57,8 @@ examples:
   orbit build mini --challenges crowd,fluid --out /data/orbit
   orbit build ./my-release --clips clip-001 clip-007 --format frames --workers 2
   orbit build hf://org/orbit-release@3f2c1e0 --source-dir ~/videos --cookies cookies.txt
+  orbit build ./my-release --plan --workers 16
+  orbit build ./my-release --engine ray --address head-node:6379 --out /shared/orbit
 """
 
 
@@ -81,6 +94,14 @@ def register(subparsers) -> None:
                    help="largest constant time offset (frames) corrected between a download and the release")
     p.add_argument("--wait", action="store_true", help="wait for another build of OUT instead of failing")
     p.add_argument("--prune", action="store_true", help="drop this release's built clips that are not selected")
+    p.add_argument("--plan", action="store_true",
+                   help="print the frames to decode, bytes to download and predicted wall time; build nothing")
+    p.add_argument("--keyframe-interval", type=float, default=2.0, metavar="S",
+                   help="with --plan: keyframe interval assumed for sources not downloaded yet (default 2 s)")
+    p.add_argument("--engine", choices=("local", "ray"), default="local",
+                   help="local worker processes (default) or one Ray task per source")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --engine ray: a running Ray cluster (default: start a local one)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -91,6 +112,18 @@ def run(args) -> int:
     from orbit_dataset.dataset.layout import load_hint
 
     challenges = [t.strip() for t in args.challenges.split(",") if t.strip()] if args.challenges else None
+    if args.address and args.engine != "ray":
+        raise InvalidInputError("--address needs --engine ray")
+    if args.plan:
+        from orbit_builder.build.plan import plan_build
+        from orbit_builder.build.runner import open_release
+
+        release, _ = open_release(args.release)
+        clips = release.select(challenges=challenges, clip_ids=args.clips, split=args.split)
+        if not clips:
+            raise InvalidInputError(f"no clip of release {release.name!r} matches the filters")
+        print(plan_build(release, clips, workers=args.workers, keyframe_interval_s=args.keyframe_interval).summary())
+        return 0
     allowed = None
     if args.allow:
         allowed = tuple(k.strip() for k in args.allow.split(",") if k.strip())
@@ -102,7 +135,8 @@ def run(args) -> int:
                          http={"ca_bundle": args.ca_bundle} if args.ca_bundle else {})
     report = build(args.release, args.out, challenges=challenges, clip_ids=args.clips, split=args.split,
                    workers=args.workers, format=args.format, cache_dir=args.cache_dir, local_dir=args.source_dir,
-                   wait=args.wait, prune=args.prune, progress=None if args.quiet else True, fetch=fetch)
+                   wait=args.wait, prune=args.prune, progress=None if args.quiet else True, fetch=fetch,
+                   engine=args.engine, address=args.address)
     if report.origin and report.origin.get("commit"):
         o = report.origin
         print(f"release {o['repo_id']} at commit {o['commit']}" +

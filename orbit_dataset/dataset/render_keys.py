@@ -18,16 +18,21 @@ from orbit_dataset.dataset.layout import FRAME_NAME, Manifest, file_stat
 from orbit_dataset.errors import NotABuildError
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
-RENDER_KEY_VERSION = 3
+#: 4: dispatch-independent renderer (basic-ops maps, fixed-point remap, integer blend) and
+#: pinned x264 threading options.
+RENDER_KEY_VERSION = 4
 
 #: The default render and encode settings (``antialias``: the renderer's supersampled path;
 #: ``crf``/``preset``/``gop``/``x264_params``: libx264's). The x264 options: CAVLC entropy
 #: coding, no sub-macroblock partition search and a fixed pattern of 3 B-frames (no adaptive
 #: B-frame decision, which runs a low-resolution analysis of every frame) cost a third less
 #: encoder CPU than plain superfast for the same PSNR and about 8 % more bytes
-#: (benchmarks/render.py, section 5).
+#: (benchmarks/render.py, section 5). ``rc-lookahead=0`` states superfast's own value
+#: explicitly (a lookahead's decisions must not follow a preset that changes between x264
+#: versions); the threading options are pinned by the writer itself
+#: (:data:`orbit_dataset.media.video.X264_PINNED`), the thread count by ``ClipJob.encoder_threads``.
 RENDER_DEFAULTS = {"crf": 20, "preset": "superfast", "gop": 30, "antialias": True,
-                   "x264_params": "cabac=0:partitions=none:b-adapt=0"}
+                   "x264_params": "cabac=0:partitions=none:b-adapt=0:rc-lookahead=0"}
 
 @dataclass(frozen=True)
 class RenderSettings:

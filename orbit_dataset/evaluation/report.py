@@ -74,6 +74,8 @@ UNREADABLE = "unreadable_prediction"
 #: Why a clip has no local render (:func:`local_renders`).
 NOT_BUILT, VIDEO_MISSING, STALE = "not_built", "video_missing_or_changed", "rendered_from_other_metadata"
 REPORT_FORMAT, REPORT_FORMAT_VERSION = "orbit-eval-report", 1
+#: The run record ``orbit baseline`` writes in a predictions folder (its ``stride`` is read here).
+RUN_JSON = "run.json"
 #: Files :func:`write_report` writes into the output folder.
 JSON_NAME = "report.json"
 CSV_NAMES = {"clips": "clips.csv", "table1": "table1.csv", "table2": "table2_challenges.csv",
@@ -101,6 +103,8 @@ class MethodInput:
         unreadable: evaluated clip -> read error, for files that could not be read (failed).
         not_evaluated: clip ids with a prediction that were not evaluated (not in the split,
             not in the release, or without a local render).
+        stride: the method was given every ``stride``-th frame (``run.json`` of ``orbit baseline``
+            in the folder says so) and is scored on those frames only (:func:`given_stride`).
     """
 
     name: str
@@ -109,9 +113,10 @@ class MethodInput:
     no_prediction: tuple[str, ...] = ()
     unreadable: dict = field(default_factory=dict)
     not_evaluated: tuple[str, ...] = ()
+    stride: int = 1
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "path": self.path, "n_predictions": self.n_predictions,
+        return {"name": self.name, "path": self.path, "n_predictions": self.n_predictions, "stride": self.stride,
                 "n_no_prediction": len(self.no_prediction), "n_unreadable": len(self.unreadable),
                 "n_not_evaluated": len(self.not_evaluated), "no_prediction": list(self.no_prediction),
                 "unreadable": dict(self.unreadable), "not_evaluated": list(self.not_evaluated)}
@@ -119,7 +124,7 @@ class MethodInput:
     @classmethod
     def from_dict(cls, d: Mapping) -> "MethodInput":
         return cls(d["name"], d["path"], d["n_predictions"], tuple(d["no_prediction"]), dict(d["unreadable"]),
-                   tuple(d["not_evaluated"]))
+                   tuple(d["not_evaluated"]), int(d.get("stride", 1)))
 
 
 def parse_method(arg) -> tuple[str, Path]:
@@ -135,6 +140,27 @@ def parse_method(arg) -> tuple[str, Path]:
         raise InvalidInputError(f"cannot read a method from {text!r}: give a predictions folder (the method is "
                                 "named after it) or NAME=FOLDER with a NAME without commas")
     return name, Path(path)
+
+
+def given_stride(pred_dir) -> int:
+    """The frame stride a predictions folder was made with: ``stride`` of its ``run.json`` (written by
+    ``orbit baseline --stride K``), else 1. A run with stride K is scored on frames ``0, K, 2K, ...``
+    of each clip (the frames it was given); frames it dropped among those still follow the fill rule.
+
+    Raises:
+        InvalidInputError: a ``run.json`` that is not JSON or whose stride is not an integer >= 1.
+    """
+    path = Path(pred_dir) / RUN_JSON
+    if not path.is_file():
+        return 1
+    try:
+        stride = json.loads(path.read_text(encoding="utf-8")).get("stride", 1)
+    except (OSError, ValueError, AttributeError) as exc:
+        raise InvalidInputError(f"{path}: cannot be read ({exc}); it should be the run.json of `orbit baseline`") \
+            from None
+    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
+        raise InvalidInputError(f"{path}: stride must be an integer >= 1; got {stride!r}")
+    return stride
 
 
 def _methods(predictions) -> list[tuple[str, Path]]:
@@ -379,9 +405,11 @@ def evaluate_predictions(release, predictions, *, data_dir=None, split: str | No
     evaluated = {c.id for c in clips}
     results, inputs, trajectories = [], [], {}
     for name, path in methods:
-        preds, no_pred, unreadable = found[name], [], {}
+        preds, no_pred, unreadable, stride = found[name], [], {}, given_stride(path)
         for clip in clips:
             gt, tol = gts[clip.id], max_diff if max_diff is not None else min(DEFAULT_MAX_DIFF, 0.49 / clip.fps)
+            if stride > 1:  # scored on the frames the method was given
+                gt = gt.subset(np.arange(0, len(gt), stride))
             base = dict(clip_id=clip.id, method=name, has_estimate=False, n_frames=len(gt), n_filled=len(gt))
             file = preds.get(clip.id)
             if file is None:
@@ -405,7 +433,7 @@ def evaluate_predictions(release, predictions, *, data_dir=None, split: str | No
                 if aligned is not None:
                     trajectories.setdefault(clip.id, {})[name] = aligned
         inputs.append(MethodInput(name, str(path), len(preds), tuple(no_pred), unreadable,
-                                  tuple(sorted(set(preds) - evaluated))))
+                                  tuple(sorted(set(preds) - evaluated)), stride))
     kept = {}
     if keep_trajectories:
         for c in clips:
@@ -514,6 +542,6 @@ def write_report(report: EvalReport, out_dir) -> list[Path]:
 __all__ = [
     "CSV_NAMES", "ClipTrajectories", "EvalReport", "FEW_MATCHED_FRACTION", "JSON_NAME", "MethodInput", "NOT_BUILT",
     "NO_PREDICTION", "STALE", "UNREADABLE", "VIDEO_MISSING", "atomic_write_bytes", "atomic_write_text",
-    "check_out_dir", "csv_tables", "evaluate_predictions", "local_renders", "parse_method", "read_report",
+    "check_out_dir", "csv_tables", "evaluate_predictions", "given_stride", "local_renders", "parse_method", "read_report",
     "write_json", "write_report",
 ]

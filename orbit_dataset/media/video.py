@@ -14,6 +14,8 @@ success, so a half-written video is never visible.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import queue
 import threading
@@ -24,9 +26,12 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 import av
+import cv2
 import numpy as np
 
+from orbit_dataset.canonical import sha256_file
 from orbit_dataset.errors import FrameNotFoundError, InvalidInputError, OrbitFileNotFoundError, VideoError
+from orbit_dataset.files import atomic_write_text
 
 #: Pixel formats a decoded frame can be delivered in.
 FORMATS = ("rgb24", "yuv420p", "gray")
@@ -178,6 +183,10 @@ class VideoReader:
         self._tb = Fraction(tb)
         self._start_pts = start if start is not None else 0
         self._used = False
+        #: Frames the decoder has produced so far (matched or not): what decoding cost.
+        self.decoded_frames = 0
+        #: Seeks made so far.
+        self.seeks = 0
 
     def __enter__(self) -> "VideoReader":
         return self
@@ -191,6 +200,31 @@ class VideoReader:
     def _time(self, pts: int) -> float:
         return float((pts - self._start_pts) * self._tb)
 
+    def keyframe_times(self) -> np.ndarray:
+        """Presentation times (s, sorted) of the stream's keyframes, where a seek can land.
+
+        Read from the container's index (MP4 sample table, Matroska cues) without decoding;
+        MP4 indexes hold decode times, shifted here by the first keyframe's pts - dts. A
+        container with no index (or no keyframe in it) is scanned packet by packet (demuxing
+        only: the file is read, nothing is decoded). Only a decode plan's cost estimate
+        depends on these times: a seek always lands on a real keyframe before its target.
+        """
+        entries = [e.timestamp for e in self._stream.index_entries if e.is_keyframe]
+        if entries:
+            shift = 0
+            for packet in self._container.demux(self._stream):  # the first packet: pts - dts of a keyframe
+                if packet.pts is not None and packet.dts is not None and packet.is_keyframe:
+                    shift = packet.pts - packet.dts if self._container.format.name.startswith("mov") else 0
+                    break
+            self._used = True  # the next decode seeks back to its start
+            return np.unique([self._time(ts + shift) for ts in entries])
+        times = []
+        for packet in self._container.demux(self._stream):
+            if packet.is_keyframe and packet.pts is not None:
+                times.append(self._time(packet.pts))
+        self._used = True
+        return np.unique(np.asarray(times, dtype=np.float64))
+
     def _decoded(self, start: float):
         """Yield (time, av_frame) from ``start`` seconds on (seeking to the keyframe before it)."""
         if start > 0 or self._used:
@@ -199,9 +233,11 @@ class VideoReader:
                 self._container.seek(target, stream=self._stream, backward=True, any_frame=False)
             except av.FFmpegError as exc:
                 raise VideoError(f"cannot seek to {start:.3f} s in {self.path}: {exc}") from exc
+            self.seeks += 1
         self._used = True
         try:
             for frame in self._container.decode(self._stream):
+                self.decoded_frames += 1
                 if frame.pts is None:
                     continue
                 yield self._time(frame.pts), frame
@@ -239,7 +275,7 @@ class VideoReader:
             yield from _prefetched(produce(), prefetch)
 
     def frames_at(self, timestamps: Iterable[float], tolerance: float | None = None,
-                  format: str = "rgb24", prefetch: int = 0) -> Iterator[Frame]:
+                  format: str = "rgb24", prefetch: int = 0, seek_at: Iterable[int] = ()) -> Iterator[Frame]:
         """Decode the frame nearest each target timestamp, in one streaming pass.
 
         Args:
@@ -247,6 +283,10 @@ class VideoReader:
             tolerance: largest allowed |frame time - target| in seconds (default:
                 0.5 / fps, half a frame interval).
             format, prefetch: as in :meth:`frames`.
+            seek_at: positions in ``timestamps`` where decoding restarts from the keyframe
+                before ``target - tolerance`` instead of decoding through the frames
+                between (a decode plan: ``orbit_builder.render.decode_plan``). The frames
+                delivered are the same either way; only the frames decoded differ.
 
         Yields:
             One :class:`Frame` per target (``index`` = position in ``timestamps``).
@@ -258,8 +298,9 @@ class VideoReader:
         if targets.size == 0:
             return
         if prefetch > 0:
-            yield from _prefetched(self.frames_at(targets, tolerance, format), prefetch)
+            yield from _prefetched(self.frames_at(targets, tolerance, format, seek_at=seek_at), prefetch)
             return
+        restart = {int(k) for k in seek_at if 0 < int(k) < targets.size}
         if np.any(np.diff(targets) < 0) or not np.all(np.isfinite(targets)):
             raise InvalidInputError("timestamps must be finite and non-decreasing")
         if tolerance is None:
@@ -269,6 +310,10 @@ class VideoReader:
         decoded = self._decoded(max(0.0, float(targets[0]) - tolerance))
         exhausted = False
         for k, target in enumerate(targets):
+            if k in restart and not (window and window[-1][0] >= target - tolerance):
+                window.clear()  # nothing decoded so far is needed again: jump to the next run
+                decoded = self._decoded(float(target) - tolerance)
+                exhausted = False
             while window and window[0][0] < target - tolerance:
                 window.popleft()
             while not exhausted and (not window or window[-1][0] <= target + tolerance):
@@ -338,6 +383,48 @@ def read_frame(path, time: float = 0.0, tolerance: float | None = None) -> tuple
         return frame.time, frame.data
 
 
+#: x264 options every H.264 writer sets, whatever the caller asks: the ones whose result could
+#: otherwise depend on timing or on the machine. Frame threads (a fixed count, never 0 =
+#: 1.5 x the cores) give the same bytes run to run; sliced threads split frames by thread count;
+#: a lookahead thread pool and ``non-deterministic=1`` let thread timing decide. Recorded with
+#: each release's render settings (``orbit_builder.authoring.fingerprints.render_settings``).
+X264_PINNED = "sliced-threads=0:lookahead-threads=1:non-deterministic=0"
+
+
+def frame_record_path(video) -> Path:
+    """Where :class:`VideoWriter` (``frame_record=True``) keeps the frame hashes of ``video``."""
+    video = Path(video)
+    return video.with_name(f".{video.name}.frames.json")
+
+
+def read_frame_record(video) -> dict | None:
+    """The frame record written with ``video`` ({"video_sha256", "frame_sha256", "x264",
+    "versions"}), or None if there is none."""
+    try:
+        return json.loads(frame_record_path(video).read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def x264_version(path) -> str | None:
+    """The libx264 build that encoded ``path`` ("core 164 r3108 31e19f9"), read from the
+    user-data SEI x264 writes into its first frame; None if there is none."""
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+    k = head.find(b"x264 - core ")
+    if k < 0:
+        return None
+    end = head.find(b" - ", k + 12)
+    return head[k + 7 : end if end > 0 else k + 40].decode("ascii", "replace")
+
+
+def encoder_versions() -> dict:
+    """Versions of the libraries whose code decides a clip's bytes: OpenCV, NumPy, PyAV and its
+    FFmpeg libraries (libx264's own build is in each file: :func:`x264_version`)."""
+    return {"opencv": cv2.__version__, "numpy": np.__version__, "pyav": av.__version__,
+            "ffmpeg": {k: ".".join(map(str, v)) for k, v in sorted(av.library_versions.items())}}
+
+
 class VideoWriter:
     """Encode frames to a video file, atomically.
 
@@ -352,8 +439,14 @@ class VideoWriter:
         lossless: FFV1 instead of H.264 (bit-exact; needs a .mkv path); planar RGB
             (bgr0) for :meth:`write_rgb`, yuv420p for :meth:`write_yuv420`.
         color: colour tags to record (copy the source's so players convert alike).
-        threads: encoder threads (fixed, so the same inputs give the same bytes).
-        x264_params: extra x264 options, ``key=value`` joined by ``:`` (e.g. ``"cabac=0"``).
+        threads: encoder threads (fixed, so the same inputs give the same bytes; >= 1: x264's
+            0 means "1.5 x the cores", which differs between machines).
+        x264_params: extra x264 options, ``key=value`` joined by ``:`` (e.g. ``"cabac=0"``);
+            :data:`X264_PINNED` is always added.
+        frame_record: also write ``.<name>.frames.json`` beside the video (atomically, with it):
+            the SHA-256 of each frame as handed to the encoder (:attr:`frame_sha256`) and the
+            video's SHA-256, which ``orbit verify --exact`` uses to tell different pixels from
+            a different encoder.
 
     Frame i gets pts i in a 1/fps time base, so frame i is at time i / fps.
     The file appears under ``path`` only when :meth:`close` succeeds.
@@ -361,8 +454,15 @@ class VideoWriter:
 
     def __init__(self, path, width: int, height: int, fps, *, crf: int = 18, preset: str = "superfast",
                  gop: int = 30, lossless: bool = False, color: ColorTags | None = None,
-                 threads: int = 2, rgb_input: bool | None = None, x264_params: str = ""):
+                 threads: int = 2, rgb_input: bool | None = None, x264_params: str = "",
+                 frame_record: bool = False):
         self.path = Path(path)
+        if isinstance(threads, bool) or int(threads) != threads or threads < 1:
+            raise InvalidInputError(f"encoder threads must be an integer >= 1; got {threads!r} (0 would let x264 "
+                                    "pick 1.5 x the cores, different bytes on different machines)")
+        self.frame_record = bool(frame_record)
+        #: SHA-256 (16 hex digits) of each frame's bytes as encoded (Y, U, V planes or RGB).
+        self.frame_sha256: list[str] = []
         suffix = self.path.suffix.lower()
         if suffix not in _CONTAINERS:
             raise InvalidInputError(f"video path must end in one of {sorted(_CONTAINERS)}; got {self.path.name!r}")
@@ -390,7 +490,7 @@ class VideoWriter:
                     "crf": str(int(crf)),
                     "preset": preset,
                     "x264-params": f"keyint={int(gop)}:min-keyint={int(gop)}:scenecut=0"
-                    + (f":{x264_params}" if x264_params else ""),
+                    + (f":{x264_params}" if x264_params else "") + f":{X264_PINNED}",
                 }
                 stream.codec_context.gop_size = int(gop)
             stream.width, stream.height = self.width, self.height
@@ -444,7 +544,9 @@ class VideoWriter:
             raise InvalidInputError(
                 f"frame must be uint8 ({self.height}, {self.width}, 3); got {img.dtype} {img.shape}"
             )
-        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="rgb24")
+        img = np.ascontiguousarray(img)
+        self.frame_sha256.append(hashlib.sha256(img.data).hexdigest()[:16])
+        frame = av.VideoFrame.from_ndarray(img, format="rgb24")
         target = self._stream.pix_fmt
         if target != "rgb24":
             frame = frame.reformat(format=target)
@@ -458,6 +560,10 @@ class VideoWriter:
                 raise InvalidInputError(f"{name} plane must be uint8 {shape}; got {plane.dtype} {plane.shape}")
         if self._stream.pix_fmt != "yuv420p":
             raise InvalidInputError("this writer was opened for RGB input (lossless bgr0); use write_rgb")
+        digest = hashlib.sha256()
+        for plane in (y, u, v):
+            digest.update(np.ascontiguousarray(plane).data)
+        self.frame_sha256.append(digest.hexdigest()[:16])
         frame = av.VideoFrame(w, h, "yuv420p")
         for i, plane in enumerate((y, u, v)):
             dst = frame.planes[i]
@@ -477,6 +583,10 @@ class VideoWriter:
             self._abort()
             raise VideoError(f"finishing {self.path} failed: {exc}") from exc
         self._closed = True
+        if self.frame_record:
+            record = {"video_sha256": sha256_file(self._tmp), "frame_sha256": self.frame_sha256,
+                      "x264": x264_version(self._tmp), "versions": encoder_versions()}
+            atomic_write_text(frame_record_path(self.path), json.dumps(record, indent=1) + "\n")
         os.replace(self._tmp, self.path)
         return self.path
 

@@ -9,6 +9,10 @@ each cell is estimated from the grid's own second differences (its curvature:
 tried coarse first; one is kept if every cell is within
 :data:`MAP_TOLERANCE_PX` output pixels, and on the finest, the cells that are
 not, or that touch a pole's image, are computed exactly at every pixel.
+
+Every coordinate is computed from IEEE basic operations only (:mod:`orbit_dataset.render.exact`:
+no libm, no ``cv2.phase``, no BLAS product, no OpenCV float resize), so the maps have the
+same bits on every CPU and dispatch level; the sampler rounds them once to 1/32 pixel.
 """
 
 from __future__ import annotations
@@ -16,10 +20,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
-from orbit_dataset.geometry.camera import pixel_grid, rays_from_pinhole_pixels
+from orbit_dataset.render.exact import det_atan2, det_log2, det_log2_scalar
 
 #: Largest error (in output pixels) allowed for coarse-grid sampling maps: below what
 #: feature detectors resolve (~0.1 px) and close to cv2.remap's own 1/32-pixel weights.
@@ -56,33 +59,44 @@ class SampleMaps:
         return self._lod
 
 
-def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """atan2(y, x) in (-pi, pi], accurate to ~1e-7 rad (float64) / ~5e-7 rad (float32).
+def _pinhole_rays(u: np.ndarray, v: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit camera rays (x, y, z) float64 through pixels (u, v) (integer = pixel centre), basic ops only."""
+    x = (np.asarray(u, np.float64) - float(K[0, 2])) / float(K[0, 0])
+    y = (np.asarray(v, np.float64) - float(K[1, 2])) / float(K[1, 1])
+    n = np.sqrt((x * x + y * y) + 1.0)
+    return x / n, y / n, 1.0 / n
 
-    numpy's arctan2 is unvectorised on many builds (~30 ns per element);
-    ``cv2.phase`` is fast but only good to ~2e-4 rad, so one Newton step against
-    its own (cos, sin) corrects it: theta = theta0 + (y c - x s) / (x c + y s).
+
+def _rotate(rays, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """R @ ray for each ray of the (x, y, z) arrays, as explicit multiply-adds (no BLAS, whose
+    kernel, and so whose rounding, depends on the CPU)."""
+    x, y, z = rays
+    r = [[float(R[i, j]) for j in range(3)] for i in range(3)]
+    return tuple((r[i][0] * x + r[i][1] * y) + r[i][2] * z for i in range(3))
+
+
+def _axis_yaw(R: np.ndarray) -> tuple[float, float, float]:
+    """(yaw, cos yaw, sin yaw) of the optical axis (R's third column) about the vertical, from basic ops."""
+    s, c = float(R[0, 2]), float(R[2, 2])
+    n = math.sqrt(s * s + c * c)  # sqrt is exactly rounded everywhere
+    if n == 0.0:
+        return 0.0, 1.0, 0.0
+    return float(det_atan2(s, c)), c / n, s / n
+
+
+def _lonlat_maps(rays, yaw, src_w: int, src_h: int):
+    """Source coordinates of unit rig rays ((x, y, z) float64 arrays), x unwrapped about the
+    longitude of ``yaw`` = (yaw, cos, sin) (:func:`_axis_yaw`).
+
+    Returns (map_x, map_y, cos_lat), float64.
     """
-    theta = cv2.phase(x, y).reshape(x.shape)
-    c, s = cv2.polarToCart(None, theta)
-    c, s = c.reshape(x.shape), s.reshape(x.shape)
-    theta += (y * c - x * s) / (x * c + y * s)
-    theta[theta > np.pi] -= 2.0 * np.pi
-    return theta
-
-
-def _lonlat_maps(rays: np.ndarray, yaw_c: float, src_w: int, src_h: int):
-    """Source coordinates of unit rig rays (..., 3), x unwrapped about longitude ``yaw_c``.
-
-    Returns (map_x, map_y, cos_lat), same dtype as ``rays``.
-    """
-    c, s = math.cos(yaw_c), math.sin(yaw_c)
-    x, y, z = rays[..., 0], rays[..., 1], rays[..., 2]
-    cos_lat = cv2.magnitude(x, z).reshape(x.shape)
-    lon = _atan2(c * x - s * z, s * x + c * z)
-    lat = _atan2(-y, cos_lat)
-    map_x = lon * (src_w / (2.0 * np.pi)) + (yaw_c / (2.0 * np.pi) + 0.5) * src_w - 0.5
-    map_y = lat * (-src_h / np.pi) + (0.5 * src_h - 0.5)
+    yaw_c, c, s = yaw
+    x, y, z = rays
+    cos_lat = np.sqrt(x * x + z * z)
+    lon = det_atan2(c * x - s * z, s * x + c * z)
+    lat = det_atan2(-y, cos_lat)
+    map_x = lon * (src_w / (2.0 * math.pi)) + ((yaw_c / (2.0 * math.pi) + 0.5) * src_w - 0.5)
+    map_y = lat * (-src_h / math.pi) + (0.5 * src_h - 0.5)
     return map_x, map_y, cos_lat
 
 
@@ -121,12 +135,9 @@ def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height,
 
     With ``pool`` the maps live in its reused buffers (valid until the next call).
     """
-    size = (cx.shape[1] * step, cx.shape[0] * step)
-    crop = np.s_[step : step + height, step : step + width]
-
-    def up(grid, key):  # a row-strided view: cv2 reads it without a copy
-        dst = None if pool is None else pool.get(key, (size[1], size[0]), np.float32)
-        return cv2.resize(grid.astype(np.float32), size, dst=dst, interpolation=cv2.INTER_LINEAR)[crop]
+    def up(grid, key):
+        dst = None if pool is None else pool.get(key, (height, width), np.float32)
+        return _upsample_grid(grid, step, width, height, dst)
 
     # Clamping y on the grid is exact here: no pole is near the view.
     # Linear interpolation stays within the grid's range, so the grid bounds the map.
@@ -135,6 +146,41 @@ def _upsample(step, cx, cy, lod_grid, width, height, src_width, src_height,
                       float(lod_grid.min()), float(lod_grid.max()), False, lambda: up(lod_grid, "lod"))
     maps.coarse = (step, cx, cy, lod_grid)
     return maps
+
+
+def _axis_weights(step: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Left node and fraction of each of ``n`` output pixels along one axis, for nodes at padded
+    coordinates (k + 0.5) step - 0.5 (one block of padding): pixel j sits at node coordinate
+    (j + step + 0.5) / step - 0.5 (what ``cv2.resize(..., INTER_LINEAR)`` by ``step`` did)."""
+    t = (np.arange(n, dtype=np.float64) + (step + 0.5)) / step - 0.5
+    i0 = np.floor(t).astype(np.intp)
+    return i0, (t - i0).astype(np.float32)
+
+
+def _upsample_grid(grid: np.ndarray, step: int, width: int, height: int, dst=None) -> np.ndarray:
+    """Bilinear upsampling of a coarse node grid to (height, width) float32, in NumPy basic
+    operations with a fixed order (OpenCV's float resize rounds differently per SIMD level)."""
+    g = np.asarray(grid, dtype=np.float32)
+    i0, fy = _axis_weights(step, height)
+    a = g[i0]
+    rows = a + (g[i0 + 1] - a) * fy[:, None]  # (height, nx)
+    out = np.empty((height, width), np.float32) if dst is None else dst
+    if step % 2 == 0:
+        # Pixel (k + 0.5) step + m of the padded row sits at fraction (m + 0.5) / step of cell k:
+        # every cell alike, so a broadcast over (cells, step) replaces a gather (4x faster).
+        f = ((np.arange(step) + 0.5) / step).astype(np.float32)
+        left = rows[:, :-1, None]
+        full = (rows[:, 1:, None] - left) * f
+        full += left
+        off = step // 2
+        np.copyto(out, full.reshape(height, -1)[:, off : off + width])
+        return out
+    j0, fx = _axis_weights(step, width)
+    left = rows[:, j0]
+    np.subtract(rows[:, j0 + 1], left, out=out)
+    out *= fx
+    out += left
+    return out
 
 
 def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int, factor: int = 2,
@@ -150,7 +196,7 @@ def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_h
     if maps.coarse is None or abs(maps.coarse[0] / factor - round(maps.coarse[0] / factor)) > 1e-9:
         return None
     step, cx, cy, lod_grid = maps.coarse
-    return _upsample(round(step / factor), (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid + math.log2(factor / 2),
+    return _upsample(round(step / factor), (cx - 0.5) / 2.0, (cy - 0.5) / 2.0, lod_grid + det_log2_scalar(factor / 2),
                      width, height, src_width, src_height, pool)
 
 
@@ -201,9 +247,8 @@ class MapSampler:
                 # around the image, so that cv2.resize(x step) lands exactly on pixel centres.
                 gx = (np.arange(-1, width // step + 1) + 0.5) * step - 0.5
                 gy = (np.arange(-1, height // step + 1) + 0.5) * step - 0.5
-                corners = np.stack(np.meshgrid(gx, gy), axis=-1)
-                self._grids[step] = rays_from_pinhole_pixels(corners, K).reshape(-1, 3), corners.shape[:2]
-        self._full_rays = None
+                u, v = np.meshgrid(gx, gy)
+                self._grids[step] = tuple(r.ravel() for r in _pinhole_rays(u, v, K)), u.shape
         self.pool = _Buffers()
 
     def _rho(self, cos_theta: np.ndarray, cos_lat: np.ndarray, src_h: int) -> np.ndarray:
@@ -214,7 +259,7 @@ class MapSampler:
         """Coarse cells (row, col) next to a pole's image, which interpolation cannot represent."""
         cells = []
         for pole in ((0.0, -1.0, 0.0), (0.0, 1.0, 0.0)):
-            p = R.T @ np.asarray(pole)
+            p = [pole[1] * float(R[1, k]) for k in range(3)]  # R.T @ pole, exactly
             if p[2] <= 1e-9:
                 continue
             u = self.K[0, 0] * p[0] / p[2] + self.K[0, 2]
@@ -225,14 +270,14 @@ class MapSampler:
         return cells
 
     def maps(self, R: np.ndarray, src_width: int, src_height: int) -> SampleMaps:
-        yaw_c = math.atan2(R[0, 2], R[2, 2])  # longitude of the optical axis
+        yaw = _axis_yaw(R)  # longitude of the optical axis
         if not self._grids:
-            return self._exact(R, yaw_c, src_width, src_height, None)
+            return self._exact(R, yaw, src_width, src_height, None)
         steps = list(self._grids)
         for k, step in enumerate(steps):
             rays, shape = self._grids[step]
-            x, y, cos_lat = _lonlat_maps(rays @ R.T, yaw_c, src_width, src_height)
-            rho = self._rho(rays[:, 2], cos_lat, src_height)
+            x, y, cos_lat = _lonlat_maps(_rotate(rays, R), yaw, src_width, src_height)
+            rho = self._rho(rays[2], cos_lat, src_height)
             cx, cy, crho = x.reshape(shape), y.reshape(shape), rho.reshape(shape)
             bad = _coarse_error(cx, cy) / np.maximum(_cells(crho, np.minimum), 1e-9) > self.tolerance
             poles = self._pole_cells(R, step, bad.shape)
@@ -242,7 +287,7 @@ class MapSampler:
             # finer one is tried, and the last one patches its inaccurate cells exactly.
             if not bad.any() or k == len(steps) - 1:
                 break
-        maps = _upsample(step, cx, cy, np.log2(crho), self.width, self.height, src_width, src_height, self.pool)
+        maps = _upsample(step, cx, cy, det_log2(crho), self.width, self.height, src_width, src_height, self.pool)
         if bad.any():
             # Cells where bilinear upsampling is not accurate enough (near a pole, or
             # across the longitude branch cut behind a pole): exact at each of their pixels.
@@ -252,18 +297,20 @@ class MapSampler:
             rows = np.clip(ci[:, None, None] * step + offsets[None, :, None], 0, self.height - 1)
             cols = np.clip(cj[:, None, None] * step + offsets[None, None, :], 0, self.width - 1)
             rows, cols = np.broadcast_arrays(rows, cols)
-            self._exact(R, yaw_c, src_width, src_height, (rows.ravel(), cols.ravel()), maps)
+            self._exact(R, yaw, src_width, src_height, (rows.ravel(), cols.ravel()), maps)
         return maps
 
-    def _exact(self, R, yaw_c, src_width, src_height, mask, maps: SampleMaps | None = None) -> SampleMaps:
-        """Exact float32 maps at the pixels ``mask`` ((rows, cols) index arrays; all pixels if
-        None), patched into ``maps``."""
-        if self._full_rays is None:
-            self._full_rays = rays_from_pinhole_pixels(pixel_grid(self.width, self.height), self.K).astype(np.float32)
-        rays = self._full_rays if mask is None else self._full_rays[mask]
-        mx, my, cos_lat = _lonlat_maps(rays @ R.T.astype(np.float32), yaw_c, src_width, src_height)
-        lod = np.log2(self._rho(rays[..., 2], cos_lat, src_height)).astype(np.float32)
-        np.clip(my, 0, src_height - 1, out=my)
+    def _exact(self, R, yaw, src_width, src_height, mask, maps: SampleMaps | None = None) -> SampleMaps:
+        """Exact maps (float64 rounded to float32) at the pixels ``mask`` ((rows, cols) index arrays;
+        all pixels if None), patched into ``maps``."""
+        if mask is None:
+            v, u = np.mgrid[0 : self.height, 0 : self.width]
+        else:
+            v, u = mask
+        rays = _pinhole_rays(u, v, self.K)
+        mx, my, cos_lat = _lonlat_maps(_rotate(rays, R), yaw, src_width, src_height)
+        lod = det_log2(self._rho(rays[2], cos_lat, src_height)).astype(np.float32)
+        mx, my = mx.astype(np.float32), np.clip(my, 0, src_height - 1).astype(np.float32)
         _wrap_x(mx, src_width)
         if maps is None:
             return SampleMaps(mx, my, float(lod.min()), float(lod.max()), True, lod, n_exact=mx.size)

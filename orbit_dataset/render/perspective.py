@@ -37,8 +37,12 @@ How a view is rendered
    the rectangles (bands of rows) where its blend weight is non-zero. Magnified
    views (rho <= 1) use level 0 only: bilinear, as sharp as the source. Chroma
    (:class:`YUV420Projector`) is mip-mapped at its own size.
-4. Determinism: fixed-order float arithmetic and OpenCV's deterministic remap;
-   the same inputs give the same bytes.
+4. Determinism across machines: the maps come from IEEE basic operations only
+   (:mod:`orbit_dataset.render.exact`), are rounded once per mip level to 1/32 pixel into
+   OpenCV's fixed-point maps and sampled by ``cv2.remap``'s integer bilinear path; the mip
+   chain is integer ``pyrDown``, the shrink integer area / ``INTER_LINEAR_EXACT`` resizing, and
+   the blend of two levels an integer lerp. The same inputs give the same bytes whatever
+   SIMD level OpenCV and NumPy dispatch to (docs/renderer.md, "Bytes independent of the CPU").
 """
 
 from __future__ import annotations
@@ -57,6 +61,14 @@ from orbit_dataset.geometry.camera import (
     scale_intrinsics,
 )
 from orbit_dataset.geometry.rotations import check_rotation
+from orbit_dataset.render.exact import (
+    blend_u8,
+    blend_weights,
+    det_log2_scalar,
+    fixed_maps,
+    remap_fixed,
+    shrink_float,
+)
 from orbit_dataset.render.maps import COARSE_STEPS, MAP_TOLERANCE_PX, MapSampler, SampleMaps, chroma_maps
 from orbit_dataset.render.source import EquirectSource
 
@@ -115,7 +127,7 @@ class _Sampler(MapSampler):
         if hi == lo:  # one level everywhere: fresh arrays, they are what the caller gets
             return [self._level_image(src, maps, lo, shrink, whole, None) for src in srcs]
         lod = np.clip(maps.lod - np.float32(bias), 0.0, top)
-        small_lod = _narrow(lod if shrink == 1 else _shrink(lod, shrink))
+        small_lod = _narrow(lod if shrink == 1 else shrink_float(lod, shrink))
         # The grid's bounds include its padding outside the view: the pixels' own are tighter
         # (a level no pixel needs is not built).
         lo, hi = int(math.floor(float(small_lod.min()))), int(math.ceil(float(small_lod.max())))
@@ -124,8 +136,8 @@ class _Sampler(MapSampler):
         outs: list = [None] * len(srcs)
         for level in range(lo, hi + 1):
             # Sequential lerp: a pixel at lod = level - 1 + f ends as (1 - f) L[level-1] + f L[level].
-            # L[level] reaches the result only where level - 1 < lod < level + 1 (blendLinear gives
-            # a weight-0 term exactly nothing): it is sampled in those rectangles only.
+            # L[level] reaches the result only where level - 1 < lod < level + 1 (the integer
+            # blend gives a weight-0 term exactly nothing): it is sampled in those rectangles only.
             need = None
             if level > lo:
                 need = small_lod > np.float32(level - 1)
@@ -134,11 +146,10 @@ class _Sampler(MapSampler):
                 need = below if need is None else need & below
             rects = _rectangles(need, h, w, _alignment(shrink))
             if level > lo:
-                wt = np.clip(small_lod - np.float32(level - 1), 0.0, 1.0)
-                keep = 1.0 - wt
+                wt = blend_weights(np.clip(small_lod - np.float32(level - 1), 0.0, 1.0))
             for k, src in enumerate(srcs):
                 image = self._level_image(src, maps, level, shrink, rects, f"level{level - lo}:{k}")
-                outs[k] = image if level == lo else cv2.blendLinear(outs[k], image, keep, wt)
+                outs[k] = image if level == lo else blend_u8(outs[k], image, wt)
         return outs
 
     def _level_image(self, src: "EquirectSource", maps: SampleMaps, level: int, shrink: int, rects, key):
@@ -202,9 +213,10 @@ def _source_rows(map_y: np.ndarray, rects, shrink, level: int) -> tuple[int, int
 def _shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarray:
     """``img`` filtered down by the supersampling factor ``shrink``, into ``dst`` when given.
 
-    2: the 2 x 2 box (``cv2.resize(..., INTER_AREA)``, exact at an integer factor).
-    1.5: ``cv2.resize(..., INTER_LINEAR)``, which weights supersamples 3k, 3k + 1, 3k + 2
-    as (3/4, 1/4) and (1/4, 3/4) per axis: a two-tap filter centred on each output pixel.
+    2: the 2 x 2 box (``cv2.resize(..., INTER_AREA)``: integer (a + b + c + d + 2) >> 2 for uint8).
+    1.5: ``cv2.resize(..., INTER_LINEAR_EXACT)`` (OpenCV's bit-exact fixed-point path), which
+    weights supersamples 3k, 3k + 1, 3k + 2 as (3/4, 1/4) and (1/4, 3/4) per axis: a two-tap
+    filter centred on each output pixel.
     A box of 1.5 supersamples (2/3, 1/3) is off-centre by 1/12 of one: against the
     4x4-supersampled reference it scored 0.3-2.5 dB lower on the pannellum photo and
     0.4-2.8 dB lower on blurred noise at 60-75 deg HFOV, about the same (-0.2 to +0.4 dB)
@@ -213,7 +225,7 @@ def _shrink(img: np.ndarray, shrink, dst: np.ndarray | None = None) -> np.ndarra
     ends on a multiple of 3 gives the same pixels alone as inside the whole image.
     """
     h, w = _shrunk(img.shape, shrink)
-    flag = cv2.INTER_AREA if float(shrink).is_integer() else cv2.INTER_LINEAR
+    flag = cv2.INTER_AREA if float(shrink).is_integer() else cv2.INTER_LINEAR_EXACT
     out = cv2.resize(img, (w, h), dst=dst, interpolation=flag)
     return out if dst is None else _into(out, dst)
 
@@ -351,7 +363,7 @@ class Projector:
         ss = self.supersample_factor(src_height, R)
         if ss is not None:
             maps = self._super(ss).maps(R, src_width, src_height)
-            if maps.lod_max + math.log2(ss) > 0.0:  # minifies somewhere
+            if maps.lod_max + det_log2_scalar(ss) > 0.0:  # minifies somewhere
                 return ss, maps
         return None, self._direct.maps(R, src_width, src_height)
 
@@ -363,12 +375,19 @@ class Projector:
 
 
 def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int, dst=None) -> np.ndarray:
-    """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around), into ``dst``."""
+    """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around), into ``dst``.
+
+    The coordinates are scaled to the level (a power of 2: exact) and only then rounded to
+    1/32 of a level pixel (:func:`~orbit_dataset.render.exact.fixed_maps`): each level is
+    quantized from the float maps, never by shifting level-0 fixed-point maps (which would
+    truncate, a mean 0.77 px error at level 1). The interpolation is OpenCV's integer path.
+    """
     if level:  # numpy, not cv2.multiply: cv2 takes a (<= 4, 1) array for a scalar; a power of 2 is exact
         scale = np.float32(1.0 / (1 << level))
         map_x = map_x * scale
         map_y = np.minimum(map_y * scale, np.float32(image.shape[0] - 1))
-    out = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, dst=dst, borderMode=cv2.BORDER_WRAP)
+    m1, m2 = fixed_maps(map_x, map_y)
+    out = remap_fixed(image, m1, m2, dst)
     return out if dst is None else _into(out, dst)
 
 

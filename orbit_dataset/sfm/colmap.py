@@ -161,7 +161,8 @@ def two_view_options(options: SfmOptions):
     tvg = pycolmap.TwoViewGeometryOptions()
     tvg.ransac.random_seed = options.seed
     tvg.ransac.max_error = options.ransac_max_error
-    tvg.ransac.num_threads = max(options.num_threads, 1)
+    # COLMAP parallelises matching over image pairs and refuses parallel RANSAC inside it.
+    tvg.ransac.num_threads = 1
     return tvg
 
 

@@ -112,6 +112,13 @@ def _ray_box(o, d, lo, hi) -> np.ndarray:
     return (tn <= tf) & (tf > 0)
 
 
+def _rotated(v: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """(..., 3) vectors v -> R v as explicit multiply-adds (a BLAS product's rounding depends on the
+    CPU kernel OpenBLAS picks); same dtype as ``v``."""
+    r = np.asarray(R, dtype=v.dtype)
+    return np.stack([(v[..., 0] * r[i, 0] + v[..., 1] * r[i, 1]) + v[..., 2] * r[i, 2] for i in range(3)], axis=-1)
+
+
 def box_windows(grid: EquirectGrid, rig_from_world: np.ndarray, origin: np.ndarray, lo: np.ndarray,
                 hi: np.ndarray) -> list[list[Window]]:
     """Pixel windows of (n, 3) axis-aligned boxes [lo, hi] (world metres), one list per box.
@@ -124,7 +131,7 @@ def box_windows(grid: EquirectGrid, rig_from_world: np.ndarray, origin: np.ndarr
     corners = np.where(_CORNER_BITS[None] == 0, lo[:, None], hi[:, None])  # (n, 8, 3)
     s = np.linspace(0.0, 1.0, EDGE_SAMPLES)[None, None, :, None]
     a, b = corners[:, _BOX_EDGES[:, 0]], corners[:, _BOX_EDGES[:, 1]]  # (n, 12, 3)
-    rel = ((a - origin) @ rig_from_world.T)[:, :, None] + s * ((b - a) @ rig_from_world.T)[:, :, None]
+    rel = _rotated(a - origin, rig_from_world)[:, :, None] + s * _rotated(b - a, rig_from_world)[:, :, None]
     unit = rel / np.sqrt(np.sum(rel * rel, axis=-1, keepdims=True))
     cos_step = np.sum(unit[:, :, 1:] * unit[:, :, :-1], axis=-1).reshape(n, -1).min(axis=1)
     margin = np.arccos(np.clip(cos_step, -1.0, 1.0)) / 2 + 1.5 * grid.pixel_angle
@@ -248,7 +255,8 @@ def cast(grid: EquirectGrid, world_from_rig: np.ndarray, boxes_lo: np.ndarray, b
     pose = np.asarray(world_from_rig, dtype=np.float64)
     rot, origin = pose[:3, :3], pose[:3, 3].copy()
     h, w = grid.height, grid.width
-    dirs = np.einsum("ij,jn->in", rot.astype(np.float32), grid.rays.reshape(3, -1)).reshape(3, h, w)
+    r, g = rot.astype(np.float32), grid.rays  # world directions, explicit multiply-adds (no einsum/BLAS)
+    dirs = np.stack([(r[i, 0] * g[0] + r[i, 1] * g[1]) + r[i, 2] * g[2] for i in range(3)])
     dx, dy, dz = dirs
     t = np.full((h, w), np.inf, np.float32) if ego_t is None else ego_t.copy()
     prim = np.full((h, w), SKY, np.int32)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from orbit_dataset.render.exact import det_sin
 from orbit_dataset.synthetic.raycast import EGO, FIRST_OBJECT, GROUND, SKY, FrameHits
 from orbit_dataset.synthetic.scene import CLOUD_HEIGHT_M, MARKER_RING, Ellipsoids, Scene
 from orbit_dataset.synthetic.textures import MipTexture
@@ -102,8 +103,9 @@ class Shader:
         self.box_tint_c = [np.ascontiguousarray(b.tint[:, k], np.float32) for k in range(3)]
         # Lambert factor of the six face orientations: index 2 * axis + (1 if +normal else 0).
         normals = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], np.float32)
-        self.face_light = (AMBIENT + DIFFUSE * np.maximum(normals @ scene.sun.astype(np.float32), 0)).astype(
-            np.float32)
+        sun = scene.sun.astype(np.float32)  # explicit multiply-adds, not a BLAS product
+        lit = (normals[:, 0] * sun[0] + normals[:, 1] * sun[1]) + normals[:, 2] * sun[2]
+        self.face_light = (AMBIENT + DIFFUSE * np.maximum(lit, 0)).astype(np.float32)
         self.ground_light = _F(AMBIENT + DIFFUSE * max(0.0, float(-scene.sun[1])))
 
     def shade(self, hits: FrameHits, ellipsoids: Ellipsoids, time_s: float) -> np.ndarray:
@@ -182,12 +184,15 @@ class Shader:
         return out
 
     def _road_x(self, pz) -> np.ndarray:
-        """float32 street centreline x at (n,) positions z (same law as ``Road.x``)."""
+        """float32 street centreline x at (n,) positions z (same law as ``Road.x``), evaluated in
+        float64 with :func:`~orbit_dataset.render.exact.det_sin` (NumPy's float32 ``sin`` differs
+        between its SIMD levels): the same bits on every CPU."""
         rd = self.scene.road
-        out = np.zeros_like(pz)
+        z = np.asarray(pz, np.float64)
+        out = np.zeros_like(z)
         for a, lam, ph in zip(rd.amplitudes, rd.wavelengths, rd.phases):
-            out += _F(a) * np.sin(pz * _F(2 * np.pi / lam) + _F(ph))
-        return out
+            out += float(a) * det_sin(z * float(2 * np.pi / lam) + float(ph))
+        return out.astype(np.float32)
 
     def _pavement(self, px, pz, fp) -> np.ndarray:
         tex = self.tex.snow if self.scene.snow else self.tex.ground
@@ -286,7 +291,8 @@ def ego_colour(rays: np.ndarray, ego_t: np.ndarray, ellipsoids_rig, paint: np.nd
     normal /= np.linalg.norm(normal, axis=0, keepdims=True)
     light_dir = np.array([0.2, -0.9, 0.4], np.float32)
     light_dir /= np.linalg.norm(light_dir)
-    lam = AMBIENT + DIFFUSE * np.maximum(light_dir @ normal, 0)
+    lit = (light_dir[0] * normal[0] + light_dir[1] * normal[1]) + light_dir[2] * normal[2]  # not BLAS
+    lam = AMBIENT + DIFFUSE * np.maximum(lit, 0)
     col = paint.astype(np.float32)[:, None] * lam[None]
     sheen = np.clip(1.0 + np.sum(view * normal, axis=0), 0, 1) ** 3
     col += 0.35 * sheen[None] * (_HORIZON - col)

@@ -22,6 +22,7 @@ import math
 import cv2
 import numpy as np
 
+from orbit_dataset.render.exact import blend_u8, blend_weights, fixed_maps
 from orbit_dataset.synthetic._rand import Stream
 
 #: Wrapped padding around every mip level in the atlas, texels.
@@ -143,11 +144,12 @@ class MipTexture:
             xs[:n] += ox
             np.multiply(h, scale, out=ys[:n])
             ys[:n] += oy
-            samples.append(cv2.remap(self.atlas, xs.reshape(rows, _REMAP_COLS), ys.reshape(rows, _REMAP_COLS),
-                                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+            # Fixed-point maps (1/32 texel) and OpenCV's integer bilinear path: the same bytes at
+            # every SIMD level (its float-map path weights in floating point).
+            m1, m2 = fixed_maps(xs.reshape(rows, _REMAP_COLS), ys.reshape(rows, _REMAP_COLS))
+            samples.append(cv2.remap(self.atlas, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
         if trilinear:
-            f = frac.reshape(rows, _REMAP_COLS)
-            mixed = cv2.blendLinear(samples[0], samples[1], np.float32(1.0) - f, f)
+            mixed = blend_u8(samples[0], samples[1], blend_weights(frac.reshape(rows, _REMAP_COLS)))
         else:
             mixed = samples[0]
         planes = [mixed] if self.channels == 1 else cv2.split(mixed)

@@ -13,6 +13,7 @@ import numpy as np
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError, TrajectoryFormatError
 from orbit_dataset.geometry.rotations import quaternion_translation_from_pose
 from orbit_dataset.trajectories.container import PathLike, Trajectory
+from orbit_dataset.trajectories.nerfstudio import read_nerfstudio
 from orbit_dataset.trajectories.readers import (
     open_lines,
     read_colmap_images,
@@ -23,7 +24,7 @@ from orbit_dataset.trajectories.readers import (
 )
 
 #: Trajectory formats the readers understand (``read_trajectory(format=...)``).
-FORMATS = ("tum", "kitti", "euroc", "colmap", "npy")
+FORMATS = ("tum", "kitti", "euroc", "colmap", "npy", "nerfstudio")
 
 
 def detect_format(path: PathLike) -> str:
@@ -33,6 +34,8 @@ def detect_format(path: PathLike) -> str:
     colmap; other text -> tum (8 columns) or kitti (12 columns).
     """
     path = Path(path)
+    if path.suffix.lower() == ".json" or (path.is_dir() and (path / "transforms.json").is_file()):
+        return "nerfstudio"
     if path.is_dir() or path.name == "images.txt":
         return "colmap"
     suffix = path.suffix.lower()
@@ -72,10 +75,10 @@ def read_trajectory(path: PathLike, format: str | None = None, *, fps: float | N
     """
     fmt = detect_format(path) if format is None else format.lower()
     readers = {"tum": read_tum, "kitti": read_kitti, "euroc": read_euroc,
-               "colmap": read_colmap_images, "npy": read_numpy}
+               "colmap": read_colmap_images, "npy": read_numpy, "nerfstudio": read_nerfstudio}
     if fmt not in readers:
         raise InvalidInputError(f"unknown trajectory format {format!r}; choose one of {', '.join(FORMATS)}")
-    if fmt in ("kitti", "colmap", "npy"):
+    if fmt in ("kitti", "colmap", "npy", "nerfstudio"):
         kwargs["fps"] = fps
     try:
         return readers[fmt](path, **kwargs)

@@ -126,7 +126,9 @@ def test_filter_by_challenge_before_decoding(rel, cache, tmp_path):
     report = build(rel, tmp_path / "orbit", challenges=["fluid"], cache_dir=cache)
     assert [r.clip_id for r in report.results] == ["b-fluid"]
     assert report.source_frames == 12  # only b-fluid's frames of source canal-b were decoded
-    assert sorted(p.name for p in (tmp_path / "orbit" / "videos" / "tiny").iterdir()) == ["b-fluid.mp4"]
+    # the clip and its frame record (hidden; orbit verify --exact reads it)
+    assert sorted(p.name for p in (tmp_path / "orbit" / "videos" / "tiny").iterdir()) == [".b-fluid.mp4.frames.json",
+                                                                                     "b-fluid.mp4"]
     assert load(tmp_path / "orbit", split="test")["clip_id"] == ["b-fluid"]
     with pytest.raises(UnknownTagError):
         build(rel, tmp_path / "orbit", challenges=["rain"], cache_dir=cache)
@@ -247,7 +249,9 @@ def test_kill_9_mid_clip_then_resume(rel, cache, tmp_path):
     assert not (out / "README.md").exists()
     report = build(rel, out, cache_dir=cache)
     assert report.ok and len(report.rendered) == 4
-    assert not [p for p in videos.iterdir() if p.name.startswith(".")]  # partial files cleaned
+    assert not [p for p in videos.iterdir() if ".partial" in p.name]  # partial files cleaned
+    assert sorted(p.name for p in videos.iterdir() if p.name.startswith(".")) == sorted(
+        f".{c.id}.mp4.frames.json" for c in rel.clips)  # and every clip has its frame record
     assert sorted(load(out, split="test")["clip_id"]) == [c.id for c in sorted(rel.clips, key=lambda c: c.id)]
 
 

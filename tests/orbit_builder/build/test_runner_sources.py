@@ -373,17 +373,17 @@ def test_a_crash_while_rendering_fails_that_source_only(world, tmp_path, monkeyp
     that source's clips with a clear status; the other sources are built and served."""
     import errno
 
-    import orbit_builder.render.pipeline as pipeline
+    import orbit_builder.render.group as group
 
     rel, data = world
-    real = pipeline.render_source
+    real = group.render_source
 
     def flaky(path, jobs, **kw):
         if any("east" in str(j.output) for j in jobs):
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, jobs, **kw)
 
-    monkeypatch.setattr(pipeline, "render_source", flaky)
+    monkeypatch.setattr(group, "render_source", flaky)  # where the group calls it
     with LoopbackServer() as srv:
         for n in ("north", "east"):
             srv.add(f"/{n}.mp4", data[n])

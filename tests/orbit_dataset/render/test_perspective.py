@@ -306,10 +306,11 @@ def test_clip_latitude_sets_one_factor_for_the_whole_clip():
 
 
 def _level_image(src: EquirectSource, level: int, map_x, map_y):
-    """Mip level ``level`` of ``src`` sampled bilinearly at level-0 coordinates (plain cv2, whole frame)."""
-    img, s = src.level(level), 1.0 / 2**level
-    return cv2.remap(img, map_x * s, np.minimum(map_y * s, img.shape[0] - 1), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_WRAP).astype(np.float64)
+    """Mip level ``level`` of ``src`` sampled bilinearly at level-0 coordinates (plain cv2, whole frame),
+    at the renderer's sample positions: rounded to 1/32 of a level pixel (OpenCV's own convertMaps)."""
+    img, s = src.level(level), np.float32(1.0 / 2**level)
+    m1, m2 = cv2.convertMaps(map_x * s, np.minimum(map_y * s, np.float32(img.shape[0] - 1)), cv2.CV_16SC2)
+    return cv2.remap(img, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP).astype(np.float64)
 
 
 def test_brilinear_lod_keeps_each_level_alone_near_it():

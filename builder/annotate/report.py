@@ -1,0 +1,184 @@
+"""Stage 8 of :mod:`orbit_builder.annotate`: ``report.json``, ``summary.txt`` and the plots.
+
+Every number can be recomputed from the saved files: ``mean_reprojection_px`` of a segment is
+:func:`orbit_dataset.sfm.mean_reprojection_error` of its model folder; ``registered_fraction`` is
+(frames posed by the mapper in the model + frames registered in ``registered.json``) / frames in
+the range; ``keyframe_registered_fraction`` is the model's registered frames / keyframes.
+Plots (matplotlib, optional): ``top_view.png`` (x-z of every segment), ``reprojection.png``
+(per-keyframe mean reprojection error), ``scale.png`` (per-frame scale estimates with mu +- sigma).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from orbit_builder.annotate.faces import CutFrames
+from orbit_builder.annotate.rig import keyframe_names
+from orbit_dataset.files import atomic_write_bytes, atomic_write_text
+from orbit_dataset.sfm.specs import import_pycolmap
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def dumps(obj) -> str:
+    return json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n"
+
+
+def per_frame_reprojection(model) -> dict:
+    """frame file name -> mean over its faces of the per-image mean reprojection error (px)."""
+    acc: dict = {}
+    for image, err in model.reprojection_error_per_image.items():
+        if math.isfinite(err):
+            acc.setdefault(image.split("/", 1)[-1], []).append(err)
+    return {k: float(np.mean(v)) for k, v in sorted(acc.items())}
+
+
+def registration_record(cut: CutFrames, segs) -> dict:
+    """How every frame of every segment got its pose (``registered.json``)."""
+    return {"segments": [{"index": s.index, "frames": [
+        {"name": cut.names[i], "time_s": float(cut.times[i]), "how": h, "inliers": s.inliers.get(int(i))}
+        for i, h in zip(s.frames, s.how)]} for s in segs]}
+
+
+def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, checks, options, timings, args) -> dict:
+    pycolmap = import_pycolmap()
+    n = len(cut.names)
+    keyframes = keyframe_names(cut, stride)
+    estimated = sum(sum(h != "interpolated" for h in s.how) for s in segs)
+    seg_entries = []
+    for s, info in zip(segs, seg_info):
+        seg_entries.append({
+            "index": s.index, "tum": f"segments/{s.index:02d}.tum", "model_dir": str(Path("sfm") / "models" /
+                                                                                        s.model.path.name),
+            "start_s": float(s.times[0]), "end_s": float(s.times[-1]), "n_frames": len(s.frames),
+            "n_keyframes_in_model": len(s.model.world_from_rig), "n_registered": sum(h == "registered" for h in s.how),
+            "n_interpolated": len(s.interpolated_frames), "estimated_fraction": s.estimated_fraction,
+            "interpolated_frames": [{"index": i, "name": cut.names[i], "time_s": float(cut.times[i])}
+                                    for i in s.interpolated_frames],
+            "num_points3D": s.model.num_points3D, "mean_reprojection_px": s.model.mean_reprojection_error,
+            "per_frame_reprojection_px": per_frame_reprojection(s.model),
+            "gravity": _gravity(info["gravity"]), "scale": info["scale"],
+            "aligned_from_model": info["aligned_from_model"], "baseline_ratio": info["baseline_ratio"],
+            "cross_validation": info["cross_validation"],
+            "failed_faces": [k for k, e in info["cross_validation"].items() if not e.get("passed")],
+        })
+    best = seg_entries[0]
+    in_models = sum(len(m.world_from_rig) for m in result.models)
+    return _clean({
+        "video": str(video), "range": {"start_s": float(cut.times[0]), "end_s": float(cut.times[-1]),
+                                        "frames": n, "requested": {"start": args["start"], "end": args["end"]}},
+        "source_size": list(cut.source_size), "stride": stride, "n_keyframes": len(keyframes),
+        "registered_fraction": estimated / n, "keyframe_registered_fraction": in_models / len(keyframes),
+        "mean_reprojection_px": best["mean_reprojection_px"], "trajectory": "trajectory.tum",
+        "segments": seg_entries, "scale": best["scale"], "gravity": best["gravity"],
+        "cross_validation": best["cross_validation"], "failed_faces": best["failed_faces"],
+        "interpolated_frames": best["interpolated_frames"], "refusal_checks": checks,
+        "pycolmap_version": pycolmap.__version__, "colmap_version": getattr(pycolmap, "COLMAP_version", None),
+        "options": {"arguments": args, "sfm": result.options, "faces": {
+            "names": [f.name for f in cut.faces], "hfov_deg": cut.faces[0].hfov_deg, "size": cut.face_size},
+            "crops": {"names": [c.name for c in cut.crops], "yaw_deg": [c.yaw_deg for c in cut.crops],
+                      "hfov_deg": cut.crops[0].hfov_deg, "size": cut.crop_size}},
+        "timings_s": timings, "seconds_per_frame": {k: v / n for k, v in timings.items()},
+        "conventions": "world_from_rig 4x4, OpenCV axes (x right, y down, z forward), -y up; times on the source "
+                       "timeline (s); metres when scale.method != 'none' (else SfM units)",
+    })
+
+
+def _gravity(g: dict) -> dict:
+    trust = ("ground plane of the point cloud: up is its normal; trusted to about bootstrap_deg degrees "
+             "(spread of the normal over resampled inliers)" if g["method"] == "ground-plane" else
+             "no ground plane found: up is the mean of the rig's up axes, trusted only as far as the camera was "
+             "held level")
+    return {**{k: v for k, v in g.items() if k != "point"}, "plane_point": g["point"], "trust": trust}
+
+
+def summary_text(rep: dict) -> str:
+    lines = [f"orbit annotate: {rep['video']}",
+             f"  range {rep['range']['start_s']:.3f}-{rep['range']['end_s']:.3f} s, {rep['range']['frames']} frames, "
+             f"{rep['n_keyframes']} keyframes (stride {rep['stride']})",
+             f"  registered fraction {rep['registered_fraction']:.3f} (keyframes in models "
+             f"{rep['keyframe_registered_fraction']:.3f}), mean reprojection {rep['mean_reprojection_px']:.3f} px",
+             f"  segments: {len(rep['segments'])}"]
+    for s in rep["segments"]:
+        lines.append(f"    {s['index']:02d}: {s['start_s']:.3f}-{s['end_s']:.3f} s, {s['n_frames']} frames "
+                     f"({s['n_interpolated']} interpolated), {s['num_points3D']} points, "
+                     f"{s['mean_reprojection_px']:.3f} px, failed faces {s['failed_faces'] or 'none'}")
+    sc, g = rep["scale"], rep["gravity"]
+    lines.append(f"  scale: {sc['method']} value {sc.get('value')} accepted {sc.get('accepted')} "
+                 f"(mu {sc.get('mu')}, sigma {sc.get('sigma')})")
+    lines.append(f"  gravity: {g['method']}, {g['inliers']} plane inliers, bootstrap {g.get('bootstrap_deg')} deg")
+    for face, e in rep["cross_validation"].items():
+        lines.append(f"  cross-validation {face}: {'passed' if e.get('passed') else 'FAILED'} "
+                     f"ATE {e.get('ate')} (< {(e.get('thresholds') or {}).get('ate')}), RPE-r {e.get('rpe_r')}, "
+                     f"RPE*-t {e.get('rpe_t')}" + (f" [{e['error']}]" if e.get("error") else ""))
+    return "\n".join(lines) + "\n"
+
+
+def write_report(out: Path, rep: dict, cut: CutFrames, segs) -> None:
+    atomic_write_text(out / "report.json", dumps(rep))
+    atomic_write_text(out / "summary.txt", summary_text(rep))
+    write_plots(out, rep, segs)
+
+
+def write_plots(out: Path, rep: dict, segs) -> None:
+    try:
+        import matplotlib  # lazy: heavy optional dependency
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt  # lazy: heavy optional dependency
+    except ImportError:
+        return
+
+
+    def save(fig, name):
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90)
+        plt.close(fig)
+        atomic_write_bytes(out / name, buf.getvalue())
+
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for s in segs:
+        c = s.world_from_rig[:, :3, 3]
+        ax.plot(c[:, 0], c[:, 2], "-", label=f"segment {s.index}")
+        interp = np.array([h == "interpolated" for h in s.how])
+        if interp.any():
+            ax.plot(c[interp, 0], c[interp, 2], "rx", label="interpolated")
+    ax.set_xlabel("x"), ax.set_ylabel("z"), ax.set_aspect("equal", adjustable="datalim"), ax.legend()
+    ax.set_title("trajectory, top view (x-z)")
+    save(fig, "top_view.png")
+    fig, ax = plt.subplots(figsize=(6, 3))
+    for s in rep["segments"]:
+        v = s["per_frame_reprojection_px"]
+        ax.plot(range(len(v)), list(v.values()), ".-", label=f"segment {s['index']}")
+    ax.set_xlabel("keyframe"), ax.set_ylabel("mean reprojection error (px)"), ax.legend()
+    save(fig, "reprojection.png")
+    fig, ax = plt.subplots(figsize=(6, 3))
+    sc = rep["scale"]
+    vals = [v for v in (sc.get("per_frame") or {}).values() if v is not None]
+    if vals:
+        ax.plot(vals, ".")
+        ax.axhline(sc["mu"], color="k")
+        ax.axhspan(sc["mu"] - sc["sigma"], sc["mu"] + sc["sigma"], alpha=0.2)
+    ax.set_title(f"per-frame scale ({sc['method']})"), ax.set_xlabel("frame"), ax.set_ylabel("S(f)")
+    save(fig, "scale.png")

@@ -1,0 +1,50 @@
+"""Stage 3 of :mod:`orbit_builder.annotate`: rig SfM on the keyframes (paper Sec. 3.2).
+
+The four cube faces of a frame are one rigid rig (shared centre, fixed relative rotations from
+:func:`orbit_dataset.geometry.camera.cube_faces`), PINHOLE with the known focal, not refined
+(``CameraSpec(fixed=True)``), ``ba_refine_sensor_from_rig`` off; SIFT, sequential matching across
+time (rig images expanded: every face of a keyframe with every face of the next ones), incremental
+(COLMAP, periodic global BA) or global (GLOMAP) mapping, through :func:`orbit_dataset.sfm.reconstruct`.
+COLMAP's own initialisation replaces the paper's ORB-SLAM2 bootstrap (docs/annotation.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from orbit_builder.annotate.faces import CutFrames
+from orbit_builder.annotate.refusals import MIN_KEYFRAMES
+from orbit_dataset.sfm import CameraSpec, RigSpec, SfmOptions, SfmResult, reconstruct
+
+
+def sfm_options(*, mapper: str = "incremental", workers: int = 1, face_size: int = 512, seed: int = 0,
+                overlap: int = 4) -> SfmOptions:
+    """The :class:`SfmOptions` of the rig SfM (features scale with the face area)."""
+    features = int(min(8192, max(1024, 4096 * (face_size / 512) ** 2)))
+    return SfmOptions(matcher="sequential", mapper=mapper, max_num_features=features, seed=seed,
+                      num_threads=workers if workers > 0 else -1, sequential_overlap=overlap,
+                      min_model_size=MIN_KEYFRAMES * 4, multiple_models=True)
+
+
+def rig_spec(cut: CutFrames, flip_face: str | None = None) -> RigSpec:
+    """The :class:`RigSpec` of the cube faces; ``flip_face`` declares that face's yaw with the wrong
+    sign (a deliberately wrong rig, for tests and checks)."""
+    cams = []
+    for f, (name, T) in zip(cut.faces, cut.rig_from_camera()):
+        if name == flip_face:
+            T = T.copy()
+            T[:3, :3] = T[:3, :3].T  # a yaw turn inverted = the yaw's sign flipped
+        cams.append((name, T))
+    return RigSpec(cams)
+
+
+def keyframe_names(cut: CutFrames, stride: int) -> list[str]:
+    return [cut.names[i] for i in range(0, len(cut.names), stride)]
+
+
+def run_rig_sfm(cut: CutFrames, work_dir: Path, *, stride: int, options: SfmOptions, rig: RigSpec,
+                progress=None) -> SfmResult:
+    """:func:`orbit_dataset.sfm.reconstruct` of the rig over the keyframes (every ``stride``-th frame)."""
+    camera = CameraSpec(cut.face_size, cut.face_size, cut.face_K(), fixed=True)
+    return reconstruct(cut.image_dir, camera, rig=rig, work_dir=work_dir, options=options,
+                       frames=keyframe_names(cut, stride), progress=progress)

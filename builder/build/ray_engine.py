@@ -1,0 +1,98 @@
+"""``orbit build --engine ray``: every source group is one Ray Core task.
+
+Each task (:func:`_render_task`, ``@ray.remote`` with retries) loads the release from the
+copy the driver stored in the dataset folder, fetches its source and renders, verifies and
+writes its clips into the output folder, which every node must see (a shared filesystem:
+NFS, Lustre, a cloud disk mounted on all nodes). A clip's video is written under a hidden
+``.partial`` name and renamed when complete (:class:`orbit_dataset.media.video.VideoWriter`),
+so a task killed mid-clip leaves only a hidden partial file; Ray runs it again
+(``max_retries``), and the retry renders every clip of the source afresh. The task returns
+what the manifest records; the driver (the process running :func:`orbit_builder.build.build`)
+alone writes the manifest, rows and card, so nothing a dead or retried task did is ever
+recorded. Tasks in flight are bounded (``ray.wait``), so a release of hundreds of sources
+never queues more than ``workers`` renders at once.
+
+One task per source, not Ray Data: a source is the unit of fetching, decoding, retry and
+resume, and Ray Data would fuse and re-block the work.
+
+Without ``address`` an embedded local cluster is started (``ray.init(address="local",
+num_cpus=workers)``; a bare ``ray.init()`` would attach to any cluster already running on
+the machine) and shut down at the end. With ``address`` (e.g. ``ray://head:10001`` or
+``head:6379`` after ``ray start --head``) the build joins that cluster.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Callable
+
+from orbit_builder.progress import BuildEvent
+from orbit_builder.render.group import GroupTask, crashed_group, outcome_from_json, outcome_to_json, render_group
+from orbit_dataset.errors import MissingDependencyError
+from orbit_dataset.release.io import load_release
+
+#: Times Ray re-runs a task whose worker died (killed, out of memory, a lost node).
+MAX_RETRIES = 3
+
+INSTALL_HINT = "pip install 'orbit-dataset[ray]'"
+
+
+def _ray():
+    try:
+        import ray  # lazy: heavy optional dependency
+    except ImportError as exc:
+        raise MissingDependencyError(f"--engine ray needs Ray: {INSTALL_HINT} (or build with the default "
+                                     "engine: no --engine)") from exc
+    return ray
+
+
+def _render_task(release_dir: str, task: dict) -> dict:
+    """Body of one Ray task: render one source group; returns its outcome as JSON-able data
+    (and the worker's pid, so that a retry can be told from the first attempt)."""
+    release = load_release(release_dir)
+    out = outcome_to_json(render_group(release, GroupTask(**task), lambda ev: None))
+    out["worker_pid"] = os.getpid()
+    return out
+
+
+def run_groups_on_ray(release_dir, tasks: list[GroupTask], workers: int, emit: Callable[[BuildEvent], None],
+                      on_done: Callable, *, address: str | None = None, max_retries: int = MAX_RETRIES,
+                      max_in_flight: int | None = None) -> None:
+    """Run ``tasks`` as Ray tasks, at most ``max_in_flight`` (default ``workers``) at once, calling
+    ``on_done(GroupOutcome)`` in the driver as each finishes (its ``source`` record names the pid
+    of the Ray worker whose attempt completed: ``ray_worker_pid``)."""
+    ray = _ray()
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(address="local", num_cpus=max(1, int(workers)), include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(_render_task)
+        queue = list(tasks)
+        limit = max(1, int(max_in_flight or workers))
+        pending: dict = {}
+        while queue or pending:
+            while queue and len(pending) < limit:
+                task = queue.pop(0)
+                emit(BuildEvent("fetch", source_id=task.source_id))
+                pending[remote.remote(str(release_dir), dataclasses.asdict(task))] = task
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            task = pending.pop(ready[0])
+            try:
+                data = ray.get(ready[0])
+                pid = int(data.pop("worker_pid"))
+                group = outcome_from_json(data)
+                if group.source:
+                    group.source["ray_worker_pid"] = pid
+            except Exception as exc:  # noqa: BLE001 - retries spent: this source's clips fail, the others go on
+                group = crashed_group(task, exc)
+            for o in group.outcomes:
+                emit(BuildEvent("clip", clip_id=o.clip_id, status=o.status))
+            on_done(group)
+    finally:
+        if started:
+            ray.shutdown()

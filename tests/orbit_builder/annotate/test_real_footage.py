@@ -1,0 +1,40 @@
+"""orbit annotate on real 360° footage (valiant360 overpass clip: a convertible on a freeway, 120 frames).
+
+Whatever it scores, the pipeline must finish and the report must be truthful (recomputed from the
+saved COLMAP model with pycolmap)."""
+
+from __future__ import annotations
+
+import json
+
+import pycolmap
+import pytest
+
+from orbit_builder.annotate.pipeline import annotate
+from orbit_dataset.sfm import mean_reprojection_error
+from orbit_dataset.trajectories.files import read_trajectory
+from tests.support.paths import shared_file
+
+pytestmark = pytest.mark.slow
+
+
+def test_real_clip_annotates_and_reports_truthfully(tmp_path):
+    video = shared_file("real360", "valiant360_overpass-clip.mp4")
+    res = annotate(str(video), tmp_path / "out", stride=2, face_size=256, workers=1, end=2.0,
+                   cross_validation=False)
+    rep = res.report
+    assert rep["range"]["frames"] >= 55
+    seg = rep["segments"][0]
+    model = tmp_path / "out" / seg["model_dir"]
+    assert mean_reprojection_error(model) == pytest.approx(rep["mean_reprojection_px"], rel=1e-9)
+    rec = pycolmap.Reconstruction(str(model))
+    assert rec.num_reg_frames() == seg["n_keyframes_in_model"]
+    frames = json.loads((tmp_path / "out" / "registered.json").read_text())["segments"]
+    in_models = {rec2.images[i].name.split("/", 1)[1] for s in rep["segments"]
+                 for rec2 in [pycolmap.Reconstruction(str(tmp_path / "out" / s["model_dir"]))]
+                 for i in rec2.reg_image_ids()}
+    n_est = sum(1 for s in frames for f in s["frames"] if f["name"] in in_models or f["how"] == "registered")
+    assert n_est / rep["range"]["frames"] == pytest.approx(rep["registered_fraction"], rel=1e-12)
+    assert len(read_trajectory(tmp_path / "out" / "trajectory.tum").timestamps) == seg["n_frames"]
+    assert rep["scale"]["method"] == "none"
+    assert json.loads((tmp_path / "out" / "recipe.json").read_text())["sources"][0]["scale_method"] == "none"

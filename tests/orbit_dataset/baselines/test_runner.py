@@ -1,0 +1,188 @@
+"""`orbit baseline` end to end on two built clips, then `orbit eval`: COLMAP's poses against the exact
+synthetic GT, fixed vs estimated intrinsics read back from COLMAP's own model, a recorded failure on
+a black clip, resume / --force / variant folders, per-clip timeouts, stride-aware scoring, and an
+external `cmd:` program (a fake one written here) read back through TUM, KITTI and nerfstudio."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pycolmap
+import pytest
+
+from orbit_dataset.cli import main
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.evaluation.report import evaluate_predictions
+from orbit_dataset.trajectories import read_tum, write_tum
+from orbit_dataset.trajectories.container import Trajectory
+from tests.support.baseline_release import baseline_dataset
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def data():
+    return baseline_dataset()
+
+
+@pytest.fixture(scope="module")
+def runs(data, tmp_path_factory):
+    """`orbit baseline colmap` with fixed and with estimated intrinsics over both clips."""
+    rel, root = data
+    pred = tmp_path_factory.mktemp("pred")
+    for extra in (["--known-intrinsics"], []):
+        assert main(["baseline", "colmap", str(root), "--out", str(pred), "--timeout", "120", "--no-progress",
+                     *extra]) == 0
+    return rel, root, pred
+
+
+def _rot_deg(R):
+    return np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+
+
+def test_colmap_poses_match_the_synthetic_gt(runs, tmp_path):
+    rel, root, pred = runs
+    gt = rel.clip("plain").world_from_camera()
+    est = read_tum(pred / "colmap-known-k" / "plain.txt")
+    idx = np.round(est.timestamps * rel.clip("plain").fps).astype(int)
+    assert len(idx) >= 14  # of 16 frames
+    errs = []
+    for a, b in zip(range(len(idx) - 1), range(1, len(idx))):
+        rel_gt = gt[idx[a], :3, :3].T @ gt[idx[b], :3, :3]
+        rel_est = est.rotations[a].T @ est.rotations[b]
+        errs.append(_rot_deg(rel_gt.T @ rel_est))
+    assert np.median(errs) < 0.2
+    assert main(["eval", str(pred / "colmap-known-k"), "--release", str(root / ".orbit/releases/basetest"),
+                 "--data", str(root), "--out", str(tmp_path / "rep")]) == 0
+    res = {r["clip_id"]: r for r in json.loads((tmp_path / "rep/report.json").read_text())["results"]}
+    pos = gt[:, :3, 3]
+    extent = np.linalg.norm(pos.max(0) - pos.min(0))
+    assert extent > 0.5 and res["plain"]["ate"] < 0.1 * extent
+    assert res["dark"]["reasons"] == ["no_prediction"]
+
+
+def test_known_intrinsics_really_fix_K(runs):
+    rel, root, pred = runs
+    K = rel.clip("plain").K
+    fixed = pycolmap.Reconstruction(str(pred / "colmap-known-k/.work/plain/sfm/models/00")).cameras
+    est = pycolmap.Reconstruction(str(pred / "colmap/.work/plain/sfm/models/00")).cameras
+    (cf,), (ce,) = fixed.values(), est.values()
+    assert cf.model.name == "PINHOLE" and ce.model.name == "SIMPLE_RADIAL"
+    assert cf.params[0] == pytest.approx(K[0, 0], abs=1e-9) and cf.params[2] == pytest.approx(K[0, 2] + 0.5)
+    assert abs(ce.params[0] - K[0, 0]) > 1e-3 * K[0, 0]  # refined from COLMAP's 1.2 * max(W, H) guess
+    run = json.loads((pred / "colmap/run.json").read_text())
+    opts = run["settings"]["options"]
+    assert opts["sfm"]["matcher"] == "exhaustive" and opts["sfm"]["ba_function_tolerance"] == 1e-6
+    assert run["clips"]["plain"]["info"]["mapper_options"]["ba_global_function_tolerance"] == 1e-6
+    assert run["pycolmap_version"] == pycolmap.__version__ and run["clips"]["plain"]["wall_s"] > 0
+    assert run["clips"]["plain"]["n_models"] >= 1 and run["clips"]["plain"]["mean_reprojection_error"] < 2
+
+
+def test_failed_mapping_is_recorded_not_raised(runs):
+    _, _, pred = runs
+    for name in ("colmap", "colmap-known-k"):
+        rec = json.loads((pred / name / "run.json").read_text())["clips"]["dark"]
+        assert rec["status"] == "failed" and rec["reason"] == "no_model" and "none of the 8" in rec["error"]
+        assert not (pred / name / "dark.txt").exists()
+
+
+def test_resume_skips_force_redoes_and_variants_stay_apart(runs, capsys):
+    _, root, pred = runs
+    plain = pred / "colmap-known-k" / "plain.txt"
+    before = plain.stat().st_mtime_ns
+    assert main(["baseline", "colmap", str(root), "--out", str(pred), "--known-intrinsics", "--no-progress"]) == 0
+    assert "0 clip(s) run, 2 skipped" in capsys.readouterr().out and plain.stat().st_mtime_ns == before
+    assert main(["baseline", "colmap", str(root), "--out", str(pred), "--known-intrinsics", "--no-progress",
+                 "--clips", "plain", "--force"]) == 0
+    assert "1 clip(s) run, 0 skipped" in capsys.readouterr().out and plain.stat().st_mtime_ns != before
+    assert sorted(p.name for p in pred.iterdir()) == ["colmap", "colmap-known-k"]
+    # same folder, other settings: refused
+    assert main(["baseline", "colmap", str(root), "--out", str(pred), "--name", "colmap", "--matcher",
+                 "sequential", "--no-progress"]) == 1
+    assert "other settings" in capsys.readouterr().err
+
+
+def test_timeout_kills_the_clip_and_records_it(data, tmp_path):
+    _, root = data
+    t = time.monotonic()
+    assert main(["baseline", "cmd:sleep 60; echo never > {out}", str(root), "--out", str(tmp_path), "--name",
+                 "slow", "--clips", "plain", "--timeout", "3", "--no-progress"]) == 0
+    assert time.monotonic() - t < 30
+    rec = json.loads((tmp_path / "slow/run.json").read_text())["clips"]["plain"]
+    assert rec["status"] == "failed" and rec["reason"] == "timeout"
+
+
+FAKE = textwrap.dedent('''
+    """A fake pose method: writes the GT poses it was handed (test only) in the asked format."""
+    import json, os, sys
+    import numpy as np
+    fmt, gt_file = sys.argv[1], sys.argv[2]
+    gt = np.load(gt_file)[os.environ["ORBIT_CLIP"]]
+    rows = [l.split() for l in open(os.environ["ORBIT_TIMESTAMPS"])]
+    K = np.loadtxt(os.environ["ORBIT_K"])
+    cams = open(os.environ["ORBIT_CAMERAS"]).read().split("\\n")[1].split()
+    intr = json.load(open(os.environ["ORBIT_INTRINSICS"]))
+    assert float(cams[6]) == K[0, 2] + 0.5 == intr["colmap_cx"] and os.path.isdir(os.environ["ORBIT_FRAMES"])
+    keep = list(range(len(rows)))[:-1]          # the method "drops" the last given frame
+    idx = [int(rows[k][0][:6]) for k in keep]
+    out = os.environ["ORBIT_OUT"]
+    S = np.diag([2.0, 2.0, 2.0, 1.0]); S[:3, 3] = [5, -1, 3]  # another world frame and scale
+    P = np.array([S @ gt[i] for i in idx])
+    P[:, :3, :3] = gt[idx, :3, :3]
+    if fmt == "kitti":
+        np.savetxt(out, P[:, :3, :].reshape(-1, 12))
+    elif fmt == "nerfstudio":
+        gl = P @ np.diag([1.0, -1.0, -1.0, 1.0])
+        json.dump({"frames": [{"file_path": "images/" + rows[k][0], "transform_matrix": m.tolist()}
+                              for k, m in zip(keep, gl)]}, open(out, "w"))
+''')
+
+
+@pytest.mark.parametrize("fmt,output", [("kitti", "poses.txt"), ("nerfstudio", "transforms.json")])
+def test_external_command_round_trip_with_stride(data, tmp_path, fmt, output):
+    rel, root = data
+    gt_file = tmp_path / "gt.npz"
+    np.savez(gt_file, **{c.id: c.world_from_camera() for c in rel.clips})
+    (tmp_path / "fake.py").write_text(FAKE)
+    cmd = f"cmd:{sys.executable} {tmp_path / 'fake.py'} {fmt} {gt_file}"
+    assert main(["baseline", cmd, str(root), "--out", str(tmp_path / "pred"), "--name", "fake", "--stride", "3",
+                 "--output", output, "--no-progress"]) == 0
+    run = json.loads((tmp_path / "pred/fake/run.json").read_text())
+    assert run["stride"] == 3 and run["clips"]["plain"]["n_given"] == 6
+    rep = evaluate_predictions(root / ".orbit/releases/basetest", {"fake": tmp_path / "pred/fake"}, data_dir=root)
+    res = {r.clip_id: r for r in rep.results}
+    # scored on the 6 given frames 0, 3, ..., 15; the dropped one (15) is filled, not a stride gap
+    assert res["plain"].n_frames == 6 and res["plain"].n_estimated == 5 and res["plain"].n_filled == 1
+    assert res["plain"].scale == pytest.approx(0.5, rel=0.2)  # the filled last frame pulls the fit a little
+    assert rep.methods[0].stride == 3
+
+
+def test_stride_scoring_against_unstrided(data, tmp_path):
+    rel, root = data
+    clip = rel.clip("plain")
+    ts, poses = np.asarray(clip.timestamps), clip.world_from_camera()
+    for name, stride in (("strided", 3), ("plain-run", 1)):
+        d = tmp_path / name
+        d.mkdir()
+        keep = np.arange(0, len(ts), 3)
+        write_tum(d / "plain.txt", Trajectory(ts[keep], poses[keep]))
+        (d / "run.json").write_text(json.dumps({"stride": stride}))
+    rep = evaluate_predictions(root / ".orbit/releases/basetest", {"s": tmp_path / "strided",
+                                                                    "u": tmp_path / "plain-run"}, data_dir=root)
+    s, u = ({r.method: r for r in rep.results if r.clip_id == "plain"}[m] for m in "su")
+    assert (s.n_frames, s.n_estimated, s.n_filled) == (6, 6, 0) and s.ate < 1e-9
+    assert (u.n_frames, u.n_estimated, u.n_filled) == (16, 6, 10) and u.ate > 1e-4  # gaps filled by copying
+    (tmp_path / "strided/run.json").write_text(json.dumps({"stride": 0}))
+    with pytest.raises(InvalidInputError, match="stride"):
+        evaluate_predictions(root / ".orbit/releases/basetest", {"s": tmp_path / "strided"}, data_dir=root)
+
+
+def test_cli_refuses_unknown_method(data, capsys):
+    _, root = data
+    assert main(["baseline", "orbslam", str(root), "--out", os.devnull]) == 1
+    assert "unknown METHOD" in capsys.readouterr().err
