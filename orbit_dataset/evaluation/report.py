@@ -38,8 +38,7 @@ from typing import Mapping
 import numpy as np
 
 from orbit_dataset import __version__
-from orbit_dataset.dataset.layout import Manifest
-from orbit_dataset.dataset.render_keys import RenderSettings, clip_key, entry_is_complete
+from orbit_dataset.dataset.renders import local_renders
 from orbit_dataset.errors import (
     DegenerateTrajectoryError,
     InvalidInputError,
@@ -62,7 +61,7 @@ from orbit_dataset.evaluation.scoring import (
     summarize_methods,
 )
 from orbit_dataset.evaluation.text import format_warnings
-from orbit_dataset.files import atomic_write_bytes, atomic_write_text
+from orbit_dataset.files import atomic_write_text
 from orbit_dataset.release.io import load_release
 from orbit_dataset.trajectories.association import DEFAULT_MAX_DIFF, match_to_frames
 from orbit_dataset.trajectories.container import Trajectory
@@ -71,8 +70,6 @@ from orbit_dataset.trajectories.files import detect_format, find_predictions, re
 #: ``ClipMetrics.reasons`` of a clip whose prediction file is missing / cannot be read.
 NO_PREDICTION = "no_prediction"
 UNREADABLE = "unreadable_prediction"
-#: Why a clip has no local render (:func:`local_renders`).
-NOT_BUILT, VIDEO_MISSING, STALE = "not_built", "video_missing_or_changed", "rendered_from_other_metadata"
 REPORT_FORMAT, REPORT_FORMAT_VERSION = "orbit-eval-report", 1
 #: The run record ``orbit baseline`` writes in a predictions folder (its ``stride`` is read here).
 RUN_JSON = "run.json"
@@ -174,62 +171,6 @@ def _methods(predictions) -> list[tuple[str, Path]]:
     if dup:
         raise InvalidInputError(f"method name {dup[0]!r} is used twice; name the folders apart with NAME=FOLDER")
     return items
-
-
-def local_renders(data_dir, release, clips=None, *, release_fingerprint: str | None = None) -> dict[str, str | None]:
-    """Which clips have a local render in a dataset folder written by ``orbit build``.
-
-    A clip has one when the build's manifest (``DIR/.orbit/manifest.json``, config
-    ``release.name``) lists it as verified, its video is still there with the recorded size and
-    mtime, and it was rendered from this clip's metadata: its render key equals
-    ``clip_key(release, clip)`` with default settings, or the folder's rows were written from
-    this very release (same content fingerprint) and serve the clip.
-
-    ``release_fingerprint``: ``release.fingerprint()`` if the caller has it (it takes a while on
-    a large release).
-
-    Returns:
-        clip id -> None (rendered) or the reason it is not: :data:`NOT_BUILT`,
-        :data:`VIDEO_MISSING`, :data:`STALE`; for ``clips`` (default: all of the release's).
-
-    Raises:
-        OrbitFileNotFoundError: ``data_dir`` does not exist. NotABuildError: it holds no manifest.
-    """
-
-    root = Path(data_dir)
-    if not root.is_dir():
-        raise OrbitFileNotFoundError(f"dataset folder {str(root)!r} does not exist; build it with `orbit build "
-                                     f"{release.name} --out {root}`, or leave out --data to score every clip")
-    cfg = Manifest.load(root, must_exist=True).data.get("configs", {}).get(release.name, {})
-    entries = cfg.get("clips", {})
-    fingerprint = release_fingerprint or release.fingerprint()
-    served = _served_ids(root, cfg) if cfg.get("release_fingerprint") == fingerprint else set()
-    settings, out = RenderSettings(), {}
-    for clip in release.clips if clips is None else clips:
-        entry = entries.get(clip.id)
-        if not entry:
-            out[clip.id] = NOT_BUILT
-        elif not entry_is_complete(root, entry, entry.get("key")):
-            out[clip.id] = VIDEO_MISSING
-        elif entry.get("key") != clip_key(release, clip, settings) and clip.id not in served:
-            out[clip.id] = STALE
-        else:
-            out[clip.id] = None
-    return out
-
-
-def _served_ids(root: Path, cfg: Mapping) -> set[str]:
-    files = sorted((root / cfg["data_dir"]).glob("*.parquet")) if cfg.get("data_dir") else []
-    if not files:
-        return set()
-    import pyarrow.parquet as pq  # lazy: heavy optional dependency
-
-    # use_threads=False: small reads, and pyarrow's pool can abort the process at exit (apache/arrow#34314)
-    return {c for f in files for c in pq.read_table(f, columns=["clip_id"], use_threads=False)
-            .column("clip_id").to_pylist()}
-
-
-# --------------------------------------------------------------------------- the report
 
 
 @dataclass(frozen=True, eq=False)
@@ -540,8 +481,7 @@ def write_report(report: EvalReport, out_dir) -> list[Path]:
 
 
 __all__ = [
-    "CSV_NAMES", "ClipTrajectories", "EvalReport", "FEW_MATCHED_FRACTION", "JSON_NAME", "MethodInput", "NOT_BUILT",
-    "NO_PREDICTION", "STALE", "UNREADABLE", "VIDEO_MISSING", "atomic_write_bytes", "atomic_write_text",
-    "check_out_dir", "csv_tables", "evaluate_predictions", "given_stride", "local_renders", "parse_method", "read_report",
-    "write_json", "write_report",
+    "CSV_NAMES", "ClipTrajectories", "EvalReport", "FEW_MATCHED_FRACTION", "JSON_NAME", "MethodInput",
+    "NO_PREDICTION", "UNREADABLE", "check_out_dir", "csv_tables", "evaluate_predictions", "given_stride",
+    "parse_method", "read_report", "write_json", "write_report"
 ]

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from orbit_dataset.dataset.renders import NOT_BUILT, STALE, VIDEO_MISSING, local_renders
 from orbit_dataset.errors import (
     InvalidInputError,
     MissingDependencyError,
@@ -24,13 +25,9 @@ from orbit_dataset.evaluation.report import (
     CSV_NAMES,
     JSON_NAME,
     NO_PREDICTION,
-    NOT_BUILT,
-    STALE,
     UNREADABLE,
-    VIDEO_MISSING,
     EvalReport,
     evaluate_predictions,
-    local_renders,
     parse_method,
     read_report,
     write_report,
