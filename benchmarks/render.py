@@ -14,14 +14,21 @@
    4 and 8 CPU ms per frame of busy work beside it (arithmetic in cache, or streaming
    through memory), as a ratio to decode-only.
 5. The clip encoder: x264 CPU, bytes and PSNR, plain superfast vs the builder's options.
+6. Before and after the CPU-independent renderer (issue 18): CPU ms per 640x360 4:2:0
+   anti-aliased frame and PSNR against the 4x4-supersampled reference, for today's renderer
+   and the floating-point one it replaced (commit LEGACY_COMMIT, loaded from git into a
+   temporary package: a benchmark-only reference, not part of the library); their ratio.
 
-Usage: python benchmarks/render.py [--frames 150] [--views 60] [--rounds 3]
+Usage: python benchmarks/render.py [--frames 150] [--views 60] [--rounds 3] [--only-legacy]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -104,7 +111,7 @@ def psnr(a, b) -> float:
     return float(10 * np.log10(255.0**2 / np.mean((a.astype(np.float64) - b) ** 2)))
 
 
-def bench_aliasing() -> dict:
+def bench_aliasing(projector=Projector) -> dict:
     noise = np.random.default_rng(0).integers(0, 256, (H, W), dtype=np.uint8)
     pattern = cv2.GaussianBlur(noise, (0, 0), 0.7)
     K = intrinsics_from_hfov(640, 360, 120)
@@ -113,7 +120,7 @@ def bench_aliasing() -> dict:
     uv = equirect_pixels_from_rays(rays_from_pinhole_pixels(pixel_grid(2560, 1440), Ks) @ R.T, W, H).astype(np.float32)
     big = cv2.remap(pattern, uv[..., 0], np.clip(uv[..., 1], 0, H - 1), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
     ref = cv2.resize(big, (640, 360), interpolation=cv2.INTER_AREA)
-    return {aa: psnr(Projector(K, 640, 360, antialias=aa).render(pattern, R), ref) for aa in (False, True)}
+    return {aa: psnr(projector(K, 640, 360, antialias=aa).render(pattern, R), ref) for aa in (False, True)}
 
 
 def make_source(path: Path, frame: np.ndarray, n: int) -> None:
@@ -250,14 +257,90 @@ def bench_encoder(path: Path, n: int, tmp: Path) -> dict:
     return out
 
 
+#: The last commit with the floating-point renderer (cv2.phase maps, float remap and resize).
+LEGACY_COMMIT = "f55f893"
+REPO = Path(__file__).resolve().parents[1]
+
+
+def legacy_renderer(tmp: Path):
+    """(YUV420Projector, EquirectSource, Projector) of the renderer at :data:`LEGACY_COMMIT`, from git
+    into the package ``legacy_render`` under ``tmp`` (its own imports rewritten), or None without git."""
+    pkg = tmp / "legacy_render"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    for name in ("maps", "perspective", "source"):
+        try:
+            text = subprocess.run(["git", "show", f"{LEGACY_COMMIT}:orbit_dataset/render/{name}.py"], cwd=REPO,
+                                  check=True, capture_output=True, text=True).stdout
+        except (OSError, subprocess.CalledProcessError):
+            return None
+        (pkg / f"{name}.py").write_text(text.replace("orbit_dataset.render.maps", "legacy_render.maps")
+                                        .replace("orbit_dataset.render.source", "legacy_render.source"))
+    sys.path.insert(0, str(tmp))
+    persp = importlib.import_module("legacy_render.perspective")
+    return persp.YUV420Projector, importlib.import_module("legacy_render.source").EquirectSource, persp.Projector
+
+
+def bench_legacy(frame: np.ndarray, n: int, rounds: int) -> dict | None:
+    """CPU ms per anti-aliased 640x360 4:2:0 frame (one OpenCV thread, ``time.thread_time``: other
+    load on the machine inflates wall time, not this), new vs legacy alternated for ``rounds``
+    rounds, best kept; and each one's PSNR on the section 2 pattern."""
+    with tempfile.TemporaryDirectory() as d:
+        legacy = legacy_renderer(Path(d))
+        if legacy is None:
+            return None
+        OldY, OldS, OldP = legacy
+        yuv = cv2.cvtColor(frame, cv2.COLOR_RGB2YUV_I420)
+        planes = [yuv[:H], yuv[H : H + H // 4].reshape(H // 2, W // 2), yuv[H + H // 4 :].reshape(H // 2, W // 2)]
+        views = [rotation_from_ypr(y, p, r) for y, p, r, _ in angles(n, 90.0)]
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        out: dict = {}
+        try:
+            for hfov in (60.0, 90.0, 120.0):
+                K = intrinsics_from_hfov(640, 360, hfov)
+                for _ in range(rounds):
+                    for name, (P, S) in (("old", (OldY, OldS)), ("new", (YUV420Projector, EquirectSource))):
+                        proj = P(K, 640, 360, antialias=True, max_latitude_deg=30.0)
+                        srcs = [S(p) for p in planes]
+                        proj.render(srcs, views[0])  # mip levels built once, as for a clip
+                        t0 = time.thread_time()
+                        for R in views:
+                            proj.render(srcs, R)
+                        ms = (time.thread_time() - t0) / len(views) * 1e3
+                        out[(name, hfov)] = min(out.get((name, hfov), 1e9), ms)
+        finally:
+            cv2.setNumThreads(threads)
+        out["psnr"] = {name: bench_aliasing(P) for name, P in (("old", OldP), ("new", Projector))}
+        return out
+
+
+def print_legacy(leg: dict | None, rounds: int) -> None:
+    print(f"\n6. CPU-independent renderer vs the floating-point one it replaced (commit {LEGACY_COMMIT}); "
+          f"640x360 4:2:0, anti-aliased, views up to 30 deg up/down, one OpenCV thread, best of {rounds} rounds")
+    if leg is None:
+        print("   (no git checkout: the legacy renderer cannot be loaded)")
+        return
+    for hfov in (60.0, 90.0, 120.0):
+        o, n = leg[("old", hfov)], leg[("new", hfov)]
+        print(f"   HFOV {hfov:3.0f}: float {o:5.2f} CPU ms/frame, CPU-independent {n:5.2f}: {n / o:.2f}x the time")
+    for name, label in (("old", "float          "), ("new", "CPU-independent")):
+        p = leg["psnr"][name]
+        print(f"   {label} 120 deg pattern vs 4x4 reference: bilinear {p[False]:5.2f} dB, anti-aliased {p[True]:5.2f} dB")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=150, help="frames of the 4K source video (default 150)")
     ap.add_argument("--views", type=int, default=60, help="views per projection measurement (default 60)")
     ap.add_argument("--rounds", type=int, default=3, help="alternating pipeline rounds, best kept (default 3)")
+    ap.add_argument("--only-legacy", action="store_true", help="run section 6 only (before/after issue 18)")
     args = ap.parse_args()
 
     frame = source_frame()
+    if args.only_legacy:
+        print_legacy(bench_legacy(frame, args.views, args.rounds), args.rounds)
+        return
     print(f"source frame {W}x{H}; output 640x360; OpenCV threads {cv2.getNumThreads()}")
     proj = bench_projection(frame, args.views, args.rounds)
     print(f"\n1. Projection, frames/s (angles change every frame; median of {args.rounds} alternating rounds,")
@@ -317,6 +400,7 @@ def main() -> None:
     for name, (cpu, size, db) in enc.items():
         print(f"   {name:16s}: {cpu:4.2f} CPU ms/frame, {size / 1e6:5.2f} MB, luma PSNR {db:5.2f} dB vs the render")
     print(f"   the builder's options: {1 - c1 / c0:.0%} less CPU, {b1 / b0 - 1:+.0%} bytes, {p1 - p0:+.2f} dB")
+    print_legacy(bench_legacy(frame, args.views, args.rounds), args.rounds)
 
 
 if __name__ == "__main__":

@@ -82,7 +82,7 @@ def det_log2_scalar(v: float) -> float:
     return float(det_log2(v))
 
 
-def fixed_maps(map_x: np.ndarray, map_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fixed_maps(map_x: np.ndarray, map_y: np.ndarray, dst1=None, dst2=None) -> tuple[np.ndarray, np.ndarray]:
     """float32 sampling maps -> OpenCV fixed-point maps (CV_16SC2 int16 (h, w, 2), CV_16UC1 uint16 (h, w)).
 
     Each coordinate is rounded once to the nearest 1/32 pixel (``cvRound(x * 32)``: round half to
@@ -91,10 +91,11 @@ def fixed_maps(map_x: np.ndarray, map_y: np.ndarray) -> tuple[np.ndarray, np.nda
     INTER_LINEAR)`` then interpolates in integers with the 1/32-pixel weight table: the same
     bytes at every dispatch level. Both maps must be passed to remap (with m1 alone OpenCV
     samples nearest-neighbour, or returns zeros for INTER_LINEAR). No half-pixel offset: pixel
-    centres stay at integer coordinates.
+    centres stay at integer coordinates. ``dst1`` / ``dst2``: preallocated outputs (int16 (h, w, 2),
+    uint16 (h, w)) to fill.
     """
     m1, m2 = cv2.convertMaps(np.ascontiguousarray(map_x, np.float32), np.ascontiguousarray(map_y, np.float32),
-                             cv2.CV_16SC2, nninterpolation=False)
+                             cv2.CV_16SC2, dstmap1=dst1, dstmap2=dst2, nninterpolation=False)
     return m1, m2
 
 

@@ -157,30 +157,46 @@ def _axis_weights(step: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return i0, (t - i0).astype(np.float32)
 
 
-def _upsample_grid(grid: np.ndarray, step: int, width: int, height: int, dst=None) -> np.ndarray:
-    """Bilinear upsampling of a coarse node grid to (height, width) float32, in NumPy basic
-    operations with a fixed order (OpenCV's float resize rounds differently per SIMD level)."""
-    g = np.asarray(grid, dtype=np.float32)
-    i0, fy = _axis_weights(step, height)
-    a = g[i0]
-    rows = a + (g[i0 + 1] - a) * fy[:, None]  # (height, nx)
-    out = np.empty((height, width), np.float32) if dst is None else dst
-    if step % 2 == 0:
-        # Pixel (k + 0.5) step + m of the padded row sits at fraction (m + 0.5) / step of cell k:
-        # every cell alike, so a broadcast over (cells, step) replaces a gather (4x faster).
-        f = ((np.arange(step) + 0.5) / step).astype(np.float32)
-        left = rows[:, :-1, None]
-        full = (rows[:, 1:, None] - left) * f
-        full += left
-        off = step // 2
-        np.copyto(out, full.reshape(height, -1)[:, off : off + width])
+def _lerp_axis0(g: np.ndarray, step: int, n: int, out: np.ndarray) -> np.ndarray:
+    """``out`` (n, ...) = ``g`` (nodes, ...) linearly interpolated along axis 0 at the pixels of
+    :func:`_axis_weights`, as ``left + (right - left) * f`` (basic operations, fixed order).
+
+    For an even ``step`` every whole cell has the same fractions (m + 0.5) / step, so the
+    pixels of cells 1 .. n / step - 1 are one broadcast over (cells, step, ...) straight into
+    ``out`` (contiguous along the last axis: fast); the two half cells at the edges and an odd
+    step take the gather."""
+    d = g[1:] - g[:-1]  # right - left of each cell, once per cell
+    if step % 2 or n % step or n < 2 * step:
+        i0, f = _axis_weights(step, n)
+        f = f.reshape((-1,) + (1,) * (g.ndim - 1))
+        np.multiply(d[i0], f, out=out)
+        out += g[i0]
         return out
-    j0, fx = _axis_weights(step, width)
-    left = rows[:, j0]
-    np.subtract(rows[:, j0 + 1], left, out=out)
-    out *= fx
-    out += left
+    f = ((np.arange(step) + 0.5) / step).astype(np.float32)
+    cells, off = n // step, step // 2
+    mid = out[step - off : cells * step - off]
+    mid.shape = (cells - 1, step) + g.shape[1:]  # a view of out (raises rather than copy)
+    fb = f.reshape((1, step) + (1,) * (g.ndim - 1))
+    np.multiply(d[1:cells, None], fb, out=mid)
+    mid += g[1:cells, None]
+    for rows, k, fs in ((np.s_[: step - off], 0, f[off:]), (np.s_[cells * step - off :], cells, f[:off])):
+        fs = fs.reshape((-1,) + (1,) * (g.ndim - 1))
+        np.multiply(d[k], fs, out=out[rows])
+        out[rows] += g[k]
     return out
+
+
+def _upsample_grid(grid: np.ndarray, step: int, width: int, height: int, dst=None) -> np.ndarray:
+    """Bilinear upsampling of a coarse node grid (one block of padding) to (height, width)
+    float32, in NumPy basic operations with a fixed order (OpenCV's float resize rounds
+    differently per SIMD level): along x on the coarse rows first (small), then along y into
+    the output, ``left + (right - left) * f`` each time. No temporary of the output's size
+    (page faults of fresh arrays cost more than the arithmetic)."""
+    g = np.asarray(grid, dtype=np.float32)
+    cols = _lerp_axis0(g.T, step, width, np.empty((width, g.shape[0]), np.float32)).T  # (ny, width)
+    cols = np.ascontiguousarray(cols)
+    out = np.empty((height, width), np.float32) if dst is None else dst
+    return _lerp_axis0(cols, step, height, out)
 
 
 def chroma_maps(maps: SampleMaps, width: int, height: int, src_width: int, src_height: int, factor: int = 2,

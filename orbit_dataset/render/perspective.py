@@ -163,13 +163,15 @@ class _Sampler(MapSampler):
         for r0, r1, c0, c1 in rects:
             block = np.s_[round(r0 * shrink) : round(r1 * shrink), round(c0 * shrink) : round(c1 * shrink)]
             if shrink == 1:
-                _sample(img, maps.map_x[block], maps.map_y[block], level, out[r0:r1, c0:c1])
+                _sample(img, maps.map_x[block], maps.map_y[block], level, out[r0:r1, c0:c1], self.pool)
                 continue
+            mx, my = maps.map_x[block], maps.map_y[block]
             if img.ndim == 3 and img.shape[2] == 3:  # 4 channels remap faster; the 4th is dropped
-                big = _sample(src.rgba(level), maps.map_x[block], maps.map_y[block], level)
+                big = _sample(src.rgba(level), mx, my, level, self.pool.get("big4", mx.shape + (4,), img.dtype),
+                              self.pool)
                 out[r0:r1, c0:c1] = _shrink(big, shrink)[..., :3]
             else:
-                big = _sample(img, maps.map_x[block], maps.map_y[block], level)
+                big = _sample(img, mx, my, level, self.pool.get("big", mx.shape + img.shape[2:], img.dtype), self.pool)
                 _shrink(big, shrink, out[r0:r1, c0:c1])
         return out
 
@@ -374,19 +376,27 @@ class Projector:
         return self._direct.sample(source, maps)
 
 
-def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int, dst=None) -> np.ndarray:
+def _sample(image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, level: int, dst=None, pool=None) -> np.ndarray:
     """Bilinear ``cv2.remap`` of mip level ``level`` at level-0 coordinates (x wraps around), into ``dst``.
 
     The coordinates are scaled to the level (a power of 2: exact) and only then rounded to
     1/32 of a level pixel (:func:`~orbit_dataset.render.exact.fixed_maps`): each level is
     quantized from the float maps, never by shifting level-0 fixed-point maps (which would
     truncate, a mean 0.77 px error at level 1). The interpolation is OpenCV's integer path.
+    With ``pool`` (a :class:`~orbit_dataset.render.maps._Buffers`) the scaled and fixed-point
+    maps live in reused buffers (fresh multi-megabyte arrays per frame cost page faults).
     """
+    shape = map_x.shape
     if level:  # numpy, not cv2.multiply: cv2 takes a (<= 4, 1) array for a scalar; a power of 2 is exact
         scale = np.float32(1.0 / (1 << level))
-        map_x = map_x * scale
-        map_y = np.minimum(map_y * scale, np.float32(image.shape[0] - 1))
-    m1, m2 = fixed_maps(map_x, map_y)
+        sx = np.empty(shape, np.float32) if pool is None else pool.get("scaled_x", shape, np.float32)
+        sy = np.empty(shape, np.float32) if pool is None else pool.get("scaled_y", shape, np.float32)
+        map_x = np.multiply(map_x, scale, out=sx)
+        map_y = np.minimum(np.multiply(map_y, scale, out=sy), np.float32(image.shape[0] - 1), out=sy)
+    if pool is None:
+        m1, m2 = fixed_maps(map_x, map_y)
+    else:
+        m1, m2 = fixed_maps(map_x, map_y, pool.get("m1", shape + (2,), np.int16), pool.get("m2", shape, np.uint16))
     out = remap_fixed(image, m1, m2, dst)
     return out if dst is None else _into(out, dst)
 
