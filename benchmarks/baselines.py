@@ -36,7 +36,7 @@ def stage_table(run_dir: Path) -> dict:
         for s, v in ((rec.get("info") or {}).get("timings") or {}).items():
             tot[s] = tot.get(s, 0.0) + v
         tot["wall"] += rec.get("wall_s") or 0.0
-    return {"clips": n, "ok": ok, "frames": frames, **{s: v / max(frames, 1) for s, v in tot.items()}}
+    return {"clips": n, "ok": ok, "n_given": frames, **{s: v / max(frames, 1) for s, v in tot.items()}}
 
 
 def main() -> None:
@@ -68,7 +68,7 @@ def main() -> None:
         name = SfmBaseline(m, known_intrinsics=args.known_intrinsics, matcher=args.matcher).name
         name += f"-stride{args.stride}" if args.stride > 1 else ""
         row = stage_table(Path(args.out) / name)
-        print(f"{name:34s} {row['clips']:5d} {row['ok']:3d} {row['frames']:6d} "
+        print(f"{name:34s} {row['clips']:5d} {row['ok']:3d} {row['n_given']:6d} "
               + " ".join(f"{row.get(s, 0.0):8.3f}" for s in (*STAGES, "wall")))
 
 

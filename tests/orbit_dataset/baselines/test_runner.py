@@ -1,6 +1,6 @@
 """`orbit baseline` end to end on two built clips, then `orbit eval`: COLMAP's poses against the exact
 synthetic GT, fixed vs estimated intrinsics read back from COLMAP's own model, a recorded failure on
-a black clip, resume / --force / variant folders, per-clip timeouts, stride-aware scoring, and an
+a noisy night clip, resume / --force / variant folders, per-clip timeouts, stride-aware scoring, and an
 external `cmd:` program (a fake one written here) read back through TUM, KITTI and nerfstudio."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.evaluation.report import evaluate_predictions
 from orbit_dataset.trajectories import read_tum, write_tum
 from orbit_dataset.trajectories.container import Trajectory
-from tests.support.baseline_release import baseline_dataset
+from tests.support.baseline_release import N_DARK, N_PLAIN, baseline_dataset
 
 pytestmark = pytest.mark.slow
 
@@ -33,10 +33,11 @@ def data():
 @pytest.fixture(scope="module")
 def runs(data, tmp_path_factory):
     """`orbit baseline colmap` with fixed and with estimated intrinsics over both clips."""
+    # --timeout 600: ~20 s of CPU per variant, but a 120 s limit was hit once at load average 19 on 2 cores
     rel, root = data
     pred = tmp_path_factory.mktemp("pred")
     for extra in (["--known-intrinsics"], []):
-        assert main(["baseline", "colmap", str(root), "--out", str(pred), "--timeout", "120", "--no-progress",
+        assert main(["baseline", "colmap", str(root), "--out", str(pred), "--timeout", "600", "--no-progress",
                      *extra]) == 0
     return rel, root, pred
 
@@ -50,7 +51,7 @@ def test_colmap_poses_match_the_synthetic_gt(runs, tmp_path):
     gt = rel.clip("plain").world_from_camera()
     est = read_tum(pred / "colmap-known-k" / "plain.txt")
     idx = np.round(est.timestamps * rel.clip("plain").fps).astype(int)
-    assert len(idx) >= 14  # of 16 frames
+    assert len(idx) == N_PLAIN  # every frame registered (24/24 measured in both variants)
     errs = []
     for a, b in zip(range(len(idx) - 1), range(1, len(idx))):
         rel_gt = gt[idx[a], :3, :3].T @ gt[idx[b], :3, :3]
@@ -74,7 +75,9 @@ def test_known_intrinsics_really_fix_K(runs):
     (cf,), (ce,) = fixed.values(), est.values()
     assert cf.model.name == "PINHOLE" and ce.model.name == "SIMPLE_RADIAL"
     assert cf.params[0] == pytest.approx(K[0, 0], abs=1e-9) and cf.params[2] == pytest.approx(K[0, 2] + 0.5)
-    assert abs(ce.params[0] - K[0, 0]) > 1e-3 * K[0, 0]  # refined from COLMAP's 1.2 * max(W, H) guess
+    # estimated: refined from COLMAP's 1.2 * max(W, H) = 614 px guess to near the true 215 px, never equal
+    assert ce.params[0] != K[0, 0] and ce.params[0] == pytest.approx(K[0, 0], rel=0.02)
+    assert ce.params[3] != 0.0  # the radial term was estimated too
     run = json.loads((pred / "colmap/run.json").read_text())
     opts = run["settings"]["options"]
     assert opts["sfm"]["matcher"] == "exhaustive" and opts["sfm"]["ba_function_tolerance"] == 1e-6
@@ -87,7 +90,7 @@ def test_failed_mapping_is_recorded_not_raised(runs):
     _, _, pred = runs
     for name in ("colmap", "colmap-known-k"):
         rec = json.loads((pred / name / "run.json").read_text())["clips"]["dark"]
-        assert rec["status"] == "failed" and rec["reason"] == "no_model" and "none of the 8" in rec["error"]
+        assert rec["status"] == "failed" and rec["reason"] == "no_model" and f"none of the {N_DARK}" in rec["error"]
         assert not (pred / name / "dark.txt").exists()
 
 
@@ -153,11 +156,12 @@ def test_external_command_round_trip_with_stride(data, tmp_path, fmt, output):
     assert main(["baseline", cmd, str(root), "--out", str(tmp_path / "pred"), "--name", "fake", "--stride", "3",
                  "--output", output, "--no-progress"]) == 0
     run = json.loads((tmp_path / "pred/fake/run.json").read_text())
-    assert run["stride"] == 3 and run["clips"]["plain"]["n_given"] == 6
+    assert run["stride"] == 3 and run["clips"]["plain"]["n_given"] == len(range(0, N_PLAIN, 3))
     rep = evaluate_predictions(root / ".orbit/releases/basetest", {"fake": tmp_path / "pred/fake"}, data_dir=root)
     res = {r.clip_id: r for r in rep.results}
-    # scored on the 6 given frames 0, 3, ..., 15; the dropped one (15) is filled, not a stride gap
-    assert res["plain"].n_frames == 6 and res["plain"].n_estimated == 5 and res["plain"].n_filled == 1
+    # scored on the 8 given frames 0, 3, ..., 21; the dropped one (21) is filled, not a stride gap
+    n_given = len(range(0, N_PLAIN, 3))
+    assert (res["plain"].n_frames, res["plain"].n_estimated, res["plain"].n_filled) == (n_given, n_given - 1, 1)
     assert res["plain"].scale == pytest.approx(0.5, rel=0.2)  # the filled last frame pulls the fit a little
     assert rep.methods[0].stride == 3
 
@@ -175,8 +179,9 @@ def test_stride_scoring_against_unstrided(data, tmp_path):
     rep = evaluate_predictions(root / ".orbit/releases/basetest", {"s": tmp_path / "strided",
                                                                     "u": tmp_path / "plain-run"}, data_dir=root)
     s, u = ({r.method: r for r in rep.results if r.clip_id == "plain"}[m] for m in "su")
-    assert (s.n_frames, s.n_estimated, s.n_filled) == (6, 6, 0) and s.ate < 1e-9
-    assert (u.n_frames, u.n_estimated, u.n_filled) == (16, 6, 10) and u.ate > 1e-4  # gaps filled by copying
+    n = len(keep)
+    assert (s.n_frames, s.n_estimated, s.n_filled) == (n, n, 0) and s.ate < 1e-9
+    assert (u.n_frames, u.n_estimated, u.n_filled) == (N_PLAIN, n, N_PLAIN - n) and u.ate > 1e-4  # gaps filled by copying
     (tmp_path / "strided/run.json").write_text(json.dumps({"stride": 0}))
     with pytest.raises(InvalidInputError, match="stride"):
         evaluate_predictions(root / ".orbit/releases/basetest", {"s": tmp_path / "strided"}, data_dir=root)
