@@ -17,7 +17,10 @@ Every figure is measured in this one run (sizes are small so that it runs in ~10
    authored and built; the per-clip-frame cost is fitted so that the prediction of
    :mod:`orbit_builder.build.plan` equals its measured wall time; the costs are saved
    (``~/.cache/orbit/build_costs.json`` or ``$ORBIT_BUILD_COSTS``); then a validation release
-   (3 sources of 30 s, 2 clips each spread over them) is predicted, built and compared.
+   (3 sources of 30 s, 2 clips each spread over them, keyframe every 30 frames) is predicted,
+   built and compared; the peak RSS of a build worker (validation release rebuilt from a fresh
+   interpreter with 2 workers); ``orbit build mini --plan`` against a measured build of mini; and
+   the predicted full-ORBIT build time on 2, 16 and 64 cores (assumptions in :func:`full_orbit`).
 
 Usage: python benchmarks/release_scale.py [--quick] [--costs PATH]
 """
@@ -212,26 +215,61 @@ def section_calibrate(work: Path, per_mpx: dict, costs_path) -> None:
     cal, cal_videos = make_release(work, "cal", 2, 10, (1.0, 3.0))
     measured = timed_build(cal, work, cal_videos)
     # fit the clip-frame costs (project + encode + verify, kept in their default proportions)
-    base = plan_build(cal, costs=costs).predicted_s
+    kf = 30 / 30  # make_release's keyframe interval: gop 30 at 30 fps
+    base = plan_build(cal, costs=costs, keyframe_interval_s=kf).predicted_s
     lo, hi = 0.05, 20.0
     for _ in range(40):
         mid = (lo + hi) / 2
         c = Costs(**{**costs.__dict__, "project_ms_per_out_mpx": costs.project_ms_per_out_mpx * mid,
                      "encode_ms_per_out_mpx": costs.encode_ms_per_out_mpx * mid,
                      "verify_ms_per_out_mpx": costs.verify_ms_per_out_mpx * mid})
-        lo, hi = (mid, hi) if plan_build(cal, costs=c).predicted_s < measured else (lo, mid)
+        lo, hi = (mid, hi) if plan_build(cal, costs=c, keyframe_interval_s=kf).predicted_s < measured else (lo, mid)
     costs = c
     print(f"  calibration release (2 x 10 s 1280x640, 4 clips of 45 frames): measured {measured:.1f} s, "
           f"default-cost prediction {base:.1f} s; clip-frame costs scaled x{mid:.2f}")
     print(f"  costs saved to {costs.save(costs_path)}")
     val, val_videos = make_release(work, "val", 3, 30, (1.0, 26.0))
-    plan = plan_build(val, costs=costs)
+    plan = plan_build(val, costs=costs, keyframe_interval_s=kf)
     measured = timed_build(val, work, val_videos)
+    print(f"  {worker_memory(work)}")
     print(f"  validation release (3 x 30 s 1280x640, keyframe every 30 frames, 2 clips of 45 frames per source "
           f"at 1 s and 26 s): predicted {plan.predicted_s:.1f} s, measured {measured:.1f} s "
           f"({100 * (plan.predicted_s / measured - 1):+.0f} %); {plan.frames_decoded} frames to decode predicted")
+    from orbit_dataset.release import load_release
+
+    mini = load_release("mini")
+    mplan = plan_build(mini, costs=costs)
+    t0 = time.perf_counter()
+    from orbit_builder.build.runner import build
+
+    rep = build(mini, work / "mini-out", cache_dir=work / "mini-cache")
+    assert rep.ok, rep.summary()
+    mini_s = time.perf_counter() - t0
+    print(f"  orbit build mini: --plan predicted {mplan.predicted_s:.1f} s ({mplan.frames_decoded} frames to decode), "
+          f"measured {mini_s:.1f} s ({100 * (mplan.predicted_s / mini_s - 1):+.0f} %)")
     for cores in (2, 16, 64):
-        print(f"  full ORBIT on {cores} cores: {full_orbit(costs, cores) / 3600:.1f} h")
+        print(f"  full ORBIT on {cores} cores: {full_orbit(costs, cores) / 60:.0f} min")
+
+
+def worker_memory(work: Path) -> str:
+    """Peak RSS of one build worker, rebuilding the validation release with --workers 1 from a fresh,
+    small interpreter (a worker forked from this process would count its pages; --workers 1 has no worker process)."""
+    import subprocess
+
+    code = ("import resource, sys\n"
+            "from orbit_builder.build.runner import build\n"
+            "from orbit_dataset.release import load_release\n"
+            "w = sys.argv[1]\n"
+            "rep = build(load_release(w + '/val'), w + '/val-mem-out', local_dir=w + '/val-videos', "
+            "cache_dir=w + '/val-mem-cache', workers=2)\n"
+            "assert rep.ok\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(work)], cwd=REPO, capture_output=True, text=True,
+                         check=True).stdout.split()
+    # (the driver's own figure is not printed: Linux carries a parent's peak RSS across fork + exec)
+    return (f"peak RSS of a build worker, validation release rebuilt with --workers 2: largest worker process "
+            f"{float(out[-1]):.0f} MiB (1280x640 sources)")
 
 
 def full_orbit(costs: Costs, cores: int) -> float:

@@ -70,6 +70,12 @@ from orbit_dataset.release.model import Clip, Release, Source
 from orbit_dataset.release.schema import CHALLENGE_TAGS, SCHEMA_VERSION
 
 
+def source_size(src: SourceInput, video: Path) -> int | None:
+    """The byte size the release records for a source (``Source.size_bytes``): that of the file
+    authored from; None for a ``synthetic://`` source (rendered locally, never downloaded)."""
+    return None if src.url.startswith("synthetic://") else int(Path(video).stat().st_size)
+
+
 def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[ClipRequest], *, master_seed: int,
                    version: str = "1.0.0", description: str = "", citation: str = "",
                    tag_vocabulary: Sequence[str] = CHALLENGE_TAGS, hfov_range: tuple[float, float] | None = None,
@@ -130,7 +136,7 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
             release_sources.append(Source(id=src.id, url=src.url, license=src.license, attribution=src.attribution,
                                           projection=src.projection, width=width, height=height, fps=fps,
                                           duration_s=duration, fingerprint_times=times, fingerprints=prints,
-                                          sha256=src.sha256))
+                                          sha256=src.sha256, size_bytes=source_size(src, video)))
             if mine:
                 render_dir = scratch / "renders" / src.id
                 render_dir.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,10 @@ hosts. Plain ``http://`` is accepted only for loopback hosts (local mirrors, tes
 Every file handed out is checked against the release by
 :func:`orbit_builder.sources.check.check_source` (SHA-256 when given, decodability, projection
 — an equi-angular cubemap is converted —, frame rate, duration, frame fingerprints and a
-constant time offset of a few frames). A passed check is remembered in the cache
+constant time offset of a few frames). Before it, a direct (``http``) or Hub download whose
+byte size is not the release's ``size_bytes`` is refused, and a direct download is stopped
+while it arrives when the fingerprints of its first seconds do not match
+(:mod:`orbit_builder.sources.early`). A passed check is remembered in the cache
 (``verified/``, keyed by path, size, mtime and the release's expectations), so it runs once
 per file. The cache's layout, the leases that keep a downloaded source while a build uses
 it, and its clean-up are in :mod:`orbit_builder.sources.cache`; builds sharing a cache fetch
@@ -49,6 +52,7 @@ from orbit_builder.sources.cache import (
 )
 from orbit_builder.sources.check import SourceCheck, check_source
 from orbit_builder.sources.eac import refetch_hint
+from orbit_builder.sources.early import SIZED, EarlyCheck, check_size
 from orbit_builder.sources.http import HttpOptions, download_http
 from orbit_builder.sources.hub import download_hub_file
 from orbit_builder.sources.ytdlp import YtdlpOptions, download_ytdlp
@@ -85,6 +89,8 @@ class FetchOptions:
         hub_endpoint: Hugging Face endpoint (default: ``HF_ENDPOINT`` or huggingface.co).
         max_offset_frames: largest constant time offset (in frames) corrected between a
             download and the release.
+        early_check: check the fingerprints of a direct (``https``) download's first seconds
+            while it arrives and stop a wrong one (:mod:`orbit_builder.sources.early`).
     """
 
     allowed_kinds: tuple[str, ...] | None = None
@@ -94,6 +100,7 @@ class FetchOptions:
     ytdlp: dict = field(default_factory=dict)
     hub_endpoint: str | None = None
     max_offset_frames: int = 5
+    early_check: bool = True
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -273,8 +280,10 @@ def check_allowed(source, options: FetchOptions) -> str:
 def _download(source, provider: str, dest: Path, options: FetchOptions, progress, notify=None) -> None:
     if provider == "http":
         on_retry = None if notify is None else (lambda why, s: notify(f"{why}; waiting {s:.0f} s"))
+        early = EarlyCheck(source, max_offset_frames=options.max_offset_frames) if options.early_check else None
         download_http(source.url, dest, sha256=source.sha256, options=HttpOptions(**options.http),
-                      progress=progress, source_id=source.id, on_retry=on_retry)
+                      progress=progress, source_id=source.id, on_retry=on_retry,
+                      expected_size=getattr(source, "size_bytes", None), early_check=early)
     elif provider == "yt-dlp":
         yopts = dict(options.ytdlp)
         if options.cookies:
@@ -359,6 +368,8 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
     try:
         if verify:
             try:
+                if provider in SIZED:
+                    check_size(source, path)
                 fetched.check = _checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
             except SourceError as exc:
                 gone = False

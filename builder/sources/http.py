@@ -40,6 +40,10 @@
   EDQUOT or EFBIG while writing raises :class:`DiskFullError` and keeps the part (it holds
   exactly the bytes written, an unbuffered file) for a later resume.
 
+* **Early refusal.** ``early_check(part, bytes_done, total)`` (an
+  :class:`orbit_builder.sources.early.EarlyCheck`) is called after each chunk; a
+  :class:`SourceMismatchError` it raises stops the transfer at once and deletes the part.
+
 Library code: no prints; progress goes to ``progress(bytes_done, total_or_None)``, at most
 every ``progress_every`` bytes or 0.2 s, plus once at the end. ``sleep`` is injectable so
 tests record backoff instead of waiting. Two processes must not download the same ``dest``
@@ -318,7 +322,8 @@ def _check_space(dest_dir: Path, need: int, reclaim: int, url: str, options: Htt
 def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_size: int | None = None,
                   options: HttpOptions = HttpOptions(), progress: Callable[[int, int | None], None] | None = None,
                   source_id: str | None = None, sleep: Callable[[float], None] = time.sleep,
-                  on_retry: Callable[[str, float], None] | None = None) -> Path:
+                  on_retry: Callable[[str, float], None] | None = None,
+                  early_check: Callable[[Path, int, int | None], None] | None = None) -> Path:
     """Download ``url`` to ``dest`` (see the module docstring for resume, retries and safety).
 
     Args:
@@ -332,6 +337,8 @@ def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_s
         source_id: the release's source id, carried by every error raised.
         sleep: the function used to wait between attempts (tests pass a recording fake).
         on_retry: called as ``on_retry(why, seconds)`` before each wait (progress displays).
+        early_check: called as ``early_check(part, bytes_done, total_or_None)`` while the body
+            arrives; may raise :class:`SourceMismatchError` to stop the transfer (the part is deleted).
 
     Returns:
         ``dest``.
@@ -344,7 +351,8 @@ def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_s
         NetworkError: 5xx, connection errors or resets after every retry; a TLS certificate that fails.
         DownloadTimeoutError: read stalls longer than ``read_timeout`` after every retry.
         ChecksumMismatchError: the SHA-256 differs (the part is deleted).
-        SourceMismatchError: the size differs from ``expected_size``.
+        SourceMismatchError: the size differs from ``expected_size`` (the ``Content-Length`` is checked
+            before the body), or ``early_check`` refused the first seconds.
         DiskFullError: too little free space (checked first), or ENOSPC/EDQUOT/EFBIG while writing.
     """
     check_url(url, options, source_id=source_id)
@@ -358,13 +366,17 @@ def download_http(url: str, dest: Path, *, sha256: str | None = None, expected_s
                             write=options.read_timeout, pool=options.connect_timeout)
     verify = _ssl_context(options) if urlsplit(url).scheme.lower() == "https" else True
     headers = {"User-Agent": options.user_agent, "Accept-Encoding": "identity"}
-    state = {"failures": 0, "attempts": 0, "restarts": 0, "high": part.stat().st_size if part.exists() else 0}
+    state = {"failures": 0, "attempts": 0, "restarts": 0, "high": part.stat().st_size if part.exists() else 0,
+             "early": early_check}
     with httpx.Client(timeout=timeout, verify=verify, follow_redirects=False, headers=headers) as client:
         while True:
             state["attempts"] += 1
             try:
                 total = _attempt(client, url, part, meta, expected_size, options, progress, source_id, state)
                 break
+            except SourceMismatchError:
+                _discard(part, meta)  # the wrong file: nothing of it is kept
+                raise
             except _Retry as err:
                 if err.kind == "restart":
                     continue  # a stale part was dropped: refetch from 0 at once (bounded in _restart)
@@ -448,7 +460,8 @@ def _attempt(client, url, part: Path, meta: Path, expected_size, options, progre
             etag, modified = resp.headers.get("etag"), resp.headers.get("last-modified")
             _write_sidecar(meta, {"url": url, "etag": etag, "last_modified": modified, "total": total},
                            url, source_id)
-        _stream(resp, part, append, offset if append else 0, total, url, progress, options, source_id)
+        _stream(resp, part, append, offset if append else 0, total, url, progress, options, source_id,
+                state.get("early"))
         return total
     finally:
         resp.close()
@@ -463,7 +476,8 @@ def _restart(part: Path, meta: Path, url: str, why: str, state: dict, source_id)
     raise _Retry("restart", f"stale partial download ({why}); restarted from byte 0")
 
 
-def _stream(resp, part: Path, append: bool, done: int, total, url, progress, options, source_id) -> None:
+def _stream(resp, part: Path, append: bool, done: int, total, url, progress, options, source_id,
+            early_check=None) -> None:
     """Write the body to the part (appending, or from byte 0), calling ``progress`` as it goes."""
     last_bytes, last_time = done, time.monotonic()
     try:
@@ -472,6 +486,8 @@ def _stream(resp, part: Path, append: bool, done: int, total, url, progress, opt
                 for chunk in resp.iter_raw():  # as received: a re-chunker would lose its buffer on a drop
                     _write_all(fh, chunk)
                     done += len(chunk)
+                    if early_check is not None:
+                        early_check(part, done, total)
                     now = time.monotonic()
                     if progress and (done - last_bytes >= options.progress_every or now - last_time >= 0.2):
                         progress(done, total)

@@ -39,6 +39,7 @@ from orbit_dataset.release.schema import (
     CLIP_COLUMNS,
     CLIPS_FILE,
     FORMAT_NAME,
+    OPTIONAL_SOURCE_COLUMNS,
     RELEASE_JSON,
     RELEASE_KEYS,
     SCHEMA_VERSION,
@@ -139,15 +140,15 @@ def format_summary(release: Release) -> str:
 def _arrow_types():
     import pyarrow as pa  # lazy: heavy optional dependency
 
-    return {"string": pa.string(), "int32": pa.int32(), "uint64": pa.uint64(), "double": pa.float64(),
-            "list<double>": pa.list_(pa.float64()), "list<string>": pa.list_(pa.string())}
+    return {"string": pa.string(), "int32": pa.int32(), "int64": pa.int64(), "uint64": pa.uint64(),
+            "double": pa.float64(), "list<double>": pa.list_(pa.float64()), "list<string>": pa.list_(pa.string())}
 
 
 def _schema(columns: Mapping[str, tuple[str, str]], table: str):
     import pyarrow as pa  # lazy: heavy optional dependency
 
     types = _arrow_types()
-    nullable = {"sha256"}
+    nullable = {"sha256", *OPTIONAL_SOURCE_COLUMNS}
     fields = [pa.field(name, types[t], nullable=name in nullable, metadata={"description": d})
               for name, (t, d) in columns.items()]
     return pa.schema(fields, metadata={"orbit.schema_version": str(SCHEMA_VERSION), "orbit.table": table})
@@ -160,7 +161,8 @@ def _source_rows(release: Release) -> dict:
             "width": [int(s.width) for s in srcs], "height": [int(s.height) for s in srcs],
             "fps": [float(s.fps) for s in srcs], "duration_s": [float(s.duration_s) for s in srcs],
             "fingerprint_times": [list(s.fingerprint_times) for s in srcs],
-            "fingerprints": [list(s.fingerprints) for s in srcs], "sha256": [s.sha256 for s in srcs]}
+            "fingerprints": [list(s.fingerprints) for s in srcs], "sha256": [s.sha256 for s in srcs],
+            "size_bytes": [None if s.size_bytes is None else int(s.size_bytes) for s in srcs]}
 
 
 def _clip_rows(release: Release) -> dict:
@@ -319,6 +321,8 @@ def _read_table(path: Path, columns: Mapping[str, tuple[str, str]]):
                                  where=str(path)) from exc
     types = _arrow_types()
     for name, (type_name, _) in columns.items():
+        if name in OPTIONAL_SOURCE_COLUMNS and columns is SOURCE_COLUMNS and name not in table.column_names:
+            continue  # written before the column existed
         if name not in table.column_names:
             raise ReleaseFormatError(f"{path}: column {name!r} is missing. Fix: re-write the release with "
                                      "orbit_dataset.release.write_release", where=str(path), field=name)
@@ -326,7 +330,7 @@ def _read_table(path: Path, columns: Mapping[str, tuple[str, str]]):
         if not actual.equals(types[type_name]):
             raise ReleaseFormatError(f"{path}: column {name!r} has type {actual}, expected {type_name}. Fix: "
                                      "re-write the release with write_release", where=str(path), field=name)
-        if name != "sha256" and table.column(name).null_count:
+        if name not in ("sha256", *OPTIONAL_SOURCE_COLUMNS) and table.column(name).null_count:
             raise ReleaseFormatError(f"{path}: column {name!r} has null values. Fix: fill them",
                                      where=str(path), field=name)
     return table
@@ -390,7 +394,7 @@ def load_release(name_or_path, *, verify_trajectories: bool = False) -> Release:
     clip_table = _read_table(path / CLIPS_FILE, CLIP_COLUMNS)
     where = f"release {meta['name']!r}"
 
-    src_rows = src_table.select([n for n in SOURCE_COLUMNS]).to_pylist()
+    src_rows = src_table.select([n for n in SOURCE_COLUMNS if n in src_table.column_names]).to_pylist()
     sources = [Source(**row) for row in src_rows]
     names = [c for c in CLIP_COLUMNS if c not in ("source_times", "world_from_rig", "frame_fingerprints")]
     rows = clip_table.select(names).to_pylist()

@@ -68,6 +68,9 @@ class Source:
         fingerprints: K :func:`~orbit_dataset.media.fingerprint.frame_fingerprint` of the decoded
             RGB source frames at those times (verify a download with them).
         sha256: SHA-256 of the expected file, or None (re-encoded downloads differ).
+        size_bytes: byte size of the file the release was authored from, or None (releases
+            authored before it was recorded, synthetic sources). A direct download whose
+            ``Content-Length`` or final size differs is refused before any decoding.
     """
 
     id: str
@@ -82,6 +85,7 @@ class Source:
     fingerprint_times: tuple[float, ...]
     fingerprints: tuple[str, ...]
     sha256: str | None = None
+    size_bytes: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "fingerprint_times", tuple(float(t) for t in self.fingerprint_times))
@@ -98,7 +102,8 @@ class Source:
                 "projection": self.projection, "width": int(self.width), "height": int(self.height),
                 "fps": float(self.fps), "duration_s": float(self.duration_s),
                 "fingerprint_times": list(self.fingerprint_times), "fingerprints": list(self.fingerprints),
-                "sha256": self.sha256}
+                "sha256": self.sha256,
+                **({} if self.size_bytes is None else {"size_bytes": int(self.size_bytes)})}
 
 
 @dataclass(frozen=True, eq=False)

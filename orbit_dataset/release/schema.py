@@ -192,7 +192,10 @@ SOURCE_COLUMNS = {
     "fingerprint_times": ("list<double>", "source times (s) of the fingerprinted frames, increasing"),
     "fingerprints": ("list<string>", "frame_fingerprint of the decoded RGB source frame at each time"),
     "sha256": ("string", "SHA-256 of the expected file, or null (re-encoded downloads differ)"),
+    "size_bytes": ("int64", "byte size of the authored file, or null; optional column (older releases lack it)"),
 }
+#: sources.parquet columns that may be absent (releases written before them) and hold nulls.
+OPTIONAL_SOURCE_COLUMNS = ("size_bytes",)
 
 #: clips.parquet columns, in order: name -> arrow type, description.
 CLIP_COLUMNS = {

@@ -193,6 +193,10 @@ def check_source(src) -> None:
     if src.sha256 is not None and (not isinstance(src.sha256, str) or not SHA256_RE.match(src.sha256)):
         fail(FieldValueError, where, "sha256", src.sha256, "is not 64 lower-case hex digits or null",
              "store hashlib.sha256 of the file, or null")
+    size = src.size_bytes
+    if size is not None and (isinstance(size, bool) or not isinstance(size, (int, np.integer)) or int(size) <= 0):
+        fail(FieldValueError, where, "size_bytes", size, "is not a positive integer or null",
+             "store os.path.getsize of the authored file, or null")
     if kind == "synthetic":
         spec = parse_synthetic_url(src.url)
         for field, want in (("width", spec.width), ("height", spec.height), ("fps", spec.fps),

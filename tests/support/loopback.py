@@ -18,6 +18,8 @@ A route serves ``body`` (bytes) with ``Content-Length``, ``ETag`` and byte range
 * ``ranges=False``: ignore Range headers (answer 200 with the whole body);
 * ``content_type``, ``headers``: extra response headers (HTML pages for yt-dlp's generic extractor).
 
+``route.sent`` counts the body bytes written to clients (a transfer the client stopped early).
+
 A route's ``body`` may be a callable ``(handler) -> bytes`` (to build pages naming the server's URL).
 """
 
@@ -44,6 +46,7 @@ class Route:
     ranges: bool = True
     headers: dict = field(default_factory=dict)
     gets: int = 0
+    sent: int = 0  # body bytes written to clients, all requests together
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -119,6 +122,8 @@ class _Handler(BaseHTTPRequestHandler):
                 self.wfile.write(data[sent:sent + n])
                 self.wfile.flush()
                 sent += n
+                with route.lock:
+                    route.sent += n
                 if route.rate:
                     time.sleep(n / route.rate)
             if drop is not None and drop <= sent:
