@@ -32,7 +32,9 @@ from orbit_dataset.release.model import Source
 from orbit_dataset.synthetic.video import render_video
 from tests.support.ffmpeg_v360 import ffmpeg_eac
 
-URL = "synthetic://check?seed=11&w=256&h=128&fps=10&frames=30&tags=none"
+# tags=speed: 12 m/s, so that frames a few tenths of a second apart look different to the
+# 64-bit fingerprints (a walking-pace street at 256 px changes too little: 9 frames apart can match)
+URL = "synthetic://check?seed=11&w=256&h=128&fps=10&frames=30&tags=speed"
 OTHER = "synthetic://check?seed=12&w=256&h=128&fps=10&frames=30&tags=none"
 FPS = 10
 TIMES = (0.6, 1.0, 1.4, 1.9, 2.3)  # frames 6, 10, 14, 19, 23
@@ -115,13 +117,15 @@ def test_a_download_missing_its_first_frames_with_a_fingerprint_at_zero(media, t
 
 
 def test_shift_beyond_the_search_range_is_refused(media, tmp_path):
-    path = _write(tmp_path / "nine.mp4", [media["frames"][0]] * 9 + media["frames"])
+    # 15 frames (1.5 s) of a still frame first: far enough that no offset within +-5 frames lands
+    # on similar-looking frames of this slowly changing street (a 9-frame shift once matched at -3)
+    path = _write(tmp_path / "fifteen.mp4", [media["frames"][0]] * 15 + media["frames"])
     with pytest.raises(SourceMismatchError, match=r"t = 0\.600 s: \d+ bits") as info:
         _check(media, path, tmp_path, max_offset_frames=5)
     assert info.value.status == "mismatch" and info.value.source_id == "src-a"
     assert str(path) in str(info.value) and "delete" in str(info.value)
-    # The same file within a wide enough search: +9 frames.
-    assert _check(media, path, tmp_path, max_offset_frames=10).time_offset_s == pytest.approx(0.9)
+    # The same file within a wide enough search: +15 frames.
+    assert _check(media, path, tmp_path, max_offset_frames=16).time_offset_s == pytest.approx(1.5)
 
 
 def test_another_video_is_a_mismatch(media, tmp_path):
