@@ -6,6 +6,11 @@ model, plus cross-validation. Both on the same synthetic street; prints seconds 
 per stage, the median relative rotation error vs the exact GT, and the ratio of the totals.
 
     .venv/bin/python benchmarks/annotate.py --frames 90 --face-size 512 --stride 3
+    .venv/bin/python benchmarks/annotate.py --real-only --real-face-size 384 --real-stride 1
+
+``--real`` / ``--real-only``: also (only) annotate the real clip
+``shared/data/real360/valiant360_overpass-clip.mp4`` (first ``--real-end`` seconds, no
+cross-validation) and print what it reaches (registered fraction, segments, reprojection).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from orbit_builder.annotate.pipeline import annotate
+from orbit_dataset.errors import SfmError
 from orbit_dataset.synthetic import parse_synthetic_url, trajectory
 from orbit_dataset.trajectories.files import read_trajectory
 
@@ -38,7 +44,28 @@ def run(url: str, out: Path, **kw) -> tuple[dict, float, float]:
     t = time.perf_counter()
     res = annotate(url, out, **kw)
     wall = time.perf_counter() - t
-    return res.report["seconds_per_frame"], wall / res.report["range"]["frames"], _rre(url, out / "trajectory.tum")
+    row = res.report["seconds_per_frame"], wall / res.report["range"]["frames"], _rre(url, out / "trajectory.tum")
+    print(f"   done: {row[1]:.2f} s/frame, rre {row[2]:.4f} deg", flush=True)
+    return row
+
+
+def real(face_size: int, stride: int, end: float, workers: int) -> None:
+    video = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real360" / "valiant360_overpass-clip.mp4"
+    print(f"real clip {video.name}, first {end} s, {face_size} px faces, stride {stride}", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        try:
+            rep = annotate(str(video), Path(tmp) / "real", stride=stride, face_size=face_size, workers=workers,
+                           end=end, cross_validation=False).report
+        except SfmError as exc:
+            print(f"   SfmError after {time.perf_counter() - t:.0f} s: {exc}")
+            return
+        wall = time.perf_counter() - t
+    segs = ", ".join(f"{s['start_s']:.3f}-{s['end_s']:.3f} s ({s['n_frames']} frames, {s['n_interpolated']} interp., "
+                     f"{s['num_points3D']} points)" for s in rep["segments"])
+    print(f"   {wall:.0f} s; {rep['range']['frames']} frames; registered fraction {rep['registered_fraction']:.3f} "
+          f"(keyframes in models {rep['keyframe_registered_fraction']:.3f}); mean reprojection "
+          f"{rep['mean_reprojection_px']:.3f} px; gravity {rep['gravity']['method']}; segments: {segs}", flush=True)
 
 
 def main() -> None:
@@ -48,7 +75,16 @@ def main() -> None:
     ap.add_argument("--stride", type=int, default=3)
     ap.add_argument("--workers", type=int, default=-1)
     ap.add_argument("--skip-plain", action="store_true")
+    ap.add_argument("--real", action="store_true", help="also annotate the real clip")
+    ap.add_argument("--real-only", action="store_true", help="only annotate the real clip")
+    ap.add_argument("--real-face-size", type=int, default=384)
+    ap.add_argument("--real-stride", type=int, default=1)
+    ap.add_argument("--real-end", type=float, default=2.0)
     a = ap.parse_args()
+    if a.real or a.real_only:
+        real(a.real_face_size, a.real_stride, a.real_end, a.workers)
+        if a.real_only:
+            return
     url = f"synthetic://bench?seed=7&w=2048&h=1024&fps=30&frames={a.frames}&tags=none"
     print(f"{platform.machine()}, {platform.processor() or '?'}; {url}; face {a.face_size}px")
     with tempfile.TemporaryDirectory() as tmp:

@@ -25,6 +25,9 @@ from orbit_dataset.geometry.rotations import make_pose
 from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct
 
 MIN_COMMON = 5
+#: SIFT features per crop image, as a fraction of the rig's per-face budget: a crop is a single camera
+#: over keyframes only, and half the features halve its extraction and matching.
+FEATURE_FRACTION = 0.5
 
 
 def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: dict, work_dir: Path,
@@ -34,7 +37,8 @@ def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: d
     ``world_from_rig``: frame name -> final (aligned, scaled) rig pose of the keyframes of the segment.
     """
     camera = CameraSpec(cut.crop_size, cut.crop_size, cut.crop_K(), fixed=True)
-    opts = replace(options, min_model_size=MIN_COMMON)
+    opts = replace(options, min_model_size=MIN_COMMON,
+                   max_num_features=max(512, int(options.max_num_features * FEATURE_FRACTION)))
     out = {}
     for k, crop in enumerate(cut.crops):
         if progress is not None:

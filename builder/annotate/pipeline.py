@@ -151,7 +151,9 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
                               args={"start": start, "end": end, "stride": stride, "face_size": face_size,
                                     "mapper": mapper, "workers": workers, "crop_hfov_deg": crop_hfov_deg,
                                     "scale": scale_factor, "camera_height": camera_height,
-                                    "depth_hook": depth_fn is not None, "flip_face": flip_face, "seed": seed})
+                                    "depth_hook": depth_fn is not None, "flip_face": flip_face, "seed": seed,
+                                    "register_neighbors": segments.REGISTER_NEIGHBORS,
+                                    "crossval_feature_fraction": crossval.FEATURE_FRACTION})
     atomic_write_text(out / "registered.json", report.dumps(report.registration_record(cut, segs)))
     report.write_report(out, rep, cut, segs)
     recipe_path = write_recipe(out, rep, video=video, license=license, attribution=attribution, name=name)

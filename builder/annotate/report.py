@@ -113,6 +113,13 @@ def _gravity(g: dict) -> dict:
     return {**{k: v for k, v in g.items() if k != "point"}, "plane_point": g["point"], "trust": trust}
 
 
+def _failed(seg: dict) -> str:
+    """The summary's "failed faces" of a segment: "not run" when cross-validation was skipped."""
+    if not seg.get("cross_validation"):
+        return "not run"
+    return ", ".join(seg["failed_faces"]) or "none"
+
+
 def summary_text(rep: dict) -> str:
     lines = [f"orbit annotate: {rep['video']}",
              f"  range {rep['range']['start_s']:.3f}-{rep['range']['end_s']:.3f} s, {rep['range']['frames']} frames, "
@@ -123,7 +130,7 @@ def summary_text(rep: dict) -> str:
     for s in rep["segments"]:
         lines.append(f"    {s['index']:02d}: {s['start_s']:.3f}-{s['end_s']:.3f} s, {s['n_frames']} frames "
                      f"({s['n_interpolated']} interpolated), {s['num_points3D']} points, "
-                     f"{s['mean_reprojection_px']:.3f} px, failed faces {s['failed_faces'] or 'none'}")
+                     f"{s['mean_reprojection_px']:.3f} px, failed faces {_failed(s)}")
     sc, g = rep["scale"], rep["gravity"]
     lines.append(f"  scale: {sc['method']} value {sc.get('value')} accepted {sc.get('accepted')} "
                  f"(mu {sc.get('mu')}, sigma {sc.get('sigma')})")

@@ -22,6 +22,10 @@ from orbit_dataset.sfm import RigSpec, SfmModel, SfmOptions, SfmResult, register
 
 #: Segments with fewer frames are dropped.
 MIN_SEGMENT_FRAMES = 5
+#: Model images (per face, nearest in time) each non-keyframe image is matched to when it is registered.
+#: Two (the keyframes on either side) instead of register_frames' four halves the matching and
+#: verification, the largest cost of the registration stage.
+REGISTER_NEIGHBORS = 2
 
 
 @dataclass
@@ -66,8 +70,10 @@ def interpolate_poses(times_known: np.ndarray, poses_known: np.ndarray, times: n
 
 
 def build_segments(cut: CutFrames, result: SfmResult, rig: RigSpec, options: SfmOptions, *, stride: int = 1,
-                   min_inliers: int = 30, progress=None) -> list[Segment]:
-    """Segments of every model with >= MIN_SEGMENT_FRAMES frames, largest first (see module docstring)."""
+                   min_inliers: int = 30, num_neighbors: int = REGISTER_NEIGHBORS, progress=None) -> list[Segment]:
+    """Segments of every model with >= MIN_SEGMENT_FRAMES frames, largest first (see module docstring).
+
+    ``num_neighbors``: model images of each face a registered frame is matched to."""
     index_of = {n: i for i, n in enumerate(cut.names)}
     taken = np.zeros(len(cut.names), bool)
     segments = []
@@ -94,7 +100,7 @@ def build_segments(cut: CutFrames, result: SfmResult, rig: RigSpec, options: Sfm
         inliers = {}
         if todo:
             reg = register_frames(model.path, result.database_path, result.image_dir, todo, rig=rig, options=options,
-                                  min_num_inliers=min_inliers, progress=progress)
+                                  min_num_inliers=min_inliers, num_neighbors=num_neighbors, progress=progress)
             for name, rf in reg.items():
                 if rf.world_from_rig is not None:
                     known.setdefault(index_of[name], rf.world_from_rig)

@@ -1,7 +1,8 @@
 """ONE annotated synthetic source shared by the annotate tests (session-scoped, small).
 
 ``orbit annotate`` (the CLI, in-process) on a 24-frame 6 fps synthetic street with 192 px faces,
-stride 2 and ``--camera-height`` at the world's true height, so the tests compare its outputs with
+stride 2 and ``--camera-height`` at the world's true height (``--keep-images``: the depth-hook and
+segment tests read the cut faces in ``out/work/images``), so the tests compare its outputs with
 the exact ground truth (:func:`orbit_dataset.synthetic.trajectory`).
 """
 
@@ -33,6 +34,9 @@ class Annotated:
     gt_poses: np.ndarray
     camera_height: float
     stderr: str
+    url: str = URL
+    face_size: int = FACE_SIZE
+    stride: int = STRIDE
 
 
 def run_annotate(out: Path, *extra: str, url: str = URL) -> int:
@@ -47,7 +51,7 @@ def annotated(tmp_path_factory) -> Annotated:
     height = spec.resolved().camera_height_m
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        assert run_annotate(out, "--camera-height", str(height)) == 0
+        assert run_annotate(out, "--camera-height", str(height), "--keep-images") == 0
     t, w = trajectory(spec)
     return Annotated(out, json.loads((out / "report.json").read_text()), json.loads((out / "recipe.json").read_text()),
                      t, w, height, err.getvalue())

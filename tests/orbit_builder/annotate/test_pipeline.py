@@ -10,13 +10,13 @@ import pycolmap
 import pytest
 
 from orbit_builder.annotate.pipeline import annotate
+from orbit_builder.authoring.recipe import load_recipe
 from orbit_dataset.errors import SfmError
 from orbit_dataset.evaluation import fit_alignment
 from orbit_dataset.evaluation.metrics import ate
 from orbit_dataset.geometry.rotations import rotation_from_ypr
 from orbit_dataset.sfm import mean_reprojection_error
 from orbit_dataset.trajectories.files import read_trajectory
-from tests.support.annotate_fixture import FACE_SIZE, STRIDE, URL
 
 pytestmark = pytest.mark.slow
 
@@ -85,23 +85,17 @@ def test_report_is_truthful(annotated):
     assert "features" in annotated.stderr and "mapping" in annotated.stderr  # progress for the stages
 
 
-def test_recipe_is_read_by_release_authoring(annotated, tmp_path):
+def test_recipe_is_read_by_release_authoring(annotated):
+    """The recipe exactly as orbit annotate wrote it (provenance and scale_method included) loads."""
     recipe = annotated.recipe
-    from orbit_builder.authoring.recipe import load_recipe  # another engineer edits authoring concurrently
-
     src = recipe["sources"][0]
-    assert src["scale_method"] == "camera-height" and "provenance" in recipe
-    try:
-        loaded = load_recipe(annotated.out / "recipe.json")
-    except Exception as exc:  # the new keys may not be accepted yet by the other engineer's loader
-        assert "unknown keys" in str(exc), exc
-        stripped = {k: v for k, v in recipe.items() if k != "provenance"}
-        stripped["sources"] = [{k: v for k, v in s.items() if k != "scale_method"} for s in recipe["sources"]]
-        path = annotated.out / "recipe_plain.json"
-        path.write_text(json.dumps(stripped))
-        loaded = load_recipe(path)
+    assert src["scale_method"] == "camera-height" and recipe["provenance"]["annotation_tool"] == "orbit annotate"
+    loaded = load_recipe(annotated.out / "recipe.json")
     s = loaded.sources[0]
     assert len(s.timestamps) == annotated.report["segments"][0]["n_frames"]
+    assert s.scale_factor == pytest.approx(annotated.report["scale"]["value"])
+    assert loaded.scale_methods == {s0["id"]: "camera-height" for s0 in recipe["sources"]}
+    assert loaded.provenance["pycolmap_version"] == pycolmap.__version__
     assert loaded.clips[0].failed_faces == tuple(annotated.report["failed_faces"])
 
 
@@ -129,7 +123,8 @@ def test_wrong_rig_is_much_worse_or_fails(annotated, tmp_path):
     that face's cameras are >= 10x worse against the exact GT and it carries almost no 3D points."""
     good = _face_rotation_error(annotated, annotated.out, 90.0)
     try:
-        annotate(URL, tmp_path / "bad", stride=STRIDE, face_size=FACE_SIZE, workers=2, flip_face="right",
+        annotate(annotated.url, tmp_path / "bad", stride=annotated.stride, face_size=annotated.face_size, workers=2,
+                 flip_face="right",
                  cross_validation=False, end=2.0)
     except SfmError:
         return
