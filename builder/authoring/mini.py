@@ -27,7 +27,7 @@ from orbit_dataset.release.io import EMBEDDED_RELEASES_DIR
 from orbit_dataset.synthetic.spec import SyntheticWorldSpec
 
 NAME = "mini"
-VERSION = "1.0.1"
+VERSION = "1.0.2"  # 1.0.2: re-authored with the CPU-independent renderer (expected bytes recorded)
 #: Master seed of every clip's rotation seed (orbit_builder.authoring.author.draw_seed).
 MASTER_SEED = 20260401
 FPS = 30
