@@ -37,7 +37,8 @@ def loaded(tmp_path_factory):
 def test_load_builds_missing_and_decodes_frames(loaded):
     rel, _, root, ds = loaded
     assert sorted(ds["clip_id"]) == ["a-crowd", "b-fluid"]  # crowd filter
-    assert sorted(p.stem for p in (root / "videos" / "tiny").iterdir()) == ["a-crowd", "b-fluid"]  # nothing else built
+    videos = sorted(p.stem for p in (root / "videos" / "tiny").iterdir() if not p.name.startswith("."))
+    assert videos == ["a-crowd", "b-fluid"]  # nothing else built (hidden: their frame records)
     row = ds[0]
     clip = rel.clip(row["clip_id"])
     frames = row["frames"]
