@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from orbit_builder.annotate.faces import CutFrames
-from orbit_dataset.evaluation.scoring import cross_validate, tau_threshold
+from orbit_dataset.evaluation.crossval import cross_validate, tau_threshold
 from orbit_dataset.geometry.rotations import make_pose
 from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct
 

@@ -66,7 +66,7 @@ from orbit_dataset.dataset.layout import (
 )
 from orbit_dataset.dataset.render_keys import RenderSettings, clip_key, entry_is_complete
 from orbit_dataset.errors import BuildError, InvalidInputError, OrbitFileNotFoundError, UnsafeIdError
-from orbit_dataset.media.video import frame_record_path
+from orbit_dataset.media.frame_record import frame_record_path
 from orbit_dataset.release.io import load_release
 from orbit_dataset.release.schema import id_problem
 

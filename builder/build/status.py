@@ -18,8 +18,8 @@ from pathlib import Path
 
 from orbit_builder.build.state import lock_holder
 from orbit_dataset.dataset.layout import Manifest, build_command, load_hint, stored_release, stored_releases_dir
-from orbit_dataset.errors import BuildLockedError, NotABuildError, ReleaseLookupError
 from orbit_dataset.dataset.renders import NOT_BUILT, local_renders
+from orbit_dataset.errors import BuildLockedError, NotABuildError, ReleaseLookupError
 from orbit_dataset.evaluation.scoring import clip_set_signature
 from orbit_dataset.messages import preview
 from orbit_dataset.release.io import embedded_releases

@@ -14,7 +14,7 @@ from orbit_builder.render.clip_check import check_clip_video
 from orbit_dataset.canonical import sha256_file
 from orbit_dataset.dataset.layout import Manifest, build_command, stored_release
 from orbit_dataset.errors import NotABuildError, OrbitError, ReleaseLookupError
-from orbit_dataset.media.video import read_frame_record
+from orbit_dataset.media.frame_record import read_frame_record
 from orbit_dataset.messages import preview
 from orbit_dataset.release.expected import compare_exact, expected_bytes
 

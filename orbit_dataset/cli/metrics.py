@@ -101,8 +101,9 @@ def _read(path: str, fmt: str | None, args):
 
 def compute(args) -> dict:
     """The JSON-ready report for parsed ``args`` (library calls only)."""
+    from orbit_dataset.evaluation.crossval import cross_validate
     from orbit_dataset.evaluation.metrics import ape, rpe_evo, trajectory_metrics
-    from orbit_dataset.evaluation.scoring import FailureThresholds, cross_validate, failure
+    from orbit_dataset.evaluation.scoring import FailureThresholds, failure
     from orbit_dataset.trajectories.association import associate, match_to_frames
     from orbit_dataset.trajectories.container import Trajectory
 

@@ -32,6 +32,7 @@ import numpy as np
 from orbit_dataset.canonical import sha256_file
 from orbit_dataset.errors import FrameNotFoundError, InvalidInputError, OrbitFileNotFoundError, VideoError
 from orbit_dataset.files import atomic_write_text
+from orbit_dataset.media.frame_record import frame_record_path, x264_version
 
 #: Pixel formats a decoded frame can be delivered in.
 FORMATS = ("rgb24", "yuv420p", "gray")
@@ -389,33 +390,6 @@ def read_frame(path, time: float = 0.0, tolerance: float | None = None) -> tuple
 #: a lookahead thread pool and ``non-deterministic=1`` let thread timing decide. Recorded with
 #: each release's render settings (``orbit_builder.authoring.fingerprints.render_settings``).
 X264_PINNED = "sliced-threads=0:lookahead-threads=1:non-deterministic=0"
-
-
-def frame_record_path(video) -> Path:
-    """Where :class:`VideoWriter` (``frame_record=True``) keeps the frame hashes of ``video``."""
-    video = Path(video)
-    return video.with_name(f".{video.name}.frames.json")
-
-
-def read_frame_record(video) -> dict | None:
-    """The frame record written with ``video`` ({"video_sha256", "frame_sha256", "x264",
-    "versions"}), or None if there is none."""
-    try:
-        return json.loads(frame_record_path(video).read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return None
-
-
-def x264_version(path) -> str | None:
-    """The libx264 build that encoded ``path`` ("core 164 r3108 31e19f9"), read from the
-    user-data SEI x264 writes into its first frame; None if there is none."""
-    with open(path, "rb") as f:
-        head = f.read(1 << 16)
-    k = head.find(b"x264 - core ")
-    if k < 0:
-        return None
-    end = head.find(b" - ", k + 12)
-    return head[k + 7 : end if end > 0 else k + 40].decode("ascii", "replace")
 
 
 def encoder_versions() -> dict:

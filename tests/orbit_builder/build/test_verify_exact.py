@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from orbit_dataset.canonical import sha256_file
-from orbit_dataset.media.video import VideoWriter, encoder_versions, frame_record_path, read_frame_record
+from orbit_dataset.media.frame_record import frame_record_path, read_frame_record
+from orbit_dataset.media.video import VideoWriter, encoder_versions
 from orbit_dataset.release.expected import compare_exact, expected_bytes_record
 
 

@@ -18,6 +18,7 @@ import pytest
 
 from orbit_dataset.errors import ConventionError, DegenerateTrajectoryError, InvalidInputError
 from orbit_dataset.evaluation.alignment import Similarity, fit_alignment, umeyama
+from orbit_dataset.evaluation.crossval import cross_validate, tau_threshold
 from orbit_dataset.evaluation.metrics import (
     POSE_RELATIONS,
     ape,
@@ -36,14 +37,12 @@ from orbit_dataset.evaluation.scoring import (
     FailureThresholds,
     by_group,
     clip_set_signature,
-    cross_validate,
     evaluate_clip,
     failure,
     failure_sweep,
     rethreshold,
     summarize,
     summarize_methods,
-    tau_threshold,
 )
 from orbit_dataset.geometry.rotations import make_pose, random_rotations, rotation_from_ypr
 from orbit_dataset.trajectories.association import associate
