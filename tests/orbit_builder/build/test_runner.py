@@ -367,3 +367,18 @@ def test_line_progress_of_a_synthetic_render_is_throttled():
         "orbit build: source s: rendered 100/300 frames of the synthetic world",
         "orbit build: source s: rendered 200/300 frames of the synthetic world",
         "orbit build: source s: rendered 300/300 frames of the synthetic world"]
+
+
+def test_summary_calls_clips_of_an_unusable_source_missing_not_failed(tmp_path):
+    from orbit_builder.build.runner import BuildReport, ClipResult
+
+    report = BuildReport(out=tmp_path, config="tiny", results=[
+        ClipResult("a", "rendered", source_id="s1"),
+        ClipResult("b", "failed", error="source s2 [removed]: gone", source_id="s2"),
+        ClipResult("c", "failed", error="source s2 [removed]: gone", source_id="s2"),
+        ClipResult("d", "failed", error="verification: 3 of 10 frames match", source_id="s1"),
+    ], sources={"s1": {"status": "ok"}, "s2": {"status": "removed", "error": "gone"}})
+    first = report.summary().splitlines()[0]
+    assert "1 rendered" in first and "1 failed, 2 missing" in first
+    assert "their clips are missing" in report.summary() and "FAILED d:" in report.summary()
+    assert "FAILED b" not in report.summary()

@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 import pytest
 
-from orbit_builder.sources.check import SourceCheck, check_source, rate_drift, rate_usable
-from orbit_builder.sources.offset import choose_offset
+from orbit_builder.sources.check import SourceCheck, _distances_text, check_source, rate_drift, rate_usable
+from orbit_builder.sources.offset import OUTSIDE, SKIPPED, choose_offset
 from orbit_dataset.errors import (
     ChecksumMismatchError,
     CorruptSourceError,
@@ -272,3 +272,22 @@ def test_choose_offset_rules():
     # Missing frames at an offset make it unusable, not a match.
     res = choose_offset(exp, {0: [None, B, A], 1: [A, B, None]}, 1)
     assert res.offset is None and res.problem == "mismatch"
+
+
+def test_skipped_fingerprints_are_never_shown_as_perfect_matches(media, tmp_path):
+    # A release fingerprint at t = 0 lies before the file's start at every negative offset.
+    # The distances of such an offset must say "skipped", never "0 bits" (which reads as a match).
+    exp = [A, B, A]
+    m = {k: [OUTSIDE if k < 0 else _flip(A, 30), _flip(B, 30), _flip(A, 30)] for k in range(-2, 3)}
+    res = choose_offset(exp, m, 1)
+    assert res.offset is None and res.problem == "mismatch"
+    assert list(res.distances[-1]) == [SKIPPED, 30, 30]  # not 0 for the skipped one
+    assert res.totals[-1] == round(60 * 3 / 2)  # scaled from the two it could compare
+    wrong = tmp_path / "wrong.mp4"
+    _write(wrong, list(reversed(media["frames"])))
+    with pytest.raises(SourceMismatchError) as info:
+        _check(media, wrong, tmp_path, max_offset_frames=2)
+    text = str(info.value)
+    assert "\n" in text and all(len(line) < 400 for line in text.splitlines())  # one finding per line
+    shown = _distances_text((0.0, 0.6, 1.0), res.distances[-1])
+    assert shown == "t = 0.000 s: skipped (before the file's start), t = 0.600 s: 30 bits, t = 1.000 s: 30 bits"
