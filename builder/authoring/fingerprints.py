@@ -19,13 +19,8 @@ from orbit_builder.render.pipeline import ClipJob, render_source
 from orbit_builder.sources.fetch import fetch_source
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.fingerprint import frame_fingerprint, reference_fingerprint
-from orbit_dataset.media.video import (
-    X264_PINNED,
-    VideoReader,
-    frame_record_path,
-    probe,
-    read_frame_record,
-)
+from orbit_dataset.media.frame_record import frame_record_path, read_frame_record
+from orbit_dataset.media.video import X264_PINNED, VideoReader, probe
 from orbit_dataset.release.model import Source
 from orbit_dataset.synthetic.spec import parse_synthetic_url
 
