@@ -1,20 +1,6 @@
-"""On-disk state of a dataset folder: the lock, the manifest of verified clips, atomic writes.
-
-Layout of a folder ``DIR`` (paths in rows are relative to it)::
-    DIR/README.md                              dataset card (YAML configs -> parquet globs)
-    DIR/data/<config>/<fp16>/<split>-00000-of-00001.parquet
-    DIR/videos/<config>/<clip_id>.mp4
-    DIR/frames/<config>/<clip_id>/000000.png   (--format frames)
-    DIR/.lock                                  fcntl.flock of a running build (holds its pid)
-    DIR/.orbit/manifest.json                   verified clips (the build's memory)
-    DIR/.orbit/releases/<config>/              copy of the release metadata the build used
-    DIR/.orbit/sources/                        default source cache
-
-The card is the single switch point: shards are written into a new folder named
-by the render fingerprint, then the card is replaced (``os.replace``), then
-the folders it no longer names are deleted. A build killed at any moment leaves
-either the old card with its shards or the new one with its shards.
-"""
+"""Write side of a dataset folder's state: the build lock and the clean-up of what a killed build
+left half-written. The folder's layout, its manifest and the atomic switch of the card are
+declared in :mod:`orbit_dataset.dataset.layout` (shared with the loader)."""
 
 from __future__ import annotations
 

@@ -39,11 +39,10 @@ import numpy as np
 from orbit_dataset import __version__
 from orbit_dataset.baselines.protocol import NO_MODEL, ClipFrames, call_method, method_name, method_options
 from orbit_dataset.dataset.frames import decode_frames, frame_indices
-from orbit_dataset.dataset.layout import FRAME_NAME, Manifest, build_command
-from orbit_dataset.errors import InvalidInputError, NotABuildError, ReleaseLookupError
+from orbit_dataset.dataset.layout import FRAME_NAME, built_rows
+from orbit_dataset.errors import InvalidInputError, NotABuildError
 from orbit_dataset.files import atomic_write_text
 from orbit_dataset.media.images import write_image
-from orbit_dataset.messages import preview
 from orbit_dataset.trajectories.container import Trajectory
 from orbit_dataset.trajectories.files import write_tum
 
@@ -83,26 +82,7 @@ def dataset_rows(root, config: str | None = None, clip_ids: Iterable[str] | None
     Raises:
         NotABuildError: no build / a requested clip is not built. ReleaseLookupError: unknown config or clip.
     """
-    import pyarrow.parquet as pq  # lazy: heavy optional dependency
-
-    root = Path(root)
-    configs = {k: v for k, v in Manifest.load(root, must_exist=True).data["configs"].items() if v.get("data_dir")}
-    if config is None:
-        if len(configs) != 1:
-            raise InvalidInputError(f"{root} holds releases {sorted(configs)}; name one with --config")
-        config = next(iter(configs))
-    if config not in configs:
-        raise ReleaseLookupError(f"{root} holds no built release {config!r} (it has {sorted(configs)}); "
-                                 "name one of those with --config")
-    shards = sorted((root / configs[config]["data_dir"]).glob("*.parquet"))
-    rows = [r for s in shards for r in pq.read_table(s, use_threads=False).to_pylist()]
-    if clip_ids is not None:
-        wanted, built = set(clip_ids), {r["clip_id"] for r in rows}
-        if wanted - built:
-            missing = sorted(wanted - built)
-            raise NotABuildError(f"clip(s) {preview(missing)} are not built in {root} (it holds {preview(sorted(built))}); "
-                                 f"build them with `{build_command(root, config, missing)}`")
-        rows = [r for r in rows if r["clip_id"] in wanted]
+    config, rows = built_rows(root, config, clip_ids)
     if challenges is not None:
         tags = sorted(set(challenges))
         unknown = [t for t in tags if rows and f"tag_{t}" not in rows[0]]

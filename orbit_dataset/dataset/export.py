@@ -26,8 +26,8 @@ from typing import Iterable
 import numpy as np
 
 from orbit_dataset.conventions import colmap_principal_point, quaternion_wxyz_from_xyzw, world_from_camera_gl
-from orbit_dataset.dataset.layout import FRAME_NAME, build_command, stored_release
-from orbit_dataset.errors import InvalidInputError, NotABuildError, OrbitFileNotFoundError, ReleaseLookupError
+from orbit_dataset.dataset.layout import FRAME_NAME, build_command, built_rows
+from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
 from orbit_dataset.geometry.rotations import invert_pose, quaternion_from_rotation
 from orbit_dataset.messages import preview
 from orbit_dataset.trajectories.container import Trajectory
@@ -179,35 +179,8 @@ def export(root, to: str, out=None, *, config: str | None = None, clip_ids: Iter
         ReleaseLookupError: ``config`` is not built in ``root``, or a clip id is not in the release.
         OrbitFileNotFoundError: nerfstudio, and a clip has no image folder (``--format frames``).
     """
-    import pyarrow.parquet as pq  # lazy: heavy optional dependency
-
     root = Path(root)
-    manifest = root / ".orbit" / "manifest.json"
-    if not manifest.is_file():
-        raise NotABuildError(f"{root} is not a folder written by `orbit build` (no {manifest})")
-
-    configs = {k: v for k, v in json.loads(manifest.read_text())["configs"].items() if v.get("data_dir")}
-    if config is None:
-        if len(configs) != 1:
-            raise InvalidInputError(f"{root} holds releases {sorted(configs)}; name one with config= (--config)")
-        config = next(iter(configs))
-    if config not in configs:
-        raise ReleaseLookupError(f"{root} holds no built release {config!r} (it has {sorted(configs)}); "
-                                 "name one of those with config= (--config)")
-    shards = sorted((root / configs[config]["data_dir"]).glob("*.parquet"))
-    rows = [r for s in shards for r in pq.read_table(s, use_threads=False).to_pylist()]
-    if clip_ids is not None:
-        wanted = set(clip_ids)
-        built = sorted(r["clip_id"] for r in rows)
-        missing = sorted(wanted - set(built))
-        unknown = sorted(set(missing) - {c.id for c in stored_release(root, config).clips}) if missing else []
-        if unknown:
-            raise ReleaseLookupError(f"release {config!r} has no clip(s) {unknown}; {root} holds "
-                                     f"{preview(built)} (`orbit status {root}` lists every clip)")
-        if missing:
-            raise NotABuildError(f"clip(s) {missing} of release {config!r} are not built in {root} (it holds "
-                                 f"{preview(built)}); build them with `{build_command(root, config, missing)}`")
-        rows = [r for r in rows if r["clip_id"] in wanted]
+    config, rows = built_rows(root, config, clip_ids)
     if to == "nerfstudio":
         _check_frames(rows, root)  # refuse before anything is written
     return export_rows(rows, to, Path(out) if out is not None else root / "exports" / to, root=root)

@@ -23,8 +23,9 @@ import json
 import shlex
 from pathlib import Path
 
-from orbit_dataset.errors import NotABuildError
+from orbit_dataset.errors import InvalidInputError, NotABuildError, ReleaseLookupError
 from orbit_dataset.files import atomic_write_text
+from orbit_dataset.messages import preview
 from orbit_dataset.release.io import embedded_releases, load_release
 
 #: Sub-folders of a dataset folder (paths in rows are relative to the folder).
@@ -138,3 +139,42 @@ def load_hint(root, config: str, split: str | None = "test") -> str:
     path = json.dumps(str(Path(root).resolve()), ensure_ascii=False)
     tail = f", split={json.dumps(split)}" if split else ""
     return f"datasets.load_dataset({path}, {json.dumps(config, ensure_ascii=False)}{tail})"
+
+
+def built_rows(root, config: str | None = None, clip_ids=None) -> tuple[str, list[dict]]:
+    """(config, rows) of the clips built in ``root`` (the served parquet rows, sorted by clip id):
+    all of ``config`` (default: the only release built there), or only ``clip_ids``.
+
+    Raises:
+        NotABuildError: ``root`` is no build, or a clip of ``clip_ids`` is in the release but not
+            built (the message gives the ``orbit build`` command that builds it).
+        ReleaseLookupError: ``config`` is not built in ``root``, or a clip id is not in the release.
+        InvalidInputError: several releases are built and ``config`` is None.
+    """
+    import pyarrow.parquet as pq  # lazy: heavy optional dependency
+
+    root = Path(root)
+    configs = {k: v for k, v in Manifest.load(root, must_exist=True).data["configs"].items() if v.get("data_dir")}
+    if config is None:
+        if len(configs) != 1:
+            raise InvalidInputError(f"{root} holds releases {sorted(configs)}; name one with config= (--config)")
+        config = next(iter(configs))
+    if config not in configs:
+        raise ReleaseLookupError(f"{root} holds no built release {config!r} (it has {sorted(configs)}); "
+                                 "name one of those with config= (--config)")
+    shards = sorted((root / configs[config]["data_dir"]).glob("*.parquet"))
+    # use_threads=False: small reads, and pyarrow's pool can abort the process at exit (apache/arrow#34314)
+    rows = [r for s in shards for r in pq.read_table(s, use_threads=False).to_pylist()]
+    if clip_ids is not None:
+        wanted = set(clip_ids)
+        built = sorted(r["clip_id"] for r in rows)
+        missing = sorted(wanted - set(built))
+        unknown = sorted(set(missing) - {c.id for c in stored_release(root, config).clips}) if missing else []
+        if unknown:
+            raise ReleaseLookupError(f"release {config!r} has no clip(s) {unknown}; {root} holds "
+                                     f"{preview(built)} (`orbit status {root}` lists every clip)")
+        if missing:
+            raise NotABuildError(f"clip(s) {missing} of release {config!r} are not built in {root} (it holds "
+                                 f"{preview(built)}); build them with `{build_command(root, config, missing)}`")
+        rows = [r for r in rows if r["clip_id"] in wanted]
+    return config, sorted(rows, key=lambda r: r["clip_id"])
