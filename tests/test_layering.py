@@ -9,14 +9,12 @@ import sys
 
 from tests.support.imports import PACKAGES, REPO, cycles, edges, internal_graph, modules
 
-#: The only library modules that may import ``orbit_builder``: the CLI (the layer above
-#: both), and the module behind ``orbit_dataset.load(..., build=True)``, lazily.
+#: The only library modules that may import ``orbit_builder``: the CLI (the layer above both).
+#: ``orbit_dataset.load(..., build=True)`` finds the builder through an entry point instead.
 BUILDER_ALLOWED = ("orbit_dataset.cli",)
-LAZY_BUILDER_ENTRY = "orbit_dataset.dataset.loading"
 #: Internal imports inside a function body that are allowed, with why.
 LAZY_INTERNAL = {
     ("orbit_dataset", "orbit_dataset.dataset.loading"): "orbit_dataset.load on first use: `import orbit_dataset` stays light",
-    (LAZY_BUILDER_ENTRY, "orbit_builder.build.runner"): "load(build=True) builds what is missing",
 }
 
 
@@ -27,14 +25,16 @@ def _is_cli(module: str) -> bool:
 def test_the_library_never_imports_the_builder():
     bad = [f"{e.path.relative_to(REPO)}:{e.lineno} imports {e.target}" for e in edges()
            if e.importer.startswith("orbit_dataset") and e.target.split(".")[0] == "orbit_builder"
-           and not _is_cli(e.importer) and not (e.importer == LAZY_BUILDER_ENTRY and e.in_function)]
+           and not _is_cli(e.importer)]
     assert not bad, "the library must not import the builder:\n" + "\n".join(bad)
 
 
-def test_the_lazy_entry_really_reaches_the_builder_lazily():
-    # the allow-list is not stale: the named module is where load(build=True) reaches the builder
-    hits = [e for e in edges() if e.importer == LAZY_BUILDER_ENTRY and e.target.startswith("orbit_builder")]
-    assert hits and all(e.in_function for e in hits)
+def test_load_finds_the_builder_through_its_entry_point():
+    # the installed package declares it (pyproject.toml); the library names no builder module
+    from orbit_builder.build import runner
+    from orbit_dataset.dataset.loading import builder
+
+    assert builder() is runner and callable(runner.build) and callable(runner.resolve_release)
 
 
 def test_no_import_cycle_between_modules():

@@ -9,9 +9,9 @@ as the transform, which
 decodes each clip's video with PyAV (:mod:`orbit_dataset.media.video`) into
 ``frames`` uint8 (T, H, W, 3), keeping frames, timestamps and poses aligned.
 
-This is the one library module that reaches the builder (``orbit_builder``), lazily and
-only inside :func:`load`, to build what is missing (``tests/orbit_dataset/test_layering.py``
-enforces it). The row schema is :mod:`orbit_dataset.dataset.rows`. Conventions
+The library never imports the builder: to build what is missing, :func:`load` looks it up
+through the ``orbit_dataset.builder`` entry point that the installed package declares
+(:func:`builder`; ``tests/test_layering.py`` enforces that no library module imports it). The row schema is :mod:`orbit_dataset.dataset.rows`. Conventions
 (:mod:`orbit_dataset.conventions`): ``world_from_camera`` 4x4, metres, OpenCV
 camera axes; ``K`` has pixel centres at integer coordinates (COLMAP adds 0.5);
 ``timestamps`` are clip times ``i / fps`` in seconds, ``source_times`` the same
@@ -21,13 +21,17 @@ frames on the 360° source's timeline.
 from __future__ import annotations
 
 import os
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Iterable
 
 from orbit_dataset.dataset.frames import with_frames
 from orbit_dataset.dataset.render_keys import missing_clips
 from orbit_dataset.dataset.rows import tag_filters
-from orbit_dataset.errors import InvalidInputError, NotABuildError
+from orbit_dataset.errors import InvalidInputError, MissingDependencyError, NotABuildError
+
+#: Entry-point group of the builder module (see :func:`builder`).
+BUILDER_ENTRY_POINT = "orbit_dataset.builder"
 
 
 def load(release: str = "mini", challenges: Iterable[str] | None = None, split: str | None = "test", *,
@@ -61,12 +65,8 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
     import datasets  # lazy: heavy optional dependency
 
     root = Path(root)
-    # The one place where the library reaches the builder (tests/test_layering.py allows it):
-    # lazy, so that importing the library never imports the builder.
-    from orbit_builder.build.runner import build as build_release
-    from orbit_builder.build.runner import resolve_release
-
-    rel = resolve_release(release)
+    engine = builder()
+    rel = engine.resolve_release(release)
     selected = rel.select(challenges=challenges, clip_ids=clip_ids, split=split)
     if not selected:
         raise InvalidInputError(f"no clip of release {rel.name!r} matches challenges={challenges!r}, "
@@ -76,7 +76,7 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         if not build:
             raise NotABuildError(f"{len(missing)} selected clip(s) of {rel.name!r} are not built in {root} "
                                  f"(first: {missing[0]}); call load(..., build=True) or run `orbit build`")
-        report = build_release(rel, root, challenges=challenges, clip_ids=clip_ids, split=split,
+        report = engine.build(rel, root, challenges=challenges, clip_ids=clip_ids, split=split,
                                workers=workers, format=format, progress=progress, wait=True,
                                cache_dir=source_cache)
         report.raise_for_failures()
@@ -85,3 +85,18 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         load_kwargs["filters"] = filters
     ds = datasets.load_dataset(str(root.resolve()), rel.name, split=split, cache_dir=cache_dir, **load_kwargs)
     return with_frames(ds, root, frame_range=frame_range, stride=stride, decode=decode, threads=threads)
+
+
+def builder():
+    """The module that builds releases (``resolve_release``, ``build``), found through the
+    ``orbit_dataset.builder`` entry point (pyproject.toml), so that the library never imports it.
+
+    Raises:
+        MissingDependencyError: no builder is installed (reinstall orbit-dataset).
+    """
+    found = entry_points(group=BUILDER_ENTRY_POINT, name="default")
+    if not found:
+        raise MissingDependencyError(f"no {BUILDER_ENTRY_POINT!r} entry point is installed, so load(build=True) "
+                                     "cannot build: reinstall orbit-dataset (pip install -e . or pip install "
+                                     "orbit-dataset), or build with `orbit build` first and load with build=False")
+    return next(iter(found)).load()
