@@ -1,9 +1,13 @@
 """Seconds per source frame of each `orbit annotate` stage, side by side with a plain 4-face rig run.
 
 Plain (the issue's reference): rig SfM on every frame (stride 1), no registration, no
-cross-validation. Annotate: keyframes every --stride frames, the rest registered against the
-model, plus cross-validation. Both on the same synthetic street; prints seconds per source frame
+cross-validation. Annotate: keyframes every --stride frames, the rest tracked / registered against
+the model, plus cross-validation. Both on the same synthetic street; prints seconds per source frame
 per stage, the median relative rotation error vs the exact GT, and the ratio of the totals.
+
+The street is first encoded to an H.264 file (crf 12, cached in --cache) and both runs annotate that
+file, as a user annotates a video: ``source_frames`` is then decoding, not the synthetic world's ray
+caster (0.3 s per 2048x1024 frame, which ``--source synthetic`` measures instead).
 
     .venv/bin/python benchmarks/annotate.py --frames 90 --face-size 512 --stride 3
     .venv/bin/python benchmarks/annotate.py --real-only --real-face-size 384 --real-stride 1
@@ -26,9 +30,10 @@ import numpy as np
 from orbit_builder.annotate.pipeline import annotate
 from orbit_dataset.errors import SfmError
 from orbit_dataset.synthetic import parse_synthetic_url, trajectory
+from orbit_dataset.synthetic.video import render_video
 from orbit_dataset.trajectories.files import read_trajectory
 
-STAGES = ("cut_faces", "features", "matching", "mapping", "registration", "gravity_scale", "cross_validation")
+STAGES = ("source_frames", "cut_faces", "features", "matching", "mapping", "registration", "gravity_scale", "cross_validation")
 
 
 def _rre(url: str, tum: Path) -> float:
@@ -40,12 +45,17 @@ def _rre(url: str, tum: Path) -> float:
     return float(np.median([np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))) for R in rel]))
 
 
-def run(url: str, out: Path, **kw) -> tuple[dict, float, float]:
+def run(url: str, video: str, out: Path, **kw) -> tuple[dict, float, float]:
     t = time.perf_counter()
-    res = annotate(url, out, **kw)
+    res = annotate(video, out, **kw)
     wall = time.perf_counter() - t
     row = res.report["seconds_per_frame"], wall / res.report["range"]["frames"], _rre(url, out / "trajectory.tum")
-    print(f"   done: {row[1]:.2f} s/frame, rre {row[2]:.4f} deg", flush=True)
+    rep = res.report
+    cross = {k: v.get("passed") for k, v in rep["cross_validation"].items()}
+    regs = [s["registration"] for s in rep["segments"]]
+    print(f"   done: {row[1]:.2f} s/frame, rre {row[2]:.4f} deg; registered fraction {rep['registered_fraction']:.3f}, "
+          f"{len(rep['segments'])} segment(s), tracked {sum(r['tracked'] for r in regs)}, SIFT-matched "
+          f"{sum(r['sift_matched'] for r in regs)}; cross-validation passed: {cross or 'not run'}", flush=True)
     return row
 
 
@@ -75,6 +85,10 @@ def main() -> None:
     ap.add_argument("--stride", type=int, default=3)
     ap.add_argument("--workers", type=int, default=-1)
     ap.add_argument("--skip-plain", action="store_true")
+    ap.add_argument("--source", choices=("file", "synthetic"), default="file",
+                    help="annotate the street encoded to a file (default) or the synthetic:// URL itself")
+    ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "orbit-bench-annotate",
+                    help="where the encoded street is kept between runs")
     ap.add_argument("--real", action="store_true", help="also annotate the real clip")
     ap.add_argument("--real-only", action="store_true", help="only annotate the real clip")
     ap.add_argument("--real-face-size", type=int, default=384)
@@ -86,17 +100,28 @@ def main() -> None:
         if a.real_only:
             return
     url = f"synthetic://bench?seed=7&w=2048&h=1024&fps=30&frames={a.frames}&tags=none"
-    print(f"{platform.machine()}, {platform.processor() or '?'}; {url}; face {a.face_size}px")
+    video = url
+    if a.source == "file":
+        a.cache.mkdir(parents=True, exist_ok=True)
+        path = a.cache / f"street-{a.frames}.mp4"
+        if not path.is_file():
+            print(f"encoding the street to {path} (once)", flush=True)
+            render_video(url, path.with_suffix(".part.mp4"), crf=12, gop=30)
+            path.with_suffix(".part.mp4").replace(path)
+        video = str(path)
+    print(f"{platform.machine()}, {platform.processor() or '?'}; {url} ({a.source}); face {a.face_size}px")
     with tempfile.TemporaryDirectory() as tmp:
         rows = {}
         if not a.skip_plain:
             rows["plain (stride 1, no registration, no cross-validation)"] = run(
-                url, Path(tmp) / "plain", stride=1, face_size=a.face_size, workers=a.workers, cross_validation=False)
-        rows[f"annotate (stride {a.stride})"] = run(url, Path(tmp) / "ann", stride=a.stride, face_size=a.face_size,
-                                                    workers=a.workers)
+                url, video, Path(tmp) / "plain", stride=1, face_size=a.face_size, workers=a.workers,
+                cross_validation=False, upsample=True)  # COLMAP's default SIFT, as the issue's reference
+        rows[f"annotate (stride {a.stride})"] = run(url, video, Path(tmp) / "ann", stride=a.stride,
+                                                    face_size=a.face_size, workers=a.workers)
     for name, (per, total, rre) in rows.items():
         print(f"{name}: {total:.2f} s/frame, median relative rotation error {rre:.4f} deg")
-        print("   " + ", ".join(f"{s} {per.get(s, 0.0):.2f}" for s in STAGES))
+        print("   " + ", ".join(f"{s} {per.get(s, 0.0):.2f}" for s in STAGES)
+              + f"; all but source_frames {total - per.get('source_frames', 0.0):.2f}")
     if len(rows) == 2:
         (p, a_) = list(rows.values())
         print(f"plain / annotate total: {p[1] / a_[1]:.2f}x")

@@ -3,7 +3,8 @@ cross-validation crops), and measure what the refusals need.
 
 Rig faces: :func:`orbit_dataset.geometry.camera.cube_faces` (front, right, back, left at yaw
 0/90/180/270, 120° HFOV, overlapping), rendered by :class:`orbit_dataset.render.Projector` into
-``image_dir/<face>/<NNNNNN>.png`` (NNNNNN = frame index in the range, so name order is time order).
+``image_dir/<face>/<NNNNNN>.png`` (NNNNNN = frame index in the range, so name order is time order;
+grey unless a metric-depth hook needs RGB).
 Cross-validation crops: yaw 90/180/270 with their own HFOV (default 90°, another sampling of the
 sphere than the rig's faces) into ``crop_dir/<face>/``. Conventions: ``rig_from_view`` rotations
 (:mod:`orbit_dataset.conventions`), square images, K with pixel centres at integers.
@@ -11,7 +12,9 @@ sphere than the rig's faces) into ``crop_dir/<face>/``. Conventions: ``rig_from_
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +24,7 @@ import numpy as np
 from orbit_dataset.geometry.camera import CubeFace, cube_faces
 from orbit_dataset.geometry.rotations import make_pose
 from orbit_dataset.render import EquirectSource, Projector
+from orbit_dataset.sfm.specs import import_pycolmap
 
 #: Yaw of each cross-validated face (the paper avoids the front, which initialises the rig).
 CROP_YAWS = {"right": 90.0, "back": 180.0, "left": 270.0}
@@ -69,12 +73,24 @@ class CutFrames:
         return self.crops[0].intrinsics(self.crop_size)
 
 
-def _write(path: Path, rgb: np.ndarray) -> None:
-    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+def grey_like_colmap(rgb: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 grey of an (H, W, 3) uint8 RGB image, converted by COLMAP's own ``Bitmap``
+    (Rec. 709 luma), as its feature extractor converts an RGB file: grey faces give it bit-identical
+    features (tests/orbit_builder/annotate/test_faces.py). OpenCV's BT.601 grey would not."""
+    bitmap = import_pycolmap().Bitmap.from_array(np.ascontiguousarray(rgb))
+    return np.ascontiguousarray(bitmap.clone_as_grey().to_array().reshape(rgb.shape[:2]))
+
+
+def _write(path: Path, image: np.ndarray) -> None:
+    """PNG (fast compression); (H, W) grey or (H, W, 3) RGB."""
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+        raise OSError(f"could not write {path}")
 
 
 def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_dir: Path, *, face_size: int,
-              crop_size: int | None = None, crop_hfov_deg: float = 90.0,
+              crop_size: int | None = None, crop_hfov_deg: float = 90.0, color: bool = False,
               progress: Callable[[int], None] | None = None) -> CutFrames:
     """Write the rig faces and cross-validation crops of every frame; returns :class:`CutFrames`.
 
@@ -83,36 +99,51 @@ def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_
         image_dir, crop_dir: output roots (one sub-folder per face).
         face_size: rig face side (px); crop_size: crop side (default face_size).
         crop_hfov_deg: HFOV of the cross-validation crops.
+        color: write the rig faces in RGB (for a metric-depth hook); by default they are grey, which is
+            all SIFT and the tracker read, at a third of the PNG cost: converted as COLMAP converts
+            RGB (:func:`grey_like_colmap`), so its features are the same. Crops are always grey.
         progress: called with the number of frames done.
+
+    The sampling maps of each face are computed once (the faces are fixed in the rig); the PNG files
+    are compressed on a writer thread while the next frame is decoded and projected.
     """
     faces = cube_faces()
     crops = [CubeFace(name, yaw, 0.0, 0.0, hfov_deg=crop_hfov_deg) for name, yaw in CROP_YAWS.items()]
     crop_size = crop_size or face_size
-    proj = Projector(faces[0].intrinsics(face_size), face_size, face_size)
-    crop_proj = Projector(crops[0].intrinsics(crop_size), crop_size, crop_size)
-    for f in faces:
-        (Path(image_dir) / f.name).mkdir(parents=True, exist_ok=True)
-    for c in crops:
-        (Path(crop_dir) / c.name).mkdir(parents=True, exist_ok=True)
+    # one Projector per view: each keeps its own plan (maps) and sampling buffers
+    views = [(Path(image_dir) / f.name, Projector(f.intrinsics(face_size), face_size, face_size), f, color)
+             for f in faces]
+    views += [(Path(crop_dir) / c.name, Projector(c.intrinsics(crop_size), crop_size, crop_size), c, False)
+              for c in crops]
+    for folder, *_ in views:
+        folder.mkdir(parents=True, exist_ok=True)
+    plans: list = []
     times, names, bright, thumbs, size = [], [], [], [], (0, 0)
-    for k, (t, img) in enumerate(frames):
-        size = (img.shape[1], img.shape[0])
-        src = EquirectSource(img)
-        name = frame_name(k)
-        for f in faces:
-            _write(Path(image_dir) / f.name / name, proj.render(src, f.rig_from_view))
-        for c in crops:
-            _write(Path(crop_dir) / c.name / name, crop_proj.render(src, c.rig_from_view))
-        grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
-        h = grey.shape[0]
-        band = grey[h // 8: h - h // 8]  # leave out the poles (nadir masks, logos, a blank sky)
-        bright.append(float(band.mean()))
-        small = cv2.resize(band, (THUMB_W, THUMB_W // 2), interpolation=cv2.INTER_AREA).astype(np.float32)
-        thumbs.append(cv2.GaussianBlur(small, (3, 3), 0))
-        times.append(float(t))
-        names.append(name)
-        if progress is not None:
-            progress(k + 1)
+    pending: deque = deque()
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="orbit-png") as writer:
+        for k, (t, img) in enumerate(frames):
+            if not plans or size != (img.shape[1], img.shape[0]):
+                size = (img.shape[1], img.shape[0])
+                plans = [proj.plan(view.rig_from_view, size[0], size[1]) for _, proj, view, _ in views]
+            src = EquirectSource(img)
+            name = frame_name(k)
+            for (folder, proj, _view, rgb), plan in zip(views, plans):
+                out = proj.execute(plan, src)
+                pending.append(writer.submit(_write, folder / name, out if rgb else grey_like_colmap(out)))
+            while len(pending) > 4 * len(views):  # bounded: at most a few frames' images in memory
+                pending.popleft().result()
+            grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+            h = grey.shape[0]
+            band = grey[h // 8: h - h // 8]  # leave out the poles (nadir masks, logos, a blank sky)
+            bright.append(float(band.mean()))
+            small = cv2.resize(band, (THUMB_W, THUMB_W // 2), interpolation=cv2.INTER_AREA).astype(np.float32)
+            thumbs.append(cv2.GaussianBlur(small, (3, 3), 0))
+            times.append(float(t))
+            names.append(name)
+            if progress is not None:
+                progress(k + 1)
+        while pending:
+            pending.popleft().result()
     return CutFrames(times=np.array(times), names=names, faces=faces, crops=crops, face_size=face_size,
                      crop_size=crop_size, brightness=np.array(bright),
                      thumbs=np.stack(thumbs) if thumbs else np.zeros((0, THUMB_W // 2, THUMB_W), np.float32),

@@ -59,7 +59,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
              face_size: int = 512, mapper: str = "incremental", workers: int = 1, license: str = "unknown",
              attribution: str = "unknown", scale_factor: float | None = None, camera_height: float | None = None,
              depth_fn=None, crop_hfov_deg: float = 90.0, cross_validation: bool = True, flip_face: str | None = None,
-             seed: int = 0, name: str | None = None, keep_images: bool = False,
+             seed: int = 0, name: str | None = None, keep_images: bool = False, upsample: bool | None = None,
              progress: Progress | None = None) -> AnnotationResult:
     """Annotate a 360° video: rig SfM ground truth, validated, as a recipe.
 
@@ -75,6 +75,8 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         flip_face: declare that face's yaw with the wrong sign (a wrong rig, for checks).
         name: recipe/release name (default from the file name).
         keep_images: keep the cut faces and crops in ``out/work``.
+        upsample: SIFT on 2x-upsampled faces (None: only below
+            :data:`orbit_builder.annotate.rig.UPSAMPLE_BELOW_PX`; see :func:`~.rig.sfm_options`).
         progress: ``progress(stage, done, total)``.
 
     Raises:
@@ -91,12 +93,14 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
     path = local_video(video, work / "cache")
     shutil.rmtree(work / "images", ignore_errors=True)
     shutil.rmtree(work / "crops", ignore_errors=True)
-    cut = cut_faces(iter_frames(video, path, start, end), work / "images", work / "crops", face_size=face_size,
-                    crop_hfov_deg=crop_hfov_deg, progress=lambda k: say("cut faces", k, None))
-    timings["cut_faces"] = time.perf_counter() - t0
+    source = _Timed(iter_frames(video, path, start, end))
+    cut = cut_faces(source, work / "images", work / "crops", face_size=face_size, crop_hfov_deg=crop_hfov_deg,
+                    color=depth_fn is not None, progress=lambda k: say("cut faces", k, None))
+    timings["source_frames"] = source.seconds
+    timings["cut_faces"] = time.perf_counter() - t0 - source.seconds
     checks = refusals.check_frames(video, cut.times, cut.brightness, cut.thumbs, stride)
 
-    options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed)
+    options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed, upsample=upsample)
     rig_spec = rig.rig_spec(cut, flip_face)
 
     def sfm_progress(stage, done, total):
@@ -152,6 +156,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
                                     "mapper": mapper, "workers": workers, "crop_hfov_deg": crop_hfov_deg,
                                     "scale": scale_factor, "camera_height": camera_height,
                                     "depth_hook": depth_fn is not None, "flip_face": flip_face, "seed": seed,
+                                    "upsample": upsample, "sift_first_octave": options.sift_first_octave,
                                     "register_neighbors": segments.REGISTER_NEIGHBORS,
                                     "crossval_feature_fraction": crossval.FEATURE_FRACTION})
     atomic_write_text(out / "registered.json", report.dumps(report.registration_record(cut, segs)))
@@ -162,6 +167,23 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         shutil.rmtree(work / "crops", ignore_errors=True)
     say("report", 1, 1)
     return AnnotationResult(out, rep, segs, recipe_path)
+
+
+class _Timed:
+    """An iterator that counts the seconds spent producing its items (decoding / rendering the source)."""
+
+    def __init__(self, it):
+        self.it, self.seconds = iter(it), 0.0
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        t = time.perf_counter()
+        try:
+            return next(self.it)
+        finally:
+            self.seconds += time.perf_counter() - t
 
 
 def _align_and_scale(video, cut, seg, scale_factor, camera_height, depth_fn, seed) -> dict:

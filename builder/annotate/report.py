@@ -73,6 +73,9 @@ def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, check
                                                                                         s.model.path.name),
             "start_s": float(s.times[0]), "end_s": float(s.times[-1]), "n_frames": len(s.frames),
             "n_keyframes_in_model": len(s.model.world_from_rig), "n_registered": sum(h == "registered" for h in s.how),
+            "registration": {"tracked": sum(h == "registered" for h in s.how) - len(s.sift_registered),
+                             "sift_matched": len(s.sift_registered),
+                             "sift_matched_frames": [cut.names[i] for i in s.sift_registered]},
             "n_interpolated": len(s.interpolated_frames), "estimated_fraction": s.estimated_fraction,
             "interpolated_frames": [{"index": i, "name": cut.names[i], "time_s": float(cut.times[i])}
                                     for i in s.interpolated_frames],

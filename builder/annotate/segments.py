@@ -1,10 +1,13 @@
 """Stage 4 of :mod:`orbit_builder.annotate`: every frame gets a pose, per connected reconstruction.
 
-Each SfM model (largest first) is a *segment*: the frames from its first to its last keyframe (and up to stride - 1 frames beyond)
-(frames already taken by a larger segment excepted). Keyframes posed by the mapper are
-``keyframe``; every other frame of the range is registered against the model
-(:func:`orbit_dataset.sfm.register_frames`: SIFT, matches to the nearest model images of each face,
-one generalized absolute pose for the rigid rig) -> ``registered``; frames that still have no pose
+Each SfM model (largest first) is a *segment*: the frames from its first to its last keyframe (and
+up to stride - 1 frames beyond; frames already taken by a larger segment excepted). Keyframes posed
+by the mapper are ``keyframe``; every other frame of the range is registered against the model ->
+``registered``: first by tracking the model's observed points of the nearest keyframes into it
+(:func:`orbit_dataset.sfm.track_frames`: KLT with a forward-backward check, one generalized absolute
+pose for the rigid rig), and where that finds too few inliers by SIFT matching to the nearest model
+images of each face (:func:`orbit_dataset.sfm.register_frames`, listed as ``sift_registered``,
+the same pose solver); frames that still have no pose
 are interpolated on SE(3) (slerp of the rotation, linear centre) between their estimated
 neighbours -> ``interpolated`` (listed in the report). Poses are ``world_from_rig`` (4, 4) in the
 model's world frame and scale until :mod:`.gravity` and :mod:`.scale` move them.
@@ -12,19 +15,18 @@ model's world frame and scale until :mod:`.gravity` and :mod:`.scale` move them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from orbit_builder.annotate.faces import CutFrames
-from orbit_dataset.sfm import RigSpec, SfmModel, SfmOptions, SfmResult, register_frames
+from orbit_dataset.sfm import RigSpec, SfmModel, SfmOptions, SfmResult, register_frames, track_frames
 
 #: Segments with fewer frames are dropped.
 MIN_SEGMENT_FRAMES = 5
-#: Model images (per face, nearest in time) each non-keyframe image is matched to when it is registered.
-#: Two (the keyframes on either side) instead of register_frames' four halves the matching and
-#: verification, the largest cost of the registration stage.
+#: Model images (per face, nearest in time) each non-keyframe image is tracked from / matched to when
+#: it is registered: the keyframes on either side.
 REGISTER_NEIGHBORS = 2
 
 
@@ -40,6 +42,7 @@ class Segment:
         world_from_rig: (N, 4, 4) poses (model frame until aligned).
         how: N of ``keyframe`` / ``registered`` / ``interpolated``.
         inliers: frame index -> RANSAC inliers of a registered frame.
+        sift_registered: frame indices the KLT tracker could not pose, registered by SIFT matching.
     """
 
     index: int
@@ -49,6 +52,7 @@ class Segment:
     world_from_rig: np.ndarray
     how: list
     inliers: dict
+    sift_registered: list = field(default_factory=list)
 
     @property
     def estimated_fraction(self) -> float:
@@ -97,14 +101,21 @@ def build_segments(cut: CutFrames, result: SfmResult, rig: RigSpec, options: Sfm
         runs.append(run)
         frames = max(runs, key=len)
         todo = [cut.names[i] for i in frames if i not in known]
-        inliers = {}
+        inliers, sift = {}, set()
         if todo:
-            reg = register_frames(model.path, result.database_path, result.image_dir, todo, rig=rig, options=options,
-                                  min_num_inliers=min_inliers, num_neighbors=num_neighbors, progress=progress)
+            reg = track_frames(model.path, result.image_dir, todo, rig=rig, num_neighbors=num_neighbors,
+                               min_num_inliers=min_inliers, seed=options.seed, progress=progress)
+            untracked = [n for n in todo if reg[n].world_from_rig is None]
+            if untracked:
+                reg.update(register_frames(model.path, result.database_path, result.image_dir, untracked, rig=rig,
+                                           options=options, min_num_inliers=min_inliers, num_neighbors=num_neighbors,
+                                           progress=progress))
             for name, rf in reg.items():
                 if rf.world_from_rig is not None:
                     known.setdefault(index_of[name], rf.world_from_rig)
                     inliers[index_of[name]] = rf.num_inliers
+                    if name in untracked:
+                        sift.add(index_of[name])
         keys = [i for i in frames if i in known]
         if len(keys) < 2:
             continue
@@ -119,5 +130,6 @@ def build_segments(cut: CutFrames, result: SfmResult, rig: RigSpec, options: Sfm
             else:
                 how.append("interpolated")
         taken[frames] = True
-        segments.append(Segment(len(segments), model, np.array(frames), t, poses, how, inliers))
+        segments.append(Segment(len(segments), model, np.array(frames), t, poses, how, inliers,
+                                sorted(i for i in sift if i in frames)))
     return segments

@@ -55,6 +55,12 @@ def register(subparsers) -> None:
     p.add_argument("--no-cross-validation", action="store_true", help="skip the cross-validation SfM")
     p.add_argument("--name", default=None, help="recipe name (default: from the file name)")
     p.add_argument("--keep-images", action="store_true", help="keep the cut faces and crops in DIR/work")
+    up = p.add_mutually_exclusive_group()
+    up.add_argument("--upsample", dest="upsample", action="store_true", default=None,
+                    help="SIFT on 2x-upsampled faces (COLMAP's default: ~4x the feature cost, more features; "
+                         "for hard footage). Default: only for faces under 384 px")
+    up.add_argument("--no-upsample", dest="upsample", action="store_false",
+                    help="SIFT at the faces' own resolution, whatever their size")
     p.set_defaults(func=run)
 
 
@@ -69,7 +75,8 @@ def run(args) -> int:
                           face_size=args.face_size, mapper=args.mapper, workers=args.workers, license=args.license,
                           attribution=args.attribution, scale_factor=args.scale, camera_height=args.camera_height,
                           crop_hfov_deg=args.crop_hfov, cross_validation=not args.no_cross_validation,
-                          name=args.name, keep_images=args.keep_images, progress=progress)
+                          name=args.name, keep_images=args.keep_images, upsample=args.upsample,
+                          progress=progress)
     finally:
         progress.close()
     from orbit_builder.annotate.report import summary_text

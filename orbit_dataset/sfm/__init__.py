@@ -1,8 +1,9 @@
 """COLMAP / GLOMAP structure from motion through pycolmap (optional dependency: ``pip install pycolmap``).
 
 :func:`reconstruct` turns a folder of frames + intrinsics (optionally a rigid multi-camera rig) into
-COLMAP models and ``world_from_camera`` / ``world_from_rig`` trajectories; :func:`register_frames`
-poses extra frames against a model; :func:`mean_reprojection_error` recomputes a saved model's error.
+COLMAP models and ``world_from_camera`` / ``world_from_rig`` trajectories; :func:`track_frames` (KLT
+tracks of the model's points) and :func:`register_frames` (SIFT + matching) pose extra frames against
+a model; :func:`mean_reprojection_error` recomputes a saved model's error.
 Conventions: :mod:`orbit_dataset.conventions` (and :mod:`orbit_dataset.sfm.colmap`'s docstring).
 """
 
@@ -16,6 +17,7 @@ from orbit_dataset.sfm.specs import (
     SfmOptions,
     SfmResult,
 )
+from orbit_dataset.sfm.track import track_frames
 
 __all__ = [
     "SfmError",
@@ -29,4 +31,5 @@ __all__ = [
     "reconstruct",
     "register_frames",
     "register_result_frames",
+    "track_frames",
 ]

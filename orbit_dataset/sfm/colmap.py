@@ -107,6 +107,9 @@ def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, p
     ext.num_threads = options.num_threads
     ext.use_gpu = False
     ext.sift.max_num_features = options.max_num_features
+    ext.sift.first_octave = options.sift_first_octave
+    if options.sift_peak_threshold is not None:
+        ext.sift.peak_threshold = float(options.sift_peak_threshold)
     camera_ids = {}
     for k, (key, cam, _prefix, names) in enumerate(layout):
         _report(progress, "extract", k, len(layout))

@@ -28,6 +28,11 @@ from orbit_dataset.sfm.specs import (
     quiet_pycolmap,
 )
 
+#: RANSAC trials at least (COLMAP's default is 1000): the adaptive stopping rule (confidence 0.9999 at
+#: the observed inlier ratio) decides beyond it; at the hundreds of correspondences and high inlier
+#: ratios of frames next to a keyframe, 1000 trials made the solver the registration's largest cost.
+MIN_RANSAC_TRIALS = 100
+
 
 @dataclass
 class RegisteredFrame:
@@ -61,7 +66,7 @@ class RegisteredFrame:
         return next(iter(self.world_from_camera.values()))
 
 
-def _neighbours(model_names: list[str], name: str, k: int) -> list[str]:
+def nearest_names(model_names: list[str], name: str, k: int) -> list[str]:
     """The ``k`` model image names nearest to ``name`` in sorted order (excluding ``name``)."""
     names = [n for n in model_names if n != name]
     i = bisect.bisect_left(names, name)
@@ -124,18 +129,7 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
     frame_names = list(frame_names)
     rec = pycolmap.Reconstruction(str(model_dir))
     reg_images = [rec.images[i] for i in rec.reg_image_ids()]
-    if rig is None:
-        cam_ids = sorted({im.camera_id for im in reg_images})
-        if len(cam_ids) != 1:
-            raise InvalidInputError(f"the model in {model_dir} has {len(cam_ids)} cameras; give its RigSpec")
-        camera_ids = {"camera": cam_ids[0]}
-    else:
-        camera_ids = {}
-        for folder in rig.names:
-            ids = {im.camera_id for im in reg_images if im.name.startswith(folder + "/")}
-            if len(ids) != 1:
-                raise InvalidInputError(f"rig camera {folder!r} has {len(ids)} cameras in the model {model_dir}")
-            camera_ids[folder] = ids.pop()
+    camera_ids = model_camera_ids(rec, rig, model_dir)
     layout = camera_layout(image_dir, None, rig, frame_names)  # the model's cameras are reused
     with quiet_pycolmap(options.verbose):
         pycolmap.set_random_seed(options.seed)
@@ -149,7 +143,7 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
         pairs = []
         for _key, _c, prefix, names in layout:
             for name in names:
-                pairs += [(name, nb) for nb in _neighbours(model_by_prefix[prefix], name, num_neighbors)]
+                pairs += [(name, nb) for nb in nearest_names(model_by_prefix[prefix], name, num_neighbors)]
         _report(progress, "match", 0, 1)
         pairs_path = database_path.parent / "register_pairs.txt"
         pairs_path.write_text("".join(f"{a} {b}\n" for a, b in pairs))
@@ -170,6 +164,23 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
                                    min_num_inliers)
         _report(progress, "register", len(frame_names), len(frame_names))
     return out
+
+
+def model_camera_ids(rec, rig: RigSpec | None, model_dir) -> dict:
+    """camera key (rig folder, or ``"camera"`` without a rig) -> the model's camera id of that camera."""
+    reg_images = [rec.images[i] for i in rec.reg_image_ids()]
+    if rig is None:
+        cam_ids = sorted({im.camera_id for im in reg_images})
+        if len(cam_ids) != 1:
+            raise InvalidInputError(f"the model in {model_dir} has {len(cam_ids)} cameras; give its RigSpec")
+        return {"camera": cam_ids[0]}
+    camera_ids = {}
+    for folder in rig.names:
+        ids = {im.camera_id for im in reg_images if im.name.startswith(folder + "/")}
+        if len(ids) != 1:
+            raise InvalidInputError(f"rig camera {folder!r} has {len(ids)} cameras in the model {model_dir}")
+        camera_ids[folder] = ids.pop()
+    return camera_ids
 
 
 def register_result_frames(result: SfmResult, frame_names: Sequence[str], *, rig: RigSpec | None = None,
@@ -195,8 +206,7 @@ def _correspondences(db, rec, new_id: int, nb_image) -> dict:
 
 
 def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max_error_px, min_num_inliers):
-    pycolmap = import_pycolmap()
-    p2d, p3d, cam_idx, image_of = [], [], [], []
+    p2d, p3d, cam_idx = [], [], []
     for c, (_key, _cam, prefix, _names) in enumerate(layout):
         name = prefix + frame
         merged = {}
@@ -207,7 +217,24 @@ def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max
             p2d.append(keypoints[name][i_new])
             p3d.append(rec.points3D[pid].xyz)
             cam_idx.append(c)
-        image_of.append(name)
+    return pose_from_correspondences(rec, frame, layout, camera_ids, p2d, p3d, cam_idx, rig, seed=options.seed,
+                                     max_error_px=max_error_px, min_num_inliers=min_num_inliers)
+
+
+def pose_from_correspondences(rec, frame: str, layout, camera_ids: dict, p2d, p3d, cam_idx, rig: RigSpec | None, *,
+                              seed: int = 0, max_error_px: float = 4.0, min_num_inliers: int = 30) -> RegisteredFrame:
+    """LO-RANSAC + refinement of one frame's pose from pooled 2D-3D correspondences (intrinsics fixed).
+
+    Args:
+        rec: the ``pycolmap.Reconstruction`` (its cameras and, with a rig, its ``cam_from_rig``).
+        frame: the frame's file name; layout: :func:`~orbit_dataset.sfm.colmap.camera_layout` of the rig.
+        camera_ids: :func:`model_camera_ids`.
+        p2d: (N, 2) keypoints in COLMAP's pixel convention (pixel centres at +0.5);
+        p3d: (N, 3) model points; cam_idx: (N,) index into ``layout`` of each keypoint's camera.
+        rig: the :class:`RigSpec` (None: one camera; the generalized absolute pose with a rig).
+    """
+    pycolmap = import_pycolmap()
+    image_of = [prefix + frame for _key, _cam, prefix, _names in layout]
     n = len(p2d)
     empty = RegisteredFrame(frame, None, {}, 0, n)
     if n < max(min_num_inliers, 6):
@@ -220,7 +247,8 @@ def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max
     if rig is None:
         est = pycolmap.AbsolutePoseEstimationOptions()
         est.ransac.max_error = max_error_px
-        est.ransac.random_seed = options.seed
+        est.ransac.random_seed = seed
+        est.ransac.min_num_trials = MIN_RANSAC_TRIALS
         ans = pycolmap.estimate_and_refine_absolute_pose(p2d, p3d, cameras[0], est, refine)
         if ans is None or int(ans["num_inliers"]) < min_num_inliers:
             return RegisteredFrame(frame, None, {}, 0 if ans is None else int(ans["num_inliers"]), n)
@@ -236,7 +264,8 @@ def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max
                              else rig_model.sensor_from_rig(sensor))
     ransac = pycolmap.RANSACOptions()
     ransac.max_error = max_error_px
-    ransac.random_seed = options.seed
+    ransac.random_seed = seed
+    ransac.min_num_trials = MIN_RANSAC_TRIALS
     ans = pycolmap.estimate_and_refine_generalized_absolute_pose(p2d, p3d, cam_idx, cams_from_ref, cameras,
                                                                  ransac, refine)
     if ans is None or int(ans["num_inliers"]) < min_num_inliers:

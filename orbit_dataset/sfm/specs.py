@@ -167,6 +167,10 @@ class SfmOptions:
             quadratic overlap and loop detection off unless asked) or ``"exhaustive"`` (all pairs).
         mapper: ``"incremental"`` (COLMAP) or ``"global"`` (GLOMAP, ``pycolmap.global_mapping``).
         max_num_features: SIFT features per image.
+        sift_first_octave: -1 (COLMAP's default) upsamples each image 2x before the DoG pyramid: more
+            and smaller features at about 4x the extraction cost; 0 works at the image's resolution.
+        sift_peak_threshold: DoG peak threshold (None: COLMAP's 0.02 / octave_resolution); lower
+            finds more, weaker features.
         seed: random seed (``pycolmap.set_random_seed`` and every RANSAC / mapper seed).
         num_threads: threads of every stage; 1 makes runs repeatable, -1 = all cores.
         ba_function_tolerance: Ceres function tolerance of the bundle adjustments (incremental: local
@@ -183,6 +187,8 @@ class SfmOptions:
     matcher: str = "sequential"
     mapper: str = "incremental"
     max_num_features: int = 4096
+    sift_first_octave: int = -1
+    sift_peak_threshold: float | None = None
     seed: int = 0
     num_threads: int = 1
     ba_function_tolerance: float | None = None
@@ -210,6 +216,14 @@ class SfmOptions:
                 raise InvalidInputError(f"SfmOptions.{name} must be a positive integer; got {v!r}")
         if not isinstance(self.num_threads, int) or (self.num_threads < 1 and self.num_threads != -1):
             raise InvalidInputError(f"SfmOptions.num_threads must be >= 1 or -1 (all cores); got {self.num_threads!r}")
+        if isinstance(self.sift_first_octave, bool) or not isinstance(self.sift_first_octave, int) \
+                or not -1 <= self.sift_first_octave <= 2:
+            raise InvalidInputError(f"SfmOptions.sift_first_octave must be an integer in -1..2; "
+                                    f"got {self.sift_first_octave!r}")
+        if self.sift_peak_threshold is not None and not (isinstance(self.sift_peak_threshold, (int, float))
+                                                         and 0 < self.sift_peak_threshold < 1):
+            raise InvalidInputError(f"SfmOptions.sift_peak_threshold must be in (0, 1) or None; "
+                                    f"got {self.sift_peak_threshold!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise InvalidInputError(f"SfmOptions.seed must be a non-negative integer; got {self.seed!r}")
         if self.loop_detection:

@@ -64,6 +64,8 @@ def test_annotated_video_to_scored_predictions(annotated, tmp_path):
     by = {(r["method"], r["clip_id"]): r for r in rep["results"]}
     for cid in rows:
         exact, noisy = by[("exact", cid)], by[("noisy", cid)]
-        assert exact["ate"] < 1e-6 and exact["rpe_r"] < 1e-5, exact
+        # RPE-r is the square root of a mean acos angle (rad); acos near 1 resolves ~1e-8 rad, so an
+        # exact estimate reads up to ~1e-4: compare the mean angle itself.
+        assert exact["ate"] < 1e-6 and exact["rpe_r"] ** 2 < 1e-7, exact
         # an alternating sideways offset survives any Sim(3) fit: ATE of about OFFSET_M
         assert 0.5 * OFFSET_M < noisy["ate"] < 1.1 * OFFSET_M, noisy

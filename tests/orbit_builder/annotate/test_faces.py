@@ -1,0 +1,56 @@
+"""orbit_builder.annotate.faces: the cut faces are the renderer's pixels, and grey faces give COLMAP
+the very features it extracts from the RGB faces (checked by COLMAP itself)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pycolmap
+
+from orbit_builder.annotate.faces import cut_faces, frame_name
+from orbit_dataset.render import EquirectSource, Projector
+from orbit_dataset.synthetic import parse_synthetic_url, render_frame
+
+URL = "synthetic://faces?seed=3&w=1024&h=512&fps=6&frames=3&tags=none"
+SIZE = 160
+
+
+def _frames():
+    spec = parse_synthetic_url(URL)
+    return [(i / spec.fps, render_frame(spec, i)) for i in range(spec.n_frames)]
+
+
+def _keypoints(db_path, image_dir, names):
+    ext = pycolmap.FeatureExtractionOptions()
+    ext.num_threads = 1
+    ext.use_gpu = False
+    pycolmap.extract_features(str(db_path), str(image_dir), image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
+                              extraction_options=ext, device=pycolmap.Device.cpu)
+    with pycolmap.Database.open(str(db_path)) as db:
+        return {im.name: (db.read_keypoints(im.image_id), db.read_descriptors(im.image_id).data)
+                for im in db.read_all_images()}
+
+
+def test_cut_faces_are_the_renderers_pixels_and_grey_gives_colmap_the_same_features(tmp_path):
+    frames = _frames()
+    grey = cut_faces(frames, tmp_path / "g" / "images", tmp_path / "g" / "crops", face_size=SIZE)
+    rgb = cut_faces(frames, tmp_path / "c" / "images", tmp_path / "c" / "crops", face_size=SIZE, color=True)
+    assert grey.names == [frame_name(i) for i in range(3)] and np.allclose(grey.times, [0, 1 / 6, 2 / 6])
+    # RGB faces: exactly a fresh Projector's render of each face (maps planned once, reused per frame)
+    for k, (_, img) in enumerate(frames):
+        for f in grey.faces:
+            want = Projector(f.intrinsics(SIZE), SIZE, SIZE).render(EquirectSource(img), f.rig_from_view)
+            got = cv2.cvtColor(cv2.imread(str(tmp_path / "c" / "images" / f.name / frame_name(k))), cv2.COLOR_BGR2RGB)
+            np.testing.assert_array_equal(got, want)
+    g = cv2.imread(str(tmp_path / "g" / "images" / "front" / frame_name(1)), cv2.IMREAD_UNCHANGED)
+    assert g.ndim == 2 and g.dtype == np.uint8
+    # COLMAP's SIFT on the grey files = on the RGB files: keypoints and descriptors bit for bit
+    names = [f"{f.name}/{frame_name(k)}" for f in grey.faces for k in range(3)]
+    a = _keypoints(tmp_path / "g.db", tmp_path / "g" / "images", names)
+    b = _keypoints(tmp_path / "c.db", tmp_path / "c" / "images", names)
+    assert set(a) == set(names) and all(len(a[n][0]) > 50 for n in names)
+    for n in names:
+        np.testing.assert_array_equal(a[n][0], b[n][0])
+        np.testing.assert_array_equal(a[n][1], b[n][1])
+    # the crops are grey whatever ``color`` says
+    assert cv2.imread(str(tmp_path / "c" / "crops" / "left" / frame_name(0)), cv2.IMREAD_UNCHANGED).ndim == 2

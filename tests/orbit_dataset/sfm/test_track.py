@@ -1,0 +1,114 @@
+"""orbit_dataset.sfm.track_frames against the exact ground truth of the synthetic 360° world.
+
+A single-camera model over every 4th frame; the frames between are tracked into it (KLT from the
+model's observations) and compared with the exact poses, and with SIFT registration of the same
+frames (register_frames), which the tracker replaces where it can.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pycolmap
+import pytest
+
+import tests.support.sfm_views as sv
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct, register_frames, track_frames
+from orbit_dataset.sfm.specs import COLMAP_PIXEL_OFFSET
+from orbit_dataset.sfm.track import _observations
+
+SIZE = 256
+K90 = sv.intrinsics(SIZE, 90.0)
+FRAMES = list(range(0, 40, 2))
+KEYFRAMES = [sv.frame_name(i) for i in FRAMES[0::2]]
+HELD_OUT = [sv.frame_name(i) for i in FRAMES[1::2]]
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    d = tmp_path_factory.mktemp("track") / "images"
+    sv.write_views(d, FRAMES, 0.0, K90, SIZE)
+    res = reconstruct(d, CameraSpec(SIZE, SIZE, K90, fixed=True), work_dir=d.parent / "work", options=SfmOptions(),
+                      frames=KEYFRAMES)
+    return res
+
+
+def _errors(res, poses: dict):
+    gt = {sv.frame_name(i): sv.ground_truth()[i] @ sv.rig_from_view(0.0) for i in FRAMES}
+    align = sv.pose_errors(res.best.world_from_camera, gt)  # Sim(3) of the model onto the exact poses
+    pos, rot = [], []
+    for name, T in poses.items():
+        p = align["scale"] * align["R"] @ T[:3, 3] + align["t"]
+        pos.append(float(np.linalg.norm(p - gt[name][:3, 3])))
+        rot.append(sv.rotation_angle_deg(gt[name][:3, :3].T @ align["R_rot"] @ T[:3, :3]))
+    extent = np.ptp(np.stack([gt[n][:3, 3] for n in gt]), axis=0).max()
+    return np.array(pos), np.array(rot), extent
+
+
+def test_tracked_frames_match_ground_truth_like_sift_registration(model):
+    out = track_frames(model.best.path, model.image_dir, HELD_OUT)
+    assert list(out) == HELD_OUT
+    for rf in out.values():
+        assert rf.pose is not None and 30 <= rf.num_inliers <= rf.num_correspondences
+    pos, rot, extent = _errors(model, {n: rf.pose for n, rf in out.items()})
+    assert pos.max() < 0.01 * extent  # < 1% of the ~9 m path
+    assert rot.max() < 0.3
+    # The same frames by SIFT registration: the tracker is not worse than 2x (+ 1 cm / 0.02°) on any measure.
+    sift = register_frames(model.best.path, model.database_path, model.image_dir, HELD_OUT)
+    spos, srot, _ = _errors(model, {n: rf.pose for n, rf in sift.items()})
+    assert np.median(pos) < 2 * np.median(spos) + 0.01
+    assert np.median(rot) < 2 * np.median(srot) + 0.02
+    # The model was not modified.
+    assert pycolmap.Reconstruction(str(model.best.path)).num_reg_images() == len(KEYFRAMES)
+
+
+def test_tracked_points_are_in_opencv_pixels(model):
+    """The observations handed to the flow are COLMAP keypoints - 0.5: a keyframe tracked into
+    itself stays put, and its points land where the model's camera projects them (OpenCV px)."""
+    rec = pycolmap.Reconstruction(str(model.best.path))
+    image = rec.find_image_with_name(KEYFRAMES[3])
+    xy, ids = _observations(image, 10_000)
+    assert len(ids) == image.num_points3D
+    cam = rec.cameras[image.camera_id]
+    world = np.stack([rec.points3D[int(i)].xyz for i in ids])
+    proj = cam.img_from_cam(image.cam_from_world() * world) - COLMAP_PIXEL_OFFSET  # COLMAP px -> OpenCV px
+    assert np.median(np.linalg.norm(proj - xy, axis=1)) < 1.0
+    grey = cv2.imread(str(model.image_dir / KEYFRAMES[3]), cv2.IMREAD_GRAYSCALE)
+    moved, status, _ = cv2.calcOpticalFlowPyrLK(grey, grey, xy, None)
+    assert status.all() and np.abs(moved - xy).max() < 1e-3
+
+
+def test_grid_keeps_points_spread_over_the_image(model):
+    rec = pycolmap.Reconstruction(str(model.best.path))
+    image = rec.find_image_with_name(KEYFRAMES[3])
+    every, _ = _observations(image, 10_000)
+    some, ids = _observations(image, 60)
+    assert len(ids) == 60 and len(set(ids.tolist())) == 60
+    # every occupied 32 px cell keeps a point before any cell keeps two
+    cells_all = {tuple(c) for c in np.floor(every / 32).astype(int)}
+    cells_some = {tuple(c) for c in np.floor(some / 32).astype(int)}
+    assert len(cells_some) == min(60, len(cells_all))
+
+
+def test_untrackable_frame_is_left_unposed(model, tmp_path):
+    # A frame with no texture: no track survives the forward-backward check -> no pose (the caller
+    # falls back to SIFT registration or interpolation), never a made-up one.
+    blank = model.image_dir / "blank.png"
+    cv2.imwrite(str(blank), np.full((SIZE, SIZE), 128, np.uint8))
+    try:
+        out = track_frames(model.best.path, model.image_dir, ["blank.png"])
+        assert out["blank.png"].pose is None and out["blank.png"].num_inliers == 0
+    finally:
+        blank.unlink()
+
+
+def test_invalid_inputs_are_typed(model, tmp_path):
+    with pytest.raises(FileNotFoundError):
+        track_frames(tmp_path / "missing", model.image_dir, HELD_OUT[:1])
+    with pytest.raises(InvalidInputError):
+        track_frames(model.best.path, model.image_dir, HELD_OUT[:1], num_neighbors=0)
+    with pytest.raises(InvalidInputError):
+        track_frames(model.best.path, model.image_dir, HELD_OUT[:1], max_fb_error_px=0)
+    with pytest.raises(FileNotFoundError):
+        track_frames(model.best.path, model.image_dir, ["no_such_frame.png"])
