@@ -28,6 +28,10 @@ MIN_COMMON = 5
 #: SIFT features per crop image, as a fraction of the rig's per-face budget: a crop is a single camera
 #: over keyframes only, and half the features halve its extraction and matching.
 FEATURE_FRACTION = 0.5
+#: Keyframes each crop keyframe is matched with (COLMAP's default; the rig's smaller overlap is
+#: multiplied by its 16 face pairs). A single camera needs the wider baselines to initialise: with
+#: 4, the right crop of the 512 px benchmark street (a facade, forward motion) found no initial pair.
+SEQUENTIAL_OVERLAP = 10
 
 
 def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: dict, work_dir: Path,
@@ -36,14 +40,14 @@ def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: d
 
     ``world_from_rig``: frame name -> final (aligned, scaled) rig pose of the keyframes of the segment.
     """
-    camera = CameraSpec(cut.crop_size, cut.crop_size, cut.crop_K(), fixed=True)
-    opts = replace(options, min_model_size=MIN_COMMON,
+    opts = replace(options, min_model_size=MIN_COMMON, sequential_overlap=SEQUENTIAL_OVERLAP,
                    max_num_features=max(512, int(options.max_num_features * FEATURE_FRACTION)))
     out = {}
     for k, crop in enumerate(cut.crops):
         if progress is not None:
             progress(k)
         entry = {"yaw_deg": crop.yaw_deg, "hfov_deg": crop.hfov_deg, "size": cut.crop_size, "passed": False}
+        camera = CameraSpec(cut.crop_size, cut.crop_size, cut.crop_K(), fixed=True, mask=cut.crop_masks.get(crop.name))
         try:
             res = reconstruct(cut.crop_dir / crop.name, camera, work_dir=work_dir / crop.name, options=opts,
                               frames=keyframes)

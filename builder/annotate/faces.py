@@ -21,6 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
 from orbit_dataset.geometry.camera import CubeFace, cube_faces
 from orbit_dataset.geometry.rotations import make_pose
 from orbit_dataset.render import EquirectSource, Projector
@@ -48,6 +49,7 @@ class CutFrames:
         brightness: (N,) mean luma (0-255) of each equirect frame, the nadir mask excluded.
         thumbs: (N, THUMB_W / 2, THUMB_W) float32 blurred grey thumbnails (refusal checks).
         source_size: (width, height) of the equirect frames.
+        face_masks, crop_masks: view name -> feature mask file (:func:`cut_masks`); empty: no mask.
     """
 
     times: np.ndarray
@@ -61,6 +63,8 @@ class CutFrames:
     source_size: tuple
     image_dir: Path = field(default=Path("."))
     crop_dir: Path = field(default=Path("."))
+    face_masks: dict = field(default_factory=dict)
+    crop_masks: dict = field(default_factory=dict)
 
     def rig_from_camera(self) -> list:
         """[(face name, (4, 4) rig_from_camera)] of the rig faces (zero translation: shared centre)."""
@@ -148,3 +152,40 @@ def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_
                      crop_size=crop_size, brightness=np.array(bright),
                      thumbs=np.stack(thumbs) if thumbs else np.zeros((0, THUMB_W // 2, THUMB_W), np.float32),
                      source_size=size, image_dir=Path(image_dir), crop_dir=Path(crop_dir))
+
+
+def read_mask(mask_path) -> np.ndarray:
+    """(H, 2H) uint8 grey equirectangular feature mask from ``mask_path``, or a typed error saying why not."""
+    mask_path = Path(mask_path)
+    grey = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE)
+    if grey is None:
+        raise OrbitFileNotFoundError(f"feature mask {mask_path} does not exist or is not an image")
+    h, w = grey.shape
+    if w != 2 * h:
+        raise InvalidInputError(f"feature mask {mask_path} is {w}x{h}; it must be a 2:1 equirectangular image "
+                                "(black = no features) like the video's frames")
+    return grey
+
+
+def cut_masks(mask, out_dir: Path, cut: CutFrames) -> dict:
+    """Project an equirectangular feature mask onto every rig face and crop of ``cut``.
+
+    ``mask``: a path or :func:`read_mask` array, a 2:1 image (any size; grey) that is black (0) where no feature may be
+    taken: the sky, the camera's own vehicle or rider, a stitching seam, a logo. It is fixed in the
+    rig, like the faces, so one mask per face serves every frame. Each face's mask is the renderer's
+    projection of it, thresholded at half grey, written to ``out_dir/{faces,crops}/<name>.png``;
+    ``cut.face_masks`` / ``cut.crop_masks`` are set. Returns view name -> masked fraction of its pixels.
+    """
+    src = EquirectSource(mask if isinstance(mask, np.ndarray) else read_mask(mask))
+    fractions = {}
+    for kind, views, size, target in (("faces", cut.faces, cut.face_size, cut.face_masks),
+                                      ("crops", cut.crops, cut.crop_size, cut.crop_masks)):
+        (Path(out_dir) / kind).mkdir(parents=True, exist_ok=True)
+        for v in views:
+            face = Projector(v.intrinsics(size), size, size).render(src, v.rig_from_view)
+            binary = np.where(face >= 128, 255, 0).astype(np.uint8)
+            path = Path(out_dir) / kind / f"{v.name}.png"
+            _write(path, binary)
+            target[v.name] = str(path)
+            fractions[f"{kind}/{v.name}"] = float(np.mean(binary == 0))
+    return fractions

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from orbit_builder.annotate import crossval, gravity, refusals, report, rig, scale, segments
-from orbit_builder.annotate.faces import cut_faces
+from orbit_builder.annotate.faces import cut_faces, cut_masks, read_mask
 from orbit_builder.annotate.frames import iter_frames, local_video
 from orbit_builder.annotate.recipe import write_recipe
 from orbit_dataset.errors import InvalidInputError, SfmError
@@ -60,6 +60,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
              attribution: str = "unknown", scale_factor: float | None = None, camera_height: float | None = None,
              depth_fn=None, crop_hfov_deg: float = 90.0, cross_validation: bool = True, flip_face: str | None = None,
              seed: int = 0, name: str | None = None, keep_images: bool = False, upsample: bool | None = None,
+             mask=None,
              progress: Progress | None = None) -> AnnotationResult:
     """Annotate a 360° video: rig SfM ground truth, validated, as a recipe.
 
@@ -75,6 +76,8 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         flip_face: declare that face's yaw with the wrong sign (a wrong rig, for checks).
         name: recipe/release name (default from the file name).
         keep_images: keep the cut faces and crops in ``out/work``.
+        mask: an equirectangular image, black where no feature may be taken (sky, own vehicle, a
+            logo), fixed in the rig (:func:`orbit_builder.annotate.faces.cut_masks`); None: no mask.
         upsample: SIFT on 2x-upsampled faces (None: only below
             :data:`orbit_builder.annotate.rig.UPSAMPLE_BELOW_PX`; see :func:`~.rig.sfm_options`).
         progress: ``progress(stage, done, total)``.
@@ -84,6 +87,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         reconstructs.
     """
     _check_args(stride, face_size, mapper, scale_factor, camera_height)
+    mask_image = read_mask(mask) if mask is not None else None  # refused before any decoding
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     work = out / "work"
@@ -93,10 +97,12 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
     path = local_video(video, work / "cache")
     shutil.rmtree(work / "images", ignore_errors=True)
     shutil.rmtree(work / "crops", ignore_errors=True)
+    shutil.rmtree(work / "masks", ignore_errors=True)
     source = _Timed(iter_frames(video, path, start, end))
     cut = cut_faces(source, work / "images", work / "crops", face_size=face_size, crop_hfov_deg=crop_hfov_deg,
                     color=depth_fn is not None, progress=lambda k: say("cut faces", k, None))
     timings["source_frames"] = source.seconds
+    masked = cut_masks(mask_image, work / "masks", cut) if mask is not None else None
     timings["cut_faces"] = time.perf_counter() - t0 - source.seconds
     checks = refusals.check_frames(video, cut.times, cut.brightness, cut.thumbs, stride)
 
@@ -157,6 +163,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
                                     "scale": scale_factor, "camera_height": camera_height,
                                     "depth_hook": depth_fn is not None, "flip_face": flip_face, "seed": seed,
                                     "upsample": upsample, "sift_first_octave": options.sift_first_octave,
+                                    "mask": None if mask is None else str(mask), "masked_fraction": masked,
                                     "register_neighbors": segments.REGISTER_NEIGHBORS,
                                     "crossval_feature_fraction": crossval.FEATURE_FRACTION})
     atomic_write_text(out / "registered.json", report.dumps(report.registration_record(cut, segs)))

@@ -57,7 +57,9 @@ def keyframe_names(cut: CutFrames, stride: int) -> list[str]:
 
 def run_rig_sfm(cut: CutFrames, work_dir: Path, *, stride: int, options: SfmOptions, rig: RigSpec,
                 progress=None) -> SfmResult:
-    """:func:`orbit_dataset.sfm.reconstruct` of the rig over the keyframes (every ``stride``-th frame)."""
-    camera = CameraSpec(cut.face_size, cut.face_size, cut.face_K(), fixed=True)
-    return reconstruct(cut.image_dir, camera, rig=rig, work_dir=work_dir, options=options,
+    """:func:`orbit_dataset.sfm.reconstruct` of the rig over the keyframes (every ``stride``-th frame);
+    each face keeps its feature mask (``cut.face_masks``)."""
+    cameras = [CameraSpec(cut.face_size, cut.face_size, cut.face_K(), fixed=True, mask=cut.face_masks.get(name))
+               for name in rig.names]
+    return reconstruct(cut.image_dir, cameras, rig=rig, work_dir=work_dir, options=options,
                        frames=keyframe_names(cut, stride), progress=progress)

@@ -109,7 +109,7 @@ def build_segments(cut: CutFrames, result: SfmResult, rig: RigSpec, options: Sfm
             if untracked:
                 reg.update(register_frames(model.path, result.database_path, result.image_dir, untracked, rig=rig,
                                            options=options, min_num_inliers=min_inliers, num_neighbors=num_neighbors,
-                                           progress=progress))
+                                           masks=cut.face_masks, progress=progress))
             for name, rf in reg.items():
                 if rf.world_from_rig is not None:
                     known.setdefault(index_of[name], rf.world_from_rig)

@@ -55,6 +55,9 @@ def register(subparsers) -> None:
     p.add_argument("--no-cross-validation", action="store_true", help="skip the cross-validation SfM")
     p.add_argument("--name", default=None, help="recipe name (default: from the file name)")
     p.add_argument("--keep-images", action="store_true", help="keep the cut faces and crops in DIR/work")
+    p.add_argument("--mask", default=None, metavar="IMAGE",
+                   help="equirectangular feature mask, black where no feature may be taken (the sky, your own "
+                        "vehicle or helmet, a logo); fixed in the rig, cut onto every face and crop")
     up = p.add_mutually_exclusive_group()
     up.add_argument("--upsample", dest="upsample", action="store_true", default=None,
                     help="SIFT on 2x-upsampled faces (COLMAP's default: ~4x the feature cost, more features; "
@@ -75,7 +78,7 @@ def run(args) -> int:
                           face_size=args.face_size, mapper=args.mapper, workers=args.workers, license=args.license,
                           attribution=args.attribution, scale_factor=args.scale, camera_height=args.camera_height,
                           crop_hfov_deg=args.crop_hfov, cross_validation=not args.no_cross_validation,
-                          name=args.name, keep_images=args.keep_images, upsample=args.upsample,
+                          name=args.name, keep_images=args.keep_images, upsample=args.upsample, mask=args.mask,
                           progress=progress)
     finally:
         progress.close()

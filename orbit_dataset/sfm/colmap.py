@@ -94,13 +94,14 @@ def camera_layout(image_dir: Path, cameras, rig: RigSpec | None, frames: Sequenc
 
 
 def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, progress: Progress | None,
-            existing_camera_ids: dict | None = None) -> dict:
+            existing_camera_ids: dict | None = None, masks: dict | None = None) -> dict:
     """Extract SIFT features of every camera's images into the database; returns camera key -> camera id.
 
     ``layout`` is :func:`camera_layout`'s list. Each camera's images are read in one call
     (``CameraMode.SINGLE``), so each camera gets its own COLMAP camera (or ``existing_camera_ids[key]``
     is reused, and its CameraSpec may be None), whose parameters are then set from its
     :class:`CameraSpec` (principal point + 0.5, ``has_prior_focal_length`` when K is known).
+    A camera's feature mask is its ``CameraSpec.mask``, or ``masks[key]`` (for reused cameras).
     """
     pycolmap = import_pycolmap()
     ext = pycolmap.FeatureExtractionOptions()
@@ -119,6 +120,9 @@ def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, p
         params = None if cam is None else cam.colmap_params()
         if params is not None:
             reader.camera_params = ",".join(repr(float(p)) for p in params)
+        mask = (masks or {}).get(key) or (cam.mask if cam is not None else None)
+        if mask is not None:
+            reader.camera_mask_path = _checked_mask(str(mask), key, cam)
         if existing_camera_ids and key in existing_camera_ids:
             reader.existing_camera_id = int(existing_camera_ids[key])
         with pycolmap.Database.open(str(database_path)) as db:
@@ -147,6 +151,20 @@ def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, p
         camera_ids[key] = cid
     _report(progress, "extract", len(layout), len(layout))
     return camera_ids
+
+
+def _checked_mask(mask: str, key: str, cam: CameraSpec | None) -> str:
+    """``mask`` once it is a readable image (of the camera's size when ``cam`` is known), else a typed error."""
+    pycolmap = import_pycolmap()
+    if not Path(mask).is_file():
+        raise OrbitFileNotFoundError(f"mask {mask} of camera {key!r} does not exist")
+    bitmap = pycolmap.Bitmap.read(mask, False)
+    if bitmap is None or bitmap.is_empty:
+        raise InvalidInputError(f"mask {mask} of camera {key!r} is not a readable image")
+    if cam is not None and (bitmap.width, bitmap.height) != (cam.width, cam.height):
+        raise InvalidInputError(f"mask {mask} of camera {key!r} is {bitmap.width}x{bitmap.height}; it must be "
+                                f"{cam.width}x{cam.height} like the camera's images (0 = no features there)")
+    return mask
 
 
 def rig_config(rig: RigSpec):

@@ -84,7 +84,8 @@ def nearest_names(model_names: list[str], name: str, k: int) -> list[str]:
 def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLike,
                     image_dir: str | os.PathLike, frame_names: Sequence[str], *, rig: RigSpec | None = None,
                     options: SfmOptions | None = None, num_neighbors: int = 4, max_error_px: float = 4.0,
-                    min_num_inliers: int = 30, progress: Progress | None = None) -> dict:
+                    min_num_inliers: int = 30, masks: dict | None = None,
+                    progress: Progress | None = None) -> dict:
     """Give poses to extra frames against the model in ``model_dir``; the model is not modified.
 
     For each frame: its images' SIFT features go into the same database (reusing the model's
@@ -109,6 +110,8 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
         num_neighbors: model images matched per new image.
         max_error_px: RANSAC reprojection threshold (px).
         min_num_inliers: fewer inliers leave the frame unregistered.
+        masks: camera key (rig folder, or ``"camera"``) -> feature mask image for the new images (as
+            ``CameraSpec.mask``: 0 = no features); give the masks the model was built with.
         progress: ``progress(stage, done, total)``: ``extract``, ``match``, ``register`` (frames).
 
     Returns:
@@ -138,7 +141,7 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
         todo = [(k, c, p, [n for n in names if n not in known]) for k, c, p, names in layout]
         todo = [entry for entry in todo if entry[3]]
         if todo:
-            extract(database_path, image_dir, todo, options, progress, existing_camera_ids=camera_ids)
+            extract(database_path, image_dir, todo, options, progress, existing_camera_ids=camera_ids, masks=masks)
         model_by_prefix = {p: sorted(im.name for im in reg_images if im.name.startswith(p)) for _, _, p, _ in layout}
         pairs = []
         for _key, _c, prefix, names in layout:

@@ -53,6 +53,8 @@ class CameraSpec:
         fixed: known intrinsics, not refined: the camera gets ``has_prior_focal_length`` and bundle
             adjustment / pose estimation keep focal length, principal point and distortion constant.
             Requires ``K``.
+        mask: a grey image file of the camera's size; no feature is extracted where it is 0 (black:
+            the sky, the camera's own vehicle, a logo), COLMAP's ``camera_mask_path``. None: no mask.
     """
 
     width: int
@@ -60,6 +62,7 @@ class CameraSpec:
     K: np.ndarray | None = None
     model: str = "PINHOLE"
     fixed: bool = False
+    mask: str | None = None
 
     def __post_init__(self):
         for name in ("width", "height"):
@@ -78,6 +81,8 @@ class CameraSpec:
             object.__setattr__(self, "K", K)
         elif self.fixed:
             raise InvalidInputError("CameraSpec(fixed=True) needs K: known intrinsics cannot be left unknown")
+        if self.mask is not None:
+            object.__setattr__(self, "mask", str(Path(self.mask)))
 
     def colmap_params(self) -> list[float] | None:
         """COLMAP camera parameters (principal point + 0.5), or None when K is unknown."""
@@ -91,7 +96,7 @@ class CameraSpec:
 
     def to_dict(self) -> dict:
         return {"width": int(self.width), "height": int(self.height), "model": self.model, "fixed": self.fixed,
-                "K": None if self.K is None else self.K.tolist()}
+                "K": None if self.K is None else self.K.tolist(), "mask": self.mask}
 
 
 def K_from_colmap_camera(camera) -> np.ndarray:

@@ -1,13 +1,17 @@
-"""orbit_builder.annotate.faces: the cut faces are the renderer's pixels, and grey faces give COLMAP
-the very features it extracts from the RGB faces (checked by COLMAP itself)."""
+"""orbit_builder.annotate.faces: the cut faces are the renderer's pixels, grey faces give COLMAP the
+very features it extracts from the RGB faces (checked by COLMAP itself), and a feature mask lands on
+each face where its rays say."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 import pycolmap
+import pytest
 
-from orbit_builder.annotate.faces import cut_faces, frame_name
+from orbit_builder.annotate.faces import cut_faces, cut_masks, frame_name, read_mask
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.geometry.camera import pixel_grid, rays_from_pinhole_pixels
 from orbit_dataset.render import EquirectSource, Projector
 from orbit_dataset.synthetic import parse_synthetic_url, render_frame
 
@@ -54,3 +58,32 @@ def test_cut_faces_are_the_renderers_pixels_and_grey_gives_colmap_the_same_featu
         np.testing.assert_array_equal(a[n][1], b[n][1])
     # the crops are grey whatever ``color`` says
     assert cv2.imread(str(tmp_path / "c" / "crops" / "left" / frame_name(0)), cv2.IMREAD_UNCHANGED).ndim == 2
+
+
+def test_mask_is_cut_onto_each_face_where_its_rays_point(tmp_path):
+    """An equirect mask black below the horizon: a face pixel is masked exactly where its ray (camera
+    rays rotated into the rig, -y up) points down, away from a thin band around the horizon."""
+    H = 256
+    mask = np.full((H, 2 * H), 255, np.uint8)
+    mask[H // 2:] = 0  # latitude < 0 (docs/conventions.md: lat = pi (0.5 - (v + 0.5) / H))
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    cut = cut_faces(_frames()[:1], tmp_path / "images", tmp_path / "crops", face_size=SIZE, crop_size=96)
+    fractions = cut_masks(tmp_path / "mask.png", tmp_path / "masks", cut)
+    assert set(cut.face_masks) == {"front", "right", "back", "left"} and set(cut.crop_masks) == {"right", "back", "left"}
+    for views, size, files in ((cut.faces, SIZE, cut.face_masks), (cut.crops, 96, cut.crop_masks)):
+        for v in views:
+            got = cv2.imread(files[v.name], cv2.IMREAD_UNCHANGED)
+            assert got.shape == (size, size) and set(np.unique(got)) <= {0, 255}
+            rays = rays_from_pinhole_pixels(pixel_grid(size, size), v.intrinsics(size)) @ np.asarray(v.rig_from_view).T
+            down, clear = rays[..., 1] > 0, np.abs(rays[..., 1]) > 0.02
+            np.testing.assert_array_equal(got[clear] == 0, down[clear])
+            key = f"{'faces' if views is cut.faces else 'crops'}/{v.name}"
+            assert fractions[key] == pytest.approx(0.5, abs=0.02)
+
+
+def test_bad_masks_are_refused_with_the_reason(tmp_path):
+    cv2.imwrite(str(tmp_path / "square.png"), np.zeros((64, 64), np.uint8))
+    with pytest.raises(InvalidInputError, match="2:1"):
+        read_mask(tmp_path / "square.png")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        read_mask(tmp_path / "missing.png")

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pycolmap
 import pytest
 
 from orbit_builder.annotate.pipeline import annotate
 from orbit_builder.authoring.recipe import load_recipe
+from orbit_dataset.cli import main
 from orbit_dataset.errors import SfmError
 from orbit_dataset.evaluation import fit_alignment
 from orbit_dataset.evaluation.metrics import ate
@@ -131,3 +133,33 @@ def test_wrong_rig_is_much_worse_or_fails(annotated, tmp_path):
     bad = _face_rotation_error(annotated, tmp_path / "bad", 90.0)
     assert bad >= 10 * max(good, 0.01), (good, bad)
     assert _face_points(tmp_path / "bad", "right") < 0.1 * _face_points(annotated.out, "right")
+
+
+def test_feature_mask_keeps_every_keypoint_off_the_masked_road(tmp_path):
+    """``orbit annotate --mask``: a mask that blacks out the lower 35% of the sphere (where a car's hood
+    or a rider would be) reaches COLMAP on every face: no keypoint COLMAP stored for a face image lies
+    on a black pixel of that face's mask; the report records the mask and the masked fractions."""
+    url = "synthetic://annot?seed=7&w=1024&h=512&fps=6&frames=12&tags=none"
+    mask = np.full((256, 512), 255, np.uint8)
+    mask[int(0.65 * 256):] = 0
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    out = tmp_path / "masked"
+    assert main(["annotate", url, "--out", str(out), "--face-size", "160", "--stride", "2", "--workers", "2",
+                 "--no-cross-validation", "--mask", str(tmp_path / "mask.png")]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    args = rep["options"]["arguments"]
+    assert args["mask"] == str(tmp_path / "mask.png")
+    assert 0.2 < args["masked_fraction"]["faces/front"] < 0.5 and set(args["masked_fraction"]) >= {
+        "faces/front", "faces/right", "faces/back", "faces/left", "crops/right"}
+    face_masks = {f: cv2.imread(str(out / "work" / "masks" / "faces" / f"{f}.png"), cv2.IMREAD_UNCHANGED)
+                  for f in ("front", "right", "back", "left")}
+    n = 0
+    with pycolmap.Database.open(str(out / "sfm" / "database.db")) as db:
+        for im in db.read_all_images():
+            xy = db.read_keypoints(im.image_id)[:, :2]
+            col, row = np.floor(xy[:, 0]).astype(int), np.floor(xy[:, 1]).astype(int)  # COLMAP px -> pixel
+            m = face_masks[im.name.split("/")[0]]
+            assert np.all(m[row, col] == 255), im.name
+            n += len(xy)
+    assert n > 1000
+    assert read_trajectory(out / "trajectory.tum").poses.shape[0] >= 10

@@ -13,14 +13,13 @@ import numpy as np
 import pycolmap
 import pytest
 
-from orbit_builder.annotate import rig
+from orbit_builder.annotate import rig, segments
 from orbit_builder.annotate.faces import CutFrames
 from orbit_builder.annotate.scale import scale_from_depth
-from orbit_builder.annotate.segments import build_segments
 from orbit_dataset.cli import main
 from orbit_dataset.evaluation import fit_alignment
 from orbit_dataset.geometry.camera import cube_faces, equirect_pixels_from_rays, pixel_grid, rays_from_pinhole_pixels
-from orbit_dataset.sfm import SfmModel, SfmResult
+from orbit_dataset.sfm import RegisteredFrame, SfmModel, SfmResult
 from orbit_dataset.sfm.specs import matrix_from_rigid
 from orbit_dataset.synthetic import parse_synthetic_url
 from orbit_dataset.synthetic.world import get_world
@@ -135,6 +134,58 @@ def test_scale_factor_is_applied_and_recorded(annotated, tmp_path):
     assert rep["cross_validation"] == {}
 
 
+def _segment_inputs(annotated, tmp_path):
+    """(CutFrames, database copy, image dir, frame names) of the annotated street for build_segments."""
+    db = tmp_path / "database.db"
+    shutil.copyfile(annotated.out / "sfm" / "database.db", db)  # registration writes features into it
+    image_dir = annotated.out / "work" / "images"
+    names = sorted(p.name for p in (image_dir / "front").glob("*.png"))
+    times = np.array([int(n[:-4]) for n in names]) / 6.0
+    cut = CutFrames(times=times, names=names, faces=cube_faces(), crops=[], face_size=annotated.face_size,
+                    crop_size=annotated.face_size, brightness=np.zeros(len(names)), thumbs=np.zeros((0, 32, 64)),
+                    source_size=(1024, 512), image_dir=image_dir)
+    return cut, db, image_dir, names
+
+
+def _median_relative_rotation_error(annotated, seg) -> float:
+    G = _gt_for(annotated, seg.times)
+    E = seg.world_from_rig
+    rel = [np.degrees(np.arccos(np.clip((np.trace((G[i, :3, :3].T @ G[i + 1, :3, :3]).T
+                                                  @ (E[i, :3, :3].T @ E[i + 1, :3, :3])) - 1) / 2, -1, 1)))
+           for i in range(len(G) - 1)]
+    return float(np.median(rel))
+
+
+def test_frames_the_tracker_cannot_pose_are_registered_by_sift(annotated, tmp_path, monkeypatch):
+    """The tracker leaves two frames unposed (as it would a blurred or occluded frame): SIFT registration
+    poses them, the segment lists them as ``sift_registered``, and the poses still match the exact GT."""
+    seg0 = annotated.report["segments"][0]
+    model_dir = annotated.out / seg0["model_dir"]
+    poses = _model_world_from_rig(model_dir)
+    cut, db, image_dir, names = _segment_inputs(annotated, tmp_path)
+    result = SfmResult([SfmModel(0, model_dir, {}, poses, [], 0, 0.0, {}, {})], db, image_dir, [], {})
+    others = [n for n in names if n not in poses]
+    refused = others[1:3]
+    real = segments.track_frames
+    calls = []
+
+    def tracker(model_path, image_root, frames, **kw):
+        calls.append(list(frames))
+        out = real(model_path, image_root, frames, **kw)
+        for n in refused:
+            out[n] = RegisteredFrame(n, None, {}, 0, 0)
+        return out
+
+    monkeypatch.setattr(segments, "track_frames", tracker)
+    opts = rig.sfm_options(workers=2, face_size=annotated.face_size)
+    (seg,) = segments.build_segments(cut, result, rig.rig_spec(cut), opts, stride=annotated.stride)
+    assert calls and set(refused) <= set(calls[0])
+    assert [cut.names[i] for i in seg.sift_registered] == refused
+    assert all(seg.how[list(seg.frames).index(names.index(n))] == "registered" for n in refused)
+    assert seg.estimated_fraction >= 0.95
+    assert _median_relative_rotation_error(annotated, seg) < 0.05
+
+
 def test_two_reconstructions_make_two_segments(annotated, tmp_path):
     """Two models (the saved one's keyframes split in two halves, a gap of one keyframe between them) go
     through the segment stage: two disjoint contiguous segments, largest first, every frame between the
@@ -148,17 +199,10 @@ def test_two_reconstructions_make_two_segments(annotated, tmp_path):
     def model(i, names):
         return SfmModel(i, model_dir, {}, {n: poses[n] for n in names}, [], 0, 0.0, {}, {})
 
-    db = tmp_path / "database.db"
-    shutil.copyfile(annotated.out / "sfm" / "database.db", db)  # registration writes features into it
-    image_dir = annotated.out / "work" / "images"
-    names = sorted(p.name for p in (image_dir / "front").glob("*.png"))
-    times = np.array([int(n[:-4]) for n in names]) / 6.0
-    cut = CutFrames(times=times, names=names, faces=cube_faces(), crops=[], face_size=annotated.face_size,
-                    crop_size=annotated.face_size, brightness=np.zeros(len(names)), thumbs=np.zeros((0, 32, 64)),
-                    source_size=(1024, 512), image_dir=image_dir)
+    cut, db, image_dir, names = _segment_inputs(annotated, tmp_path)
     result = SfmResult([model(0, first), model(1, second)], db, image_dir, [], {})
     opts = rig.sfm_options(workers=2, face_size=annotated.face_size)
-    segs = build_segments(cut, result, rig.rig_spec(cut), opts, stride=annotated.stride)
+    segs = segments.build_segments(cut, result, rig.rig_spec(cut), opts, stride=annotated.stride)
     assert len(segs) == 2
     a, b = segs
     assert a.index == 0 and b.index == 1 and len(a.frames) >= len(b.frames)
@@ -167,12 +211,8 @@ def test_two_reconstructions_make_two_segments(annotated, tmp_path):
         assert np.array_equal(s.frames, np.arange(s.frames[0], s.frames[-1] + 1))
         assert s.frames[0] <= names.index(ks[0]) and names.index(ks[-1]) <= s.frames[-1]
         assert "registered" in s.how and s.estimated_fraction >= 0.95
-        G = _gt_for(annotated, s.times)
-        rel = [np.degrees(np.arccos(np.clip((np.trace((G[i, :3, :3].T @ G[i + 1, :3, :3]).T
-                                                       @ (s.world_from_rig[i, :3, :3].T
-                                                          @ s.world_from_rig[i + 1, :3, :3])) - 1) / 2, -1, 1)))
-               for i in range(len(G) - 1)]
-        assert np.median(rel) < 0.05, rel
+        assert not s.sift_registered  # the tracker posed every frame between the keyframes
+        assert _median_relative_rotation_error(annotated, s) < 0.05
     # the keyframe left out lies beyond both spans' reach (stride - 1 frames): no segment extrapolates to it
     gap = names.index(keys[len(keys) // 2 + 1])
     assert gap not in a.frames and gap not in b.frames

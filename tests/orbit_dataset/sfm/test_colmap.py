@@ -217,6 +217,33 @@ def test_invalid_inputs_are_typed(tmp_path, single_dir):
         reconstruct(single_dir, CameraSpec(SIZE + 2, SIZE), work_dir=tmp_path / "w", frames=KEYFRAMES[:3])
 
 
+def test_camera_mask_keeps_features_out_of_its_black_pixels(single_dir, tmp_path):
+    """CameraSpec.mask reaches COLMAP (camera_mask_path): with the left half black, no keypoint that
+    COLMAP stored lies there; without it, plenty do. A mask of the wrong size is refused first."""
+    mask = np.full((SIZE, SIZE), 255, np.uint8)
+    mask[:, : SIZE // 2] = 0
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    frames = KEYFRAMES[:4]
+
+    def keypoints(spec, work):
+        res = reconstruct(single_dir, spec, work_dir=tmp_path / work, frames=frames, options=SfmOptions())
+        with pycolmap.Database.open(str(res.database_path)) as db:
+            return np.concatenate([db.read_keypoints(im.image_id)[:, :2] for im in db.read_all_images()])
+
+    masked = keypoints(CameraSpec(SIZE, SIZE, K90, fixed=True, mask=tmp_path / "mask.png"), "masked")
+    free = keypoints(CameraSpec(SIZE, SIZE, K90, fixed=True), "free")
+    left = SIZE // 2  # COLMAP px (pixel centres at +0.5): column c spans [c, c + 1)
+    assert len(masked) > 100 and masked[:, 0].min() >= left
+    assert np.sum(free[:, 0] < left) > 100
+    cv2.imwrite(str(tmp_path / "small.png"), mask[:100, :100])
+    with pytest.raises(InvalidInputError, match="100x100"):
+        reconstruct(single_dir, CameraSpec(SIZE, SIZE, K90, mask=tmp_path / "small.png"), work_dir=tmp_path / "w",
+                    frames=frames)
+    with pytest.raises(FileNotFoundError):
+        reconstruct(single_dir, CameraSpec(SIZE, SIZE, K90, mask=tmp_path / "none.png"), work_dir=tmp_path / "w2",
+                    frames=frames)
+
+
 @pytest.fixture(scope="module")
 def rig_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("rig") / "images"
