@@ -59,14 +59,15 @@ def run(url: str, video: str, out: Path, **kw) -> tuple[dict, float, float]:
     return row
 
 
-def real(face_size: int, stride: int, end: float, workers: int) -> None:
+def real(face_size: int, stride: int, end: float, workers: int, upsample: bool | None = None) -> None:
     video = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real360" / "valiant360_overpass-clip.mp4"
-    print(f"real clip {video.name}, first {end} s, {face_size} px faces, stride {stride}", flush=True)
+    print(f"real clip {video.name}, first {end} s, {face_size} px faces, stride {stride}, upsample {upsample}",
+          flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         try:
             rep = annotate(str(video), Path(tmp) / "real", stride=stride, face_size=face_size, workers=workers,
-                           end=end, cross_validation=False).report
+                           end=end, cross_validation=False, upsample=upsample).report
         except SfmError as exc:
             print(f"   SfmError after {time.perf_counter() - t:.0f} s: {exc}")
             return
@@ -94,9 +95,12 @@ def main() -> None:
     ap.add_argument("--real-face-size", type=int, default=384)
     ap.add_argument("--real-stride", type=int, default=1)
     ap.add_argument("--real-end", type=float, default=2.0)
+    ap.add_argument("--real-upsample", choices=("auto", "on", "off"), default="auto",
+                    help="SIFT on 2x-upsampled faces for the real clip (auto: below 384 px)")
     a = ap.parse_args()
     if a.real or a.real_only:
-        real(a.real_face_size, a.real_stride, a.real_end, a.workers)
+        real(a.real_face_size, a.real_stride, a.real_end, a.workers,
+             {"auto": None, "on": True, "off": False}[a.real_upsample])
         if a.real_only:
             return
     url = f"synthetic://bench?seed=7&w=2048&h=1024&fps=30&frames={a.frames}&tags=none"

@@ -79,7 +79,9 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         mask: an equirectangular image, black where no feature may be taken (sky, own vehicle, a
             logo), fixed in the rig (:func:`orbit_builder.annotate.faces.cut_masks`); None: no mask.
         upsample: SIFT on 2x-upsampled faces (None: only below
-            :data:`orbit_builder.annotate.rig.UPSAMPLE_BELOW_PX`; see :func:`~.rig.sfm_options`).
+            :data:`orbit_builder.annotate.rig.UPSAMPLE_BELOW_PX`, and again upsampled when the largest
+            model holds fewer than :data:`~.rig.AUTO_UPSAMPLE_MIN_COVERAGE` of the keyframes: the
+            report's ``options.arguments.upsample_retry`` says why; see :func:`~.rig.sfm_options`).
         progress: ``progress(stage, done, total)``.
 
     Raises:
@@ -113,6 +115,21 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         say(_SFM_STAGES.get(stage, stage), done, total)
 
     result = rig.run_rig_sfm(cut, out / "sfm", stride=stride, options=options, rig=rig_spec, progress=sfm_progress)
+    retry = None
+    coverage = rig.keyframe_coverage(cut, stride, result)
+    if upsample is None and options.sift_first_octave == 0 and coverage < rig.AUTO_UPSAMPLE_MIN_COVERAGE:
+        # the fast path (SIFT at the faces' resolution) left most of the video out: redo it upsampled
+        retry = {"reason": f"the largest model held {coverage:.0%} of the keyframes (< "
+                           f"{rig.AUTO_UPSAMPLE_MIN_COVERAGE:.0%}) with SIFT at the faces' resolution",
+                 "first_try": {"keyframe_coverage": coverage, "models": len(result.models),
+                               "seconds": {k: float(v) for k, v in result.timings.items()}}}
+        first = result.timings
+        options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed, upsample=True)
+        shutil.rmtree(out / "sfm", ignore_errors=True)
+        result = rig.run_rig_sfm(cut, out / "sfm", stride=stride, options=options, rig=rig_spec,
+                                 progress=sfm_progress)
+        retry["keyframe_coverage"] = rig.keyframe_coverage(cut, stride, result)
+        result.timings = {k: result.timings.get(k, 0.0) + first.get(k, 0.0) for k in set(first) | set(result.timings)}
     timings.update({"features": result.timings.get("extract", 0.0) + result.timings.get("rig", 0.0),
                     "matching": result.timings.get("match", 0.0),
                     "mapping": result.timings.get("map", 0.0) + result.timings.get("write", 0.0)})
@@ -163,6 +180,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
                                     "scale": scale_factor, "camera_height": camera_height,
                                     "depth_hook": depth_fn is not None, "flip_face": flip_face, "seed": seed,
                                     "upsample": upsample, "sift_first_octave": options.sift_first_octave,
+                                    "upsample_retry": retry,
                                     "mask": None if mask is None else str(mask), "masked_fraction": masked,
                                     "register_neighbors": segments.REGISTER_NEIGHBORS,
                                     "crossval_feature_fraction": crossval.FEATURE_FRACTION})

@@ -87,7 +87,7 @@ def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, check
             "failed_faces": [k for k, e in info["cross_validation"].items() if not e.get("passed")],
         })
     best = seg_entries[0]
-    in_models = sum(len(m.world_from_rig) for m in result.models)
+    in_models = len(set().union(*(m.world_from_rig for m in result.models)))  # a frame may be in two models
     return _clean({
         "video": str(video), "range": {"start_s": float(cut.times[0]), "end_s": float(cut.times[-1]),
                                         "frames": n, "requested": {"start": args["start"], "end": args["end"]}},
@@ -131,9 +131,15 @@ def summary_text(rep: dict) -> str:
              f"{rep['keyframe_registered_fraction']:.3f}), mean reprojection {rep['mean_reprojection_px']:.3f} px",
              f"  segments: {len(rep['segments'])}"]
     for s in rep["segments"]:
+        reg = s.get("registration") or {}
         lines.append(f"    {s['index']:02d}: {s['start_s']:.3f}-{s['end_s']:.3f} s, {s['n_frames']} frames "
-                     f"({s['n_interpolated']} interpolated), {s['num_points3D']} points, "
+                     f"({reg.get('tracked', 0)} tracked, {reg.get('sift_matched', 0)} SIFT-registered, "
+                     f"{s['n_interpolated']} interpolated), {s['num_points3D']} points, "
                      f"{s['mean_reprojection_px']:.3f} px, failed faces {_failed(s)}")
+    args = rep["options"]["arguments"]
+    sift = "2x-upsampled faces" if args.get("sift_first_octave") == -1 else "the faces' own resolution"
+    retry = args.get("upsample_retry")
+    lines.append(f"  SIFT on {sift}" + (f" (retried: {retry['reason']})" if retry else ""))
     sc, g = rep["scale"], rep["gravity"]
     lines.append(f"  scale: {sc['method']} value {sc.get('value')} accepted {sc.get('accepted')} "
                  f"(mu {sc.get('mu')}, sigma {sc.get('sigma')})")

@@ -19,6 +19,10 @@ from orbit_dataset.sfm import CameraSpec, RigSpec, SfmOptions, SfmResult, recons
 #: Faces at least this large (px) extract SIFT at their own resolution (``first_octave`` 0) unless
 #: told otherwise; smaller ones on the 2x-upsampled image (COLMAP's default), which they need.
 UPSAMPLE_BELOW_PX = 384
+#: With ``upsample=None`` (auto), a rig SfM whose largest model holds fewer keyframes than this
+#: fraction is redone on upsampled faces: hard footage (the real overpass clip at 384 px) needs the
+#: finer features, and the fast path costs little when it fails.
+AUTO_UPSAMPLE_MIN_COVERAGE = 0.8
 
 
 def sfm_options(*, mapper: str = "incremental", workers: int = 1, face_size: int = 512, seed: int = 0,
@@ -53,6 +57,13 @@ def rig_spec(cut: CutFrames, flip_face: str | None = None) -> RigSpec:
 
 def keyframe_names(cut: CutFrames, stride: int) -> list[str]:
     return [cut.names[i] for i in range(0, len(cut.names), stride)]
+
+
+def keyframe_coverage(cut: CutFrames, stride: int, result: SfmResult) -> float:
+    """Fraction of the keyframes in the largest model (0 when nothing reconstructed)."""
+    if not result.models:
+        return 0.0
+    return len(result.models[0].world_from_rig) / max(1, len(keyframe_names(cut, stride)))
 
 
 def run_rig_sfm(cut: CutFrames, work_dir: Path, *, stride: int, options: SfmOptions, rig: RigSpec,

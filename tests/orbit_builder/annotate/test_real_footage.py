@@ -1,7 +1,9 @@
 """orbit annotate on real 360° footage (valiant360 overpass clip: a convertible on a freeway, 120 frames).
 
-Whatever it scores, the pipeline must finish and the report must be truthful (recomputed from the
-saved COLMAP model with pycolmap)."""
+The pipeline must finish and the report must be truthful (recomputed from the saved COLMAP model with
+pycolmap). At 384 px faces the fast path (SIFT at the faces' resolution) reconstructs almost nothing of
+this hard clip (blown-out sky, the car in view); the automatic retry on upsampled faces then poses it,
+and the non-keyframes are tracked into that model."""
 
 from __future__ import annotations
 
@@ -20,10 +22,15 @@ pytestmark = pytest.mark.slow
 
 def test_real_clip_annotates_and_reports_truthfully(tmp_path):
     video = shared_file("real360", "valiant360_overpass-clip.mp4")
-    res = annotate(str(video), tmp_path / "out", stride=2, face_size=256, workers=1, end=2.0,
+    res = annotate(str(video), tmp_path / "out", stride=2, face_size=384, workers=2, end=2.0,
                    cross_validation=False)
     rep = res.report
     assert rep["range"]["frames"] >= 55
+    retry = rep["options"]["arguments"]["upsample_retry"]
+    assert retry is not None and retry["first_try"]["keyframe_coverage"] < 0.8, retry
+    assert rep["options"]["arguments"]["sift_first_octave"] == -1  # the model on disk is the upsampled one
+    assert rep["options"]["sfm"]["options"]["sift_first_octave"] == -1
+    assert rep["registered_fraction"] >= 0.8 and rep["segments"][0]["registration"]["tracked"] > 0
     seg = rep["segments"][0]
     model = tmp_path / "out" / seg["model_dir"]
     assert mean_reprojection_error(model) == pytest.approx(rep["mean_reprojection_px"], rel=1e-9)
