@@ -104,7 +104,8 @@ def build_segments(cut: CutFrames, result: SfmResult, rig: RigSpec, options: Sfm
         inliers, sift = {}, set()
         if todo:
             reg = track_frames(model.path, result.image_dir, todo, rig=rig, num_neighbors=num_neighbors,
-                               min_num_inliers=min_inliers, seed=options.seed, progress=progress)
+                               min_num_inliers=min_inliers, seed=options.seed, masks=cut.face_masks,
+                               progress=progress)
             untracked = [n for n in todo if reg[n].world_from_rig is None]
             if untracked:
                 reg.update(register_frames(model.path, result.database_path, result.image_dir, untracked, rig=rig,

@@ -40,7 +40,7 @@ GRID_CELL_PX = 32
 def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, frame_names: Sequence[str], *,
                  rig: RigSpec | None = None, num_neighbors: int = 2, max_fb_error_px: float = 0.5,
                  max_points: int = 200, max_error_px: float = 2.0, min_num_inliers: int = 30, seed: int = 0,
-                 progress: Progress | None = None) -> dict:
+                 masks: dict | None = None, progress: Progress | None = None) -> dict:
     """Give poses to extra frames by tracking the model's observed points into them (module docstring).
 
     Args:
@@ -56,6 +56,8 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
         max_error_px: RANSAC reprojection threshold of the pose (px).
         min_num_inliers: fewer inliers leave the frame unposed.
         seed: RANSAC seed.
+        masks: camera key (rig folder, or ``"camera"``) -> feature mask image (as ``CameraSpec.mask``):
+            a track that ends on a black (0) pixel is dropped, like a feature there would be.
         progress: ``progress("register", done, total)``.
 
     Returns:
@@ -78,6 +80,13 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
     model_names = {prefix: sorted(n for n in by_name if n.startswith(prefix)) for _k, _c, prefix, _n in layout}
     observed: dict = {}  # model image name -> ((M, 2) float32 OpenCV px, (M,) point ids)
     images = _ImageCache(image_dir, size=4 * len(layout) * (num_neighbors + 1))
+    keep = {}
+    for key, _cam, prefix, _names in layout:
+        if masks and masks.get(key) is not None:
+            m = cv2.imread(str(masks[key]), cv2.IMREAD_GRAYSCALE)
+            if m is None:
+                raise OrbitFileNotFoundError(f"mask {masks[key]} of camera {key!r} does not exist or is not an image")
+            keep[prefix] = m > 0
     win = (LK_WINDOW, LK_WINDOW)
     out = {}
     for k, frame in enumerate(frame_names):
@@ -100,6 +109,13 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
                 h, w = target.shape
                 ok = (st1[:, 0] == 1) & (st2[:, 0] == 1) & (np.linalg.norm(back - xy, axis=1) < max_fb_error_px)
                 ok &= (fwd[:, 0] >= 0) & (fwd[:, 1] >= 0) & (fwd[:, 0] <= w - 1) & (fwd[:, 1] <= h - 1)
+                if prefix in keep:
+                    if keep[prefix].shape != target.shape:
+                        raise InvalidInputError(f"the mask of camera {prefix.rstrip('/') or 'camera'!r} is "
+                                                f"{keep[prefix].shape[1]}x{keep[prefix].shape[0]}; its images "
+                                                f"are {w}x{h}")
+                    px = np.rint(np.where(ok[:, None], fwd, 0)).astype(np.int64)
+                    ok &= keep[prefix][px[:, 1], px[:, 0]]
                 for j in np.flatnonzero(ok):
                     pid = int(ids[j])
                     if pid in seen:  # the same point tracked from a farther neighbour: keep the nearest's

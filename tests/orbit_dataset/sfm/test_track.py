@@ -91,6 +91,24 @@ def test_grid_keeps_points_spread_over_the_image(model):
     assert len(cells_some) == min(60, len(cells_all))
 
 
+def test_tracks_ending_on_masked_pixels_are_dropped(model, tmp_path):
+    """A mask black on the right half: the frames are still posed, from about half the tracks (half the
+    field of view pins the pose less: 3% of the path instead of 1%); a mask of the wrong size is refused."""
+    mask = np.full((SIZE, SIZE), 255, np.uint8)
+    mask[:, SIZE // 2:] = 0
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    free = track_frames(model.best.path, model.image_dir, HELD_OUT[:4])
+    masked = track_frames(model.best.path, model.image_dir, HELD_OUT[:4], masks={"camera": tmp_path / "mask.png"})
+    for n in HELD_OUT[:4]:
+        assert masked[n].pose is not None
+        assert 0.2 * free[n].num_correspondences < masked[n].num_correspondences < 0.8 * free[n].num_correspondences
+    pos, rot, extent = _errors(model, {n: rf.pose for n, rf in masked.items()})
+    assert pos.max() < 0.03 * extent and rot.max() < 0.5, (pos, rot)
+    cv2.imwrite(str(tmp_path / "small.png"), mask[:64, :64])
+    with pytest.raises(InvalidInputError, match="64x64"):
+        track_frames(model.best.path, model.image_dir, HELD_OUT[:1], masks={"camera": tmp_path / "small.png"})
+
+
 def test_untrackable_frame_is_left_unposed(model, tmp_path):
     # A frame with no texture: no track survives the forward-backward check -> no pose (the caller
     # falls back to SIFT registration or interpolation), never a made-up one.
