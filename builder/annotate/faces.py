@@ -157,9 +157,11 @@ def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_
 def read_mask(mask_path) -> np.ndarray:
     """(H, 2H) uint8 grey equirectangular feature mask from ``mask_path``, or a typed error saying why not."""
     mask_path = Path(mask_path)
+    if not mask_path.is_file():
+        raise OrbitFileNotFoundError(f"feature mask {mask_path} does not exist")
     grey = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE)
     if grey is None:
-        raise OrbitFileNotFoundError(f"feature mask {mask_path} does not exist or is not an image")
+        raise InvalidInputError(f"feature mask {mask_path} is not a readable image (PNG, JPEG, ...)")
     h, w = grey.shape
     if w != 2 * h:
         raise InvalidInputError(f"feature mask {mask_path} is {w}x{h}; it must be a 2:1 equirectangular image "

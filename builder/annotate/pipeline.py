@@ -80,8 +80,9 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
             logo), fixed in the rig (:func:`orbit_builder.annotate.faces.cut_masks`); None: no mask.
         upsample: SIFT on 2x-upsampled faces (None: only below
             :data:`orbit_builder.annotate.rig.UPSAMPLE_BELOW_PX`, and again upsampled when the largest
-            model holds fewer than :data:`~.rig.AUTO_UPSAMPLE_MIN_COVERAGE` of the keyframes: the
-            report's ``options.arguments.upsample_retry`` says why; see :func:`~.rig.sfm_options`).
+            model holds fewer than :data:`~.rig.AUTO_UPSAMPLE_MIN_COVERAGE` of the keyframes, keeping
+            the run that covers more: the report's ``options.arguments.upsample_retry`` says why and
+            which; see :func:`~.rig.sfm_options`).
         progress: ``progress(stage, done, total)``.
 
     Raises:
@@ -123,13 +124,22 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
                            f"{rig.AUTO_UPSAMPLE_MIN_COVERAGE:.0%}) with SIFT at the faces' resolution",
                  "first_try": {"keyframe_coverage": coverage, "models": len(result.models),
                                "seconds": {k: float(v) for k, v in result.timings.items()}}}
-        first = result.timings
-        options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed, upsample=True)
-        shutil.rmtree(out / "sfm", ignore_errors=True)
-        result = rig.run_rig_sfm(cut, out / "sfm", stride=stride, options=options, rig=rig_spec,
+        first, first_options = result, options
+        up_options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed, upsample=True)
+        shutil.rmtree(out / "sfm-upsampled", ignore_errors=True)
+        second = rig.run_rig_sfm(cut, out / "sfm-upsampled", stride=stride, options=up_options, rig=rig_spec,
                                  progress=sfm_progress)
-        retry["keyframe_coverage"] = rig.keyframe_coverage(cut, stride, result)
-        result.timings = {k: result.timings.get(k, 0.0) + first.get(k, 0.0) for k in set(first) | set(result.timings)}
+        retry["keyframe_coverage"] = rig.keyframe_coverage(cut, stride, second)
+        retry["kept"] = "upsampled" if retry["keyframe_coverage"] >= coverage else "first try"
+        if retry["kept"] == "upsampled":  # the better of the two becomes out/sfm; the other is removed
+            shutil.rmtree(out / "sfm")
+            (out / "sfm-upsampled").rename(out / "sfm")
+            result, options = rig.relocated(second, out / "sfm-upsampled", out / "sfm"), up_options
+        else:
+            shutil.rmtree(out / "sfm-upsampled")
+            result, options = first, first_options
+        result.timings = {k: first.timings.get(k, 0.0) + second.timings.get(k, 0.0)
+                          for k in set(first.timings) | set(second.timings)}
     timings.update({"features": result.timings.get("extract", 0.0) + result.timings.get("rig", 0.0),
                     "matching": result.timings.get("match", 0.0),
                     "mapping": result.timings.get("map", 0.0) + result.timings.get("write", 0.0)})

@@ -10,6 +10,7 @@ COLMAP's own initialisation replaces the paper's ORB-SLAM2 bootstrap (docs/annot
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from orbit_builder.annotate.faces import CutFrames
@@ -57,6 +58,16 @@ def rig_spec(cut: CutFrames, flip_face: str | None = None) -> RigSpec:
 
 def keyframe_names(cut: CutFrames, stride: int) -> list[str]:
     return [cut.names[i] for i in range(0, len(cut.names), stride)]
+
+
+def relocated(result: SfmResult, old: Path, new: Path) -> SfmResult:
+    """``result`` with its database and model paths moved from under ``old`` to under ``new`` (after the
+    folder was renamed)."""
+    def move(p: Path) -> Path:
+        return Path(new) / Path(p).relative_to(old)
+
+    models = [replace(m, path=move(m.path)) for m in result.models]
+    return replace(result, models=models, database_path=move(result.database_path))
 
 
 def keyframe_coverage(cut: CutFrames, stride: int, result: SfmResult) -> float:

@@ -101,7 +101,7 @@ def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, p
     (``CameraMode.SINGLE``), so each camera gets its own COLMAP camera (or ``existing_camera_ids[key]``
     is reused, and its CameraSpec may be None), whose parameters are then set from its
     :class:`CameraSpec` (principal point + 0.5, ``has_prior_focal_length`` when K is known).
-    A camera's feature mask is its ``CameraSpec.mask``, or ``masks[key]`` (for reused cameras).
+    A camera's feature mask is ``masks[key]`` when given (for reused cameras), else its ``CameraSpec.mask``.
     """
     pycolmap = import_pycolmap()
     ext = pycolmap.FeatureExtractionOptions()

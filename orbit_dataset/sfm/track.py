@@ -51,8 +51,8 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
         num_neighbors: model images of the same camera, nearest in name order, tracked from.
         max_fb_error_px: forward-backward flow error above which a track is dropped (px).
         max_points: observed points tracked per model image, spread over a grid of
-            :data:`GRID_CELL_PX` cells (the pose solver's cost grows with the pairs; a few hundred
-            per camera pin a pose as well as thousands).
+            :data:`GRID_CELL_PX` cells (:func:`spread_points`; the pose solver's cost grows with the
+            pairs, and a few hundred per camera pin a pose as well as thousands).
         max_error_px: RANSAC reprojection threshold of the pose (px).
         min_num_inliers: fewer inliers leave the frame unposed.
         seed: RANSAC seed.
@@ -83,9 +83,11 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
     keep = {}
     for key, _cam, prefix, _names in layout:
         if masks and masks.get(key) is not None:
+            if not Path(masks[key]).is_file():
+                raise OrbitFileNotFoundError(f"mask {masks[key]} of camera {key!r} does not exist")
             m = cv2.imread(str(masks[key]), cv2.IMREAD_GRAYSCALE)
             if m is None:
-                raise OrbitFileNotFoundError(f"mask {masks[key]} of camera {key!r} does not exist or is not an image")
+                raise InvalidInputError(f"mask {masks[key]} of camera {key!r} is not a readable image")
             keep[prefix] = m > 0
     win = (LK_WINDOW, LK_WINDOW)
     out = {}
@@ -114,8 +116,7 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
                         raise InvalidInputError(f"the mask of camera {prefix.rstrip('/') or 'camera'!r} is "
                                                 f"{keep[prefix].shape[1]}x{keep[prefix].shape[0]}; its images "
                                                 f"are {w}x{h}")
-                    px = np.rint(np.where(ok[:, None], fwd, 0)).astype(np.int64)
-                    ok &= keep[prefix][px[:, 1], px[:, 0]]
+                    ok &= on_mask(keep[prefix], np.where(ok[:, None], fwd, 0))
                 for j in np.flatnonzero(ok):
                     pid = int(ids[j])
                     if pid in seen:  # the same point tracked from a farther neighbour: keep the nearest's
@@ -131,11 +132,8 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
 
 
 def _observations(image, max_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """(M, 2) float32 keypoints (OpenCV pixel centres) of ``image``'s observed 3D points, (M,) their ids.
-
-    At most ``max_points``, spread over the image: one point per grid cell in turn (each cell's
-    points in keypoint order), so no corner is left out and no cluster dominates.
-    """
+    """(M, 2) float32 keypoints (OpenCV pixel centres) of ``image``'s observed 3D points, (M,) their ids;
+    at most ``max_points``, chosen by :func:`spread_points`."""
     xy, ids = [], []
     for p in image.points2D:
         if p.has_point3D():
@@ -145,18 +143,38 @@ def _observations(image, max_points: int) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((0, 2), np.float32), np.zeros(0, np.int64)
     xy = np.asarray(xy, np.float64) - COLMAP_PIXEL_OFFSET
     ids = np.asarray(ids, np.int64)
-    if len(ids) > max_points:
-        cell = np.floor(xy / GRID_CELL_PX).astype(np.int64)
-        key = cell[:, 1] * 100_000 + cell[:, 0]
-        order = np.argsort(key, kind="stable")
-        sorted_key = key[order]
-        first = np.searchsorted(sorted_key, sorted_key, side="left")
-        rank = np.empty(len(ids), np.int64)
-        rank[order] = np.arange(len(ids)) - first  # position of each point within its cell
-        keep = np.lexsort((key, rank))[:max_points]  # rank 0 of every cell, then rank 1, ...
-        keep.sort()
-        xy, ids = xy[keep], ids[keep]
-    return xy.astype(np.float32), ids
+    keep = spread_points(xy, max_points)
+    return xy[keep].astype(np.float32), ids[keep]
+
+
+def spread_points(xy: np.ndarray, max_points: int, cell_px: float = GRID_CELL_PX, seed: int = 0) -> np.ndarray:
+    """Sorted indices of at most ``max_points`` of the (N, 2) points ``xy`` (px), spread over the image.
+
+    One point per occupied ``cell_px`` grid cell in turn (a cell's points in their given order): every
+    cell's first point, then every cell's second, ... Within a turn the cells come in a seeded random
+    order, so when the occupied cells outnumber ``max_points`` the kept cells are an even sample of
+    the whole image, not its first rows.
+    """
+    n = len(xy)
+    if n <= max_points:
+        return np.arange(n)
+    cell = np.floor(np.maximum(xy, 0.0) / cell_px).astype(np.int64)
+    _, cell_id = np.unique(cell, axis=0, return_inverse=True)
+    cell_id = cell_id.reshape(-1)
+    order = np.argsort(cell_id, kind="stable")
+    first = np.searchsorted(cell_id[order], cell_id[order], side="left")
+    rank = np.empty(n, np.int64)
+    rank[order] = np.arange(n) - first  # position of each point within its cell
+    shuffled = np.random.default_rng(seed).permutation(cell_id.max() + 1)[cell_id]
+    keep = np.lexsort((shuffled, rank))[:max_points]  # rank 0 of every cell (random cell order), then rank 1, ...
+    return np.sort(keep)
+
+
+def on_mask(keep: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(N,) bool: True where the (N, 2) points ``xy`` (OpenCV px, inside the image) fall on a non-zero
+    pixel of the (H, W) boolean mask ``keep`` (nearest pixel; row = y, column = x)."""
+    px = np.rint(xy).astype(np.int64)
+    return keep[px[:, 1], px[:, 0]]
 
 
 class _ImageCache:

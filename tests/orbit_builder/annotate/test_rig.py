@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 import pycolmap
@@ -45,7 +46,9 @@ def test_auto_upsampling_redoes_a_rig_sfm_that_covers_too_little(tmp_path, monke
                      upsample=False).report
     rep = annotate(url, tmp_path / "auto", stride=2, face_size=160, workers=2, cross_validation=False).report
     retry = rep["options"]["arguments"]["upsample_retry"]
-    assert retry and "of the keyframes" in retry["reason"]
+    assert retry and "of the keyframes" in retry["reason"] and retry["kept"] == "upsampled"
+    assert not (tmp_path / "auto" / "sfm-upsampled").exists()
+    assert (tmp_path / "auto" / rep["segments"][0]["model_dir"] / "images.bin").is_file()
     assert retry["first_try"]["keyframe_coverage"] == pytest.approx(first["keyframe_registered_fraction"], abs=0.2)
     assert rep["options"]["arguments"]["sift_first_octave"] == -1
     assert rep["options"]["sfm"]["options"]["sift_first_octave"] == -1
@@ -58,3 +61,26 @@ def test_auto_upsampling_redoes_a_rig_sfm_that_covers_too_little(tmp_path, monke
                             if im.name.startswith("front/")])
 
     assert mean_keypoints(tmp_path / "auto") > 1.5 * mean_keypoints(tmp_path / "fast")
+
+
+@pytest.mark.slow
+def test_the_retry_keeps_the_first_model_when_upsampling_does_worse(tmp_path, monkeypatch):
+    """The upsampled run reconstructs nothing (forced): the first try's model is kept, not thrown away."""
+    monkeypatch.setattr(rig, "UPSAMPLE_BELOW_PX", 100)
+    monkeypatch.setattr(rig, "AUTO_UPSAMPLE_MIN_COVERAGE", 1.01)
+    real = rig.run_rig_sfm
+
+    def run(cut, work_dir, **kw):
+        res = real(cut, work_dir, **kw)
+        return replace(res, models=[]) if kw["options"].sift_first_octave == -1 else res
+
+    monkeypatch.setattr(rig, "run_rig_sfm", run)
+    url = "synthetic://annot?seed=7&w=1024&h=512&fps=6&frames=12&tags=none"
+    rep = annotate(url, tmp_path / "out", stride=2, face_size=160, workers=2, cross_validation=False).report
+    retry = rep["options"]["arguments"]["upsample_retry"]
+    assert retry["kept"] == "first try" and retry["keyframe_coverage"] == 0.0
+    assert rep["options"]["sfm"]["options"]["sift_first_octave"] == 0
+    assert rep["options"]["arguments"]["sift_first_octave"] == 0
+    assert not (tmp_path / "out" / "sfm-upsampled").exists()
+    assert rep["registered_fraction"] > 0  # the first try's (poorer) model made the trajectory
+    assert (tmp_path / "out" / rep["segments"][0]["model_dir"] / "images.bin").is_file()

@@ -16,7 +16,7 @@ import tests.support.sfm_views as sv
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct, register_frames, track_frames
 from orbit_dataset.sfm.specs import COLMAP_PIXEL_OFFSET
-from orbit_dataset.sfm.track import _observations
+from orbit_dataset.sfm.track import _observations, on_mask, spread_points
 
 SIZE = 256
 K90 = sv.intrinsics(SIZE, 90.0)
@@ -73,22 +73,35 @@ def test_tracked_points_are_in_opencv_pixels(model):
     cam = rec.cameras[image.camera_id]
     world = np.stack([rec.points3D[int(i)].xyz for i in ids])
     proj = cam.img_from_cam(image.cam_from_world() * world) - COLMAP_PIXEL_OFFSET  # COLMAP px -> OpenCV px
-    assert np.median(np.linalg.norm(proj - xy, axis=1)) < 1.0
+    assert np.median(np.linalg.norm(proj - xy, axis=1)) < 0.3
+    # half a pixel off either way (no shift, or shifted twice) is clearly worse
+    assert np.median(np.linalg.norm(proj - (xy + 0.5), axis=1)) > 0.5
+    assert np.median(np.linalg.norm(proj - (xy - 0.5), axis=1)) > 0.5
     grey = cv2.imread(str(model.image_dir / KEYFRAMES[3]), cv2.IMREAD_GRAYSCALE)
     moved, status, _ = cv2.calcOpticalFlowPyrLK(grey, grey, xy, None)
     assert status.all() and np.abs(moved - xy).max() < 1e-3
 
 
-def test_grid_keeps_points_spread_over_the_image(model):
-    rec = pycolmap.Reconstruction(str(model.best.path))
-    image = rec.find_image_with_name(KEYFRAMES[3])
-    every, _ = _observations(image, 10_000)
-    some, ids = _observations(image, 60)
-    assert len(ids) == 60 and len(set(ids.tolist())) == 60
-    # every occupied 32 px cell keeps a point before any cell keeps two
-    cells_all = {tuple(c) for c in np.floor(every / 32).astype(int)}
-    cells_some = {tuple(c) for c in np.floor(some / 32).astype(int)}
-    assert len(cells_some) == min(60, len(cells_all))
+def test_grid_keeps_points_spread_over_the_image():
+    # 3000 points on a 512 px face, 256 occupied 32 px cells, 200 kept: every 128 px block keeps its share
+    xy = np.random.default_rng(1).uniform(0, 512, (3000, 2))
+    keep = spread_points(xy, 200)
+    assert len(keep) == 200 and np.all(np.diff(keep) > 0)
+    blocks, _, _ = np.histogram2d(xy[keep, 0], xy[keep, 1], bins=4, range=[[0, 512], [0, 512]])
+    assert blocks.min() >= 5, blocks  # 12.5 on average; raster order would leave the bottom rows empty
+    assert len({tuple(c) for c in np.floor(xy[keep] / 32).astype(int)}) == 200  # one per cell
+    # fewer cells than the budget: every cell keeps a point before any keeps a second
+    few = np.concatenate([np.random.default_rng(2).uniform(0, 64, (500, 2)), [[300.0, 300.0]]])
+    keep = spread_points(few, 10)
+    assert len(keep) == 10 and len(few) - 1 in keep  # the lone point's cell is served in the first turn
+    assert np.array_equal(spread_points(xy[:50], 200), np.arange(50))
+
+
+def test_mask_lookup_is_row_y_column_x():
+    keep = np.ones((40, 60), bool)
+    keep[5:10, 40:50] = False  # a block off the diagonal: a swapped index would miss it
+    pts = np.array([[45.0, 7.0], [7.0, 45.0 - 10], [44.6, 9.4], [39.4, 7.0], [0.0, 0.0], [59.0, 39.0]])
+    np.testing.assert_array_equal(on_mask(keep, pts), [False, True, False, True, True, True])
 
 
 def test_tracks_ending_on_masked_pixels_are_dropped(model, tmp_path):
