@@ -21,9 +21,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
+from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.geometry.camera import CubeFace, cube_faces
 from orbit_dataset.geometry.rotations import make_pose
+from orbit_dataset.media.images import read_image
 from orbit_dataset.render import EquirectSource, Projector
 from orbit_dataset.sfm.specs import import_pycolmap
 
@@ -156,12 +157,7 @@ def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_
 
 def read_mask(mask_path) -> np.ndarray:
     """(H, 2H) uint8 grey equirectangular feature mask from ``mask_path``, or a typed error saying why not."""
-    mask_path = Path(mask_path)
-    if not mask_path.is_file():
-        raise OrbitFileNotFoundError(f"feature mask {mask_path} does not exist")
-    grey = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE)
-    if grey is None:
-        raise InvalidInputError(f"feature mask {mask_path} is not a readable image (PNG, JPEG, ...)")
+    grey = read_image(mask_path, grey=True)
     h, w = grey.shape
     if w != 2 * h:
         raise InvalidInputError(f"feature mask {mask_path} is {w}x{h}; it must be a 2:1 equirectangular image "

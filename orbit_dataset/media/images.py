@@ -13,15 +13,15 @@ from orbit_dataset.files import atomic_write_bytes
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 
-def read_image(path) -> np.ndarray:
-    """Read an image file as uint8 (H, W, 3) RGB."""
+def read_image(path, grey: bool = False) -> np.ndarray:
+    """Read an image file as uint8 (H, W, 3) RGB, or (H, W) grey with ``grey=True``."""
     p = Path(path)
     if not p.exists():
         raise OrbitFileNotFoundError(f"image not found: {p}")
-    bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
-    if bgr is None:
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
+    if img is None:
         raise InvalidInputError(f"cannot decode {p} as an image (supported: {', '.join(IMAGE_SUFFIXES)})")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return img if grey else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def write_image(path, rgb: np.ndarray, jpeg_quality: int = 95) -> Path:

@@ -85,5 +85,8 @@ def test_bad_masks_are_refused_with_the_reason(tmp_path):
     cv2.imwrite(str(tmp_path / "square.png"), np.zeros((64, 64), np.uint8))
     with pytest.raises(InvalidInputError, match="2:1"):
         read_mask(tmp_path / "square.png")
-    with pytest.raises(FileNotFoundError, match="does not exist"):
+    with pytest.raises(FileNotFoundError, match="not found"):
         read_mask(tmp_path / "missing.png")
+    (tmp_path / "junk.png").write_bytes(b"not an image")
+    with pytest.raises(InvalidInputError, match="cannot decode"):
+        read_mask(tmp_path / "junk.png")
