@@ -33,7 +33,7 @@ from orbit_dataset.synthetic import parse_synthetic_url, trajectory
 from orbit_dataset.synthetic.video import render_video
 from orbit_dataset.trajectories.files import read_trajectory
 
-STAGES = ("source_frames", "cut_faces", "features", "matching", "mapping", "registration", "gravity_scale", "cross_validation")
+STAGES = ("fetch", "source_frames", "cut_faces", "features", "matching", "mapping", "registration", "gravity_scale", "cross_validation")
 
 
 def _rre(url: str, tum: Path) -> float:

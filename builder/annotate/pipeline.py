@@ -26,7 +26,7 @@ from orbit_dataset.files import atomic_write_text
 from orbit_dataset.trajectories.container import Trajectory
 from orbit_dataset.trajectories.files import write_tum
 
-#: ``progress(stage, done, total)``; stages: "cut faces", "features", "matching", "mapping",
+#: ``progress(stage, done, total)``; stages (``timings`` adds "fetch" and "source_frames"): "cut faces", "features", "matching", "mapping",
 #: "registration", "gravity+scale", "cross-validation", "report".
 Progress = Callable[[str, int, "int | None"], None]
 
@@ -98,6 +98,8 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
     timings: dict = {}
     t0 = time.perf_counter()
     path = local_video(video, work / "cache")
+    timings["fetch"] = time.perf_counter() - t0  # a URL's download (or the cached file's check)
+    t_cut = time.perf_counter()
     shutil.rmtree(work / "images", ignore_errors=True)
     shutil.rmtree(work / "crops", ignore_errors=True)
     shutil.rmtree(work / "masks", ignore_errors=True)
@@ -106,7 +108,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
                     color=depth_fn is not None, progress=lambda k: say("cut faces", k, None))
     timings["source_frames"] = source.seconds
     masked = cut_masks(mask_image, work / "masks", cut) if mask is not None else None
-    timings["cut_faces"] = time.perf_counter() - t0 - source.seconds
+    timings["cut_faces"] = time.perf_counter() - t_cut - source.seconds
     checks = refusals.check_frames(video, cut.times, cut.brightness, cut.thumbs, stride)
 
     options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed, upsample=upsample)

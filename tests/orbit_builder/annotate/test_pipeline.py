@@ -85,6 +85,17 @@ def test_report_is_truthful(annotated):
     for name in ("summary.txt", "top_view.png", "reprojection.png", "scale.png"):
         assert (out / name).stat().st_size > 0
     assert "features" in annotated.stderr and "mapping" in annotated.stderr  # progress for the stages
+    # the stage timings are disjoint pieces of the run: they add up to (a little under) its total
+    t = rep["timings_s"]
+    stages = ("fetch", "source_frames", "cut_faces", "features", "matching", "mapping", "registration",
+              "gravity_scale", "cross_validation")
+    assert all(t[k] >= 0 for k in stages) and t["source_frames"] > 0
+    assert 0.9 * t["total_before_report"] < sum(t[k] for k in stages) <= t["total_before_report"]
+    # the segment's frame counts: keyframes + tracked + SIFT-registered + interpolated = frames
+    reg = seg["registration"]
+    n_key = sum(f["how"] == "keyframe" for f in frames[0]["frames"])
+    assert reg["tracked"] + reg["sift_matched"] == seg["n_registered"] and reg["tracked"] > 0
+    assert n_key + seg["n_registered"] + seg["n_interpolated"] == seg["n_frames"] == len(frames[0]["frames"])
 
 
 def test_recipe_is_read_by_release_authoring(annotated):
