@@ -22,8 +22,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError
-from orbit_dataset.sfm.specs import COLMAP_PIXEL_OFFSET, import_pycolmap, matrix_from_rigid
+from orbit_dataset.sfm.specs import import_pycolmap, matrix_from_rigid
 
 #: Points per face used by the depth hook (the supplement's "first 100 visible points").
 MAX_POINTS_PER_FACE = 100

@@ -68,12 +68,13 @@ from orbit_dataset.release.expected import expected_bytes_record
 from orbit_dataset.release.io import write_release
 from orbit_dataset.release.model import Clip, Release, Source
 from orbit_dataset.release.schema import CHALLENGE_TAGS, SCHEMA_VERSION
+from orbit_dataset.synthetic.spec import is_synthetic_url
 
 
 def source_size(src: SourceInput, video: Path) -> int | None:
     """The byte size the release records for a source (``Source.size_bytes``): that of the file
     authored from; None for a ``synthetic://`` source (rendered locally, never downloaded)."""
-    return None if src.url.startswith("synthetic://") else int(Path(video).stat().st_size)
+    return None if is_synthetic_url(src.url) else int(Path(video).stat().st_size)
 
 
 def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[ClipRequest], *, master_seed: int,

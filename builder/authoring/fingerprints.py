@@ -22,7 +22,7 @@ from orbit_dataset.media.fingerprint import frame_fingerprint, reference_fingerp
 from orbit_dataset.media.frame_record import frame_record_path, read_frame_record
 from orbit_dataset.media.video import X264_PINNED, VideoReader, probe
 from orbit_dataset.release.model import Source
-from orbit_dataset.synthetic.spec import parse_synthetic_url
+from orbit_dataset.synthetic.spec import is_synthetic_url, parse_synthetic_url
 
 #: ``progress(total=..., desc=..., unit=...)`` -> object with ``update(n)`` and ``close()`` (e.g. ``tqdm.tqdm``).
 ProgressFactory = Callable[..., object]
@@ -51,7 +51,7 @@ def source_video(src: SourceInput, cache_dir: Path, local_dir) -> Path:
 
 def source_format(src: SourceInput, video: Path) -> tuple[int, int, float, float]:
     """(width, height, fps, duration_s) the release promises for the source."""
-    if src.url.startswith("synthetic://"):
+    if is_synthetic_url(src.url):
         spec = parse_synthetic_url(src.url)
         return spec.width, spec.height, float(spec.fps), spec.n_frames / spec.fps
 

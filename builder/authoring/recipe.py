@@ -15,6 +15,7 @@ from orbit_builder.authoring.plan import ClipRequest, SourceInput
 from orbit_dataset.errors import InvalidInputError, UnscaledGroundTruthError
 from orbit_dataset.release.model import Release
 from orbit_dataset.release.schema import CHALLENGE_TAGS
+from orbit_dataset.synthetic.spec import is_synthetic_url
 from orbit_dataset.trajectories.files import read_trajectory
 
 
@@ -144,7 +145,7 @@ def load_recipe(path) -> Recipe:
             traj = read_trajectory(base / s["trajectory"], s.get("trajectory_format"), fps=s.get("fps"))
             sources.append(SourceInput(id=s["id"], url=s["url"], license=s["license"], attribution=s["attribution"],
                                        timestamps=traj.timestamps, world_from_rig=traj.poses, **extra))
-        elif str(s["url"]).startswith("synthetic://"):
+        elif is_synthetic_url(str(s["url"])):
             sources.append(SourceInput.synthetic(s["id"], s["url"], license=s["license"],
                                                  attribution=s["attribution"], **extra))
         else:

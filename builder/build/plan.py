@@ -32,6 +32,7 @@ import numpy as np
 
 from orbit_builder.render.decode_plan import assumed_keyframes, plan_decode
 from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.synthetic.spec import is_synthetic_url
 
 #: Where :func:`load_costs` looks first (the benchmark writes here).
 COSTS_ENV = "ORBIT_BUILD_COSTS"
@@ -175,7 +176,7 @@ def source_plan(source, clips, costs: Costs, *, keyframe_interval_s: float = 2.0
     if not known:
         size = int(bits_per_pixel * source.width * source.height * float(source.fps) * duration / 8)
     synth_ms = 0.0
-    if str(source.url).startswith("synthetic://"):  # rendered whole, locally, then decoded like a download
+    if is_synthetic_url(str(source.url)):  # rendered whole, locally, then decoded like a download
         synth_ms = float(source.fps) * duration * source.width * source.height / 1e6 * costs.synthesize_ms_per_mpx
         size, known = 0, True  # nothing is downloaded
     core_ms = synth_ms + (plan.frames_decoded * costs.decode_ms(codec, source.width, source.height)

@@ -105,7 +105,7 @@ def check_size(source, path: Path) -> None:
     Raises:
         SourceMismatchError: ``source.size_bytes`` is set and the file's size differs.
     """
-    want = getattr(source, "size_bytes", None)
+    want = source.size_bytes
     size = Path(path).stat().st_size
     if want is not None and size != int(want):
         raise SourceMismatchError(

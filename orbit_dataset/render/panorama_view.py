@@ -11,7 +11,7 @@ from orbit_dataset.geometry.camera import intrinsics_from_hfov, view_rotation
 from orbit_dataset.media.images import IMAGE_SUFFIXES, read_image, write_image
 from orbit_dataset.media.video import read_frame
 from orbit_dataset.render.perspective import Projector
-from orbit_dataset.synthetic.spec import parse_synthetic_url
+from orbit_dataset.synthetic.spec import is_synthetic_url, parse_synthetic_url
 from orbit_dataset.synthetic.world import render_frame
 
 
@@ -33,7 +33,7 @@ def load_panorama(path, time: float | None = None) -> tuple[np.ndarray, float | 
 
     Returns (uint8 (H, W, 3), the frame's time, or None for images).
     """
-    if str(path).startswith("synthetic://"):
+    if is_synthetic_url(str(path)):
         spec = parse_synthetic_url(str(path))
         index = min(max(int(round((time or 0.0) * spec.fps)), 0), spec.n_frames - 1)
         return render_frame(spec, index), index / spec.fps

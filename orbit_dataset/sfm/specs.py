@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError, MissingDependencyError, SfmError
 
-#: Offset of COLMAP's pixel coordinates relative to the project's (COLMAP = ours + 0.5).
-COLMAP_PIXEL_OFFSET = 0.5
 #: File endings taken as images when no explicit frame list is given.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 CAMERA_MODELS = ("PINHOLE", "SIMPLE_RADIAL")

@@ -24,10 +24,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
 from orbit_dataset.sfm.colmap import camera_layout
 from orbit_dataset.sfm.register import model_camera_ids, nearest_names, pose_from_correspondences
-from orbit_dataset.sfm.specs import COLMAP_PIXEL_OFFSET, Progress, RigSpec, _report, import_pycolmap
+from orbit_dataset.sfm.specs import Progress, RigSpec, _report, import_pycolmap
 
 #: Lucas-Kanade window (px), pyramid levels and stopping rule.
 LK_WINDOW = 21

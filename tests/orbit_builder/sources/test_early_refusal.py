@@ -76,22 +76,24 @@ def test_a_wrong_download_is_stopped_early(media, tmp_path):
     assert not any(tmp_path.iterdir())  # no part, no sidecar, no file
 
 
-def test_the_right_download_is_completed(media, tmp_path):
-    data = media["right"].read_bytes()
+def _full_download(media, name, tmp_path):
+    """Serve ``media[name]`` on loopback and download it with an EarlyCheck: (check, bytes, route, file)."""
+    data = media[name].read_bytes()
     check = EarlyCheck(media["source"], first_bytes=32 << 10)
     with LoopbackServer() as srv:
         route = srv.add("/s0.mp4", data)
         out = download_http(srv.url("/s0.mp4"), tmp_path / "s0.mp4", options=OPTS, early_check=check)
+    return check, data, route, out
+
+
+def test_the_right_download_is_completed(media, tmp_path):
+    check, data, route, out = _full_download(media, "right", tmp_path)
     assert out.read_bytes() == data and route.sent == len(data)
     assert check.outcome == "match" and check.probes >= 1 and check.bytes_at_decision < len(data)
 
 
 def test_a_trailing_moov_falls_back_to_the_full_download(media, tmp_path):
-    data = media["wrong_trailing"].read_bytes()
-    check = EarlyCheck(media["source"], first_bytes=32 << 10)
-    with LoopbackServer() as srv:
-        route = srv.add("/s0.mp4", data)
-        out = download_http(srv.url("/s0.mp4"), tmp_path / "s0.mp4", options=OPTS, early_check=check)
+    check, data, route, out = _full_download(media, "wrong_trailing", tmp_path)
     assert check.outcome == "trailing-moov" and check.probes == 0
     assert out.read_bytes() == data and route.sent == len(data)  # the full check refuses it later
 

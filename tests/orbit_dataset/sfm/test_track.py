@@ -13,9 +13,9 @@ import pycolmap
 import pytest
 
 import tests.support.sfm_views as sv
+from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct, register_frames, track_frames
-from orbit_dataset.sfm.specs import COLMAP_PIXEL_OFFSET
 from orbit_dataset.sfm.track import _observations, on_mask, spread_points
 
 SIZE = 256
