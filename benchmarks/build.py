@@ -35,7 +35,7 @@ import json, os, resource, sys, time
 cores = json.loads(sys.argv[1]); job = json.loads(sys.argv[2])
 if cores and hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, set(cores))
-from orbit_builder.build import build, resolve_release
+from orbit_builder.assemble import build, resolve_release
 out = {}
 rel = resolve_release(job["release"])
 if job["kind"] == "build":
@@ -54,7 +54,7 @@ if job["kind"] == "build":
     out["cpu_s"] = sum(u.ru_utime + u.ru_stime for u in cpu)
 elif job["kind"] == "decode":
     from orbit_dataset.dataset.loading import decode_frames
-    from orbit_builder.build.state import Manifest
+    from orbit_builder.assemble.state import Manifest
     m = Manifest.load(job["out"])
     rates = {}
     for cid, e in sorted(m.data["configs"][rel.name]["clips"].items()):
@@ -200,7 +200,7 @@ def main() -> None:
     ap.add_argument("--cores", type=int, default=2, help="cores the build child may use (default 2)")
     ap.add_argument("--workers", type=int, default=2, help="orbit build --workers (default 2)")
     args = ap.parse_args()
-    from orbit_builder.build.runner import resolve_release
+    from orbit_builder.assemble.runner import resolve_release
 
     rel = resolve_release(args.release)
     avail = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []

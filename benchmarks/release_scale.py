@@ -15,7 +15,7 @@ Every figure is measured in this one run (sizes are small so that it runs in ~10
    (and, for reference, without it): wall time ratio and frames decoded.
 5. Calibration and validation: a calibration release (2 sources, 10 s, clips packed) is
    authored and built; the per-clip-frame cost is fitted so that the prediction of
-   :mod:`orbit_builder.build.plan` equals its measured wall time; the costs are saved
+   :mod:`orbit_builder.assemble.plan` equals its measured wall time; the costs are saved
    (``~/.cache/orbit/build_costs.json`` or ``$ORBIT_BUILD_COSTS``); then a validation release
    (3 sources of 30 s, 2 clips each spread over them, keyframe every 30 frames) is predicted,
    built and compared; the peak RSS of a build worker (validation release rebuilt from a fresh
@@ -42,7 +42,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from orbit_builder.build.plan import Costs, plan_build  # noqa: E402
+from orbit_builder.assemble.plan import Costs, plan_build  # noqa: E402
 from orbit_builder.render.pipeline import ClipJob, render_source  # noqa: E402
 from orbit_dataset.geometry.camera import intrinsics_from_hfov  # noqa: E402
 from orbit_dataset.geometry.rotations import rotation_from_ypr  # noqa: E402
@@ -202,7 +202,7 @@ def make_release(work: Path, name: str, n_sources: int, seconds: int, starts, wi
 
 
 def timed_build(rel, work: Path, videos: Path) -> float:
-    from orbit_builder.build.runner import build
+    from orbit_builder.assemble.runner import build
 
     t0 = time.perf_counter()
     rep = build(rel, work / f"{rel.name}-out", local_dir=videos, cache_dir=work / f"{rel.name}-bcache")
@@ -240,7 +240,7 @@ def section_calibrate(work: Path, per_mpx: dict, costs_path) -> None:
     mini = load_release("mini")
     mplan = plan_build(mini, costs=costs)
     t0 = time.perf_counter()
-    from orbit_builder.build.runner import build
+    from orbit_builder.assemble.runner import build
 
     rep = build(mini, work / "mini-out", cache_dir=work / "mini-cache")
     assert rep.ok, rep.summary()
@@ -257,7 +257,7 @@ def worker_memory(work: Path) -> str:
     import subprocess
 
     code = ("import resource, sys\n"
-            "from orbit_builder.build.runner import build\n"
+            "from orbit_builder.assemble.runner import build\n"
             "from orbit_dataset.release import load_release\n"
             "w = sys.argv[1]\n"
             "rep = build(load_release(w + '/val'), w + '/val-mem-out', local_dir=w + '/val-videos', "
@@ -275,7 +275,7 @@ def worker_memory(work: Path) -> str:
 def full_orbit(costs: Costs, cores: int) -> float:
     """77 sources (5 min each, 30 fps: 3840x1920 H.264 x 40, 5760x2880 VP9 x 20, AV1 3840x1920 x 17),
     308 clips (4 per source, 400 frames each at 640x360), keyframe every 2 s."""
-    from orbit_builder.build.plan import makespan
+    from orbit_builder.assemble.plan import makespan
 
     groups = []
     for k in range(77):

@@ -31,7 +31,7 @@ def test_the_library_never_imports_the_builder():
 
 def test_load_finds_the_builder_through_its_entry_point():
     # the installed package declares it (pyproject.toml); the library names no builder module
-    from orbit_builder.build import runner
+    from orbit_builder.assemble import runner
     from orbit_dataset.dataset.loading import builder
 
     assert builder() is runner and callable(runner.build) and callable(runner.resolve_release)

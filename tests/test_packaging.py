@@ -22,7 +22,7 @@ names = [m.name for p in (orbit_dataset, orbit_builder) for m in pkgutil.walk_pa
 for n in names:
     importlib.import_module(n)
 from orbit_dataset.release import load_release
-from orbit_builder.build.card import TEMPLATE_CANDIDATES
+from orbit_builder.assemble.card import TEMPLATE_CANDIDATES
 assert load_release("mini").clips
 assert TEMPLATE_CANDIDATES[0].is_file(), TEMPLATE_CANDIDATES
 print(len(names))

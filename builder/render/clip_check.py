@@ -1,7 +1,7 @@
 """Check a rendered clip against its release: frame count, timestamps, frame fingerprints.
 
 Used by the build (every new clip is decoded back before it is recorded as complete) and
-by ``orbit verify DIR`` (:func:`orbit_builder.build.verify.verify_folder`).
+by ``orbit verify DIR`` (:func:`orbit_builder.assemble.verify.verify_folder`).
 """
 
 from __future__ import annotations

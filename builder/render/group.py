@@ -1,6 +1,6 @@
 """Render the clips of one source: fetch it, one decode pass, verify each new clip (runs in a worker).
 
-:func:`render_group` is self-contained so that :func:`orbit_builder.build.build` can run
+:func:`render_group` is self-contained so that :func:`orbit_builder.assemble.build` can run
 several sources at once in worker processes (``workers > 1``) or in its own process;
 it touches only the files of its own clips and returns what the parent records in the
 manifest (the parent is the only writer of the manifest, rows and card).

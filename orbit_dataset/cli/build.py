@@ -107,7 +107,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from orbit_builder.build.runner import build
+    from orbit_builder.assemble.runner import build
     from orbit_builder.sources.fetch import ALL_KINDS, FetchOptions
     from orbit_dataset.dataset.layout import load_hint
 
@@ -115,8 +115,8 @@ def run(args) -> int:
     if args.address and args.engine != "ray":
         raise InvalidInputError("--address needs --engine ray")
     if args.plan:
-        from orbit_builder.build.plan import plan_build
-        from orbit_builder.build.runner import open_release
+        from orbit_builder.assemble.plan import plan_build
+        from orbit_builder.assemble.runner import open_release
 
         release, _ = open_release(args.release)
         clips = release.select(challenges=challenges, clip_ids=args.clips, split=args.split)

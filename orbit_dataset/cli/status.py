@@ -42,7 +42,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from orbit_builder.build.status import folder_status, format_status, status_dict
+    from orbit_builder.assemble.status import folder_status, format_status, status_dict
 
     split = None if args.split == "all" else args.split
     statuses = folder_status(args.dir, args.config, split)

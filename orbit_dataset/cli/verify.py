@@ -43,7 +43,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from orbit_builder.build.verify import verify_folder
+    from orbit_builder.assemble.verify import verify_folder
 
     show = None if args.json else (lambda v: print(f"{v.status:8s} {v.config}/{v.clip_id}: {v.detail}", flush=True))
     verdicts = verify_folder(args.dir, configs=args.config, clip_ids=args.clips, decode=not args.quick,

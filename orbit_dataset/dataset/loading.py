@@ -49,7 +49,7 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         clip_ids: keep only these clips.
         build: False only loads what is built (raises ``NotABuildError`` if a selected clip is missing).
         frame_range, stride, decode, threads: :class:`FrameDecoder` options.
-        workers, format: passed to the build (``orbit_builder.build.build``); source_cache: its
+        workers, format: passed to the build (``orbit_builder.assemble.build``); source_cache: its
             source cache (default ``root/.orbit/sources``).
         progress: the build's progress, when something has to be built: True (default) draws
             bars on stderr on a terminal and writes plain progress lines to stderr otherwise (as

@@ -24,7 +24,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from orbit_builder.build.runner import build
+from orbit_builder.assemble.runner import build
 from tests.support.tiny_release import make_release, synthetic_clip, synthetic_source, with_fingerprints
 
 PLAIN = "synthetic://street?seed=3&w=768&h=384&fps=10&frames=24&tags=none"

@@ -1,7 +1,7 @@
 """A small release and synthetic predictions for the `orbit eval` tests (no video is rendered).
 
 Six 30-frame clips of one synthetic street (one per rotation mode, various challenge tags), a
-fake dataset folder recorded the way ``orbit_builder.build.state.Manifest`` records verified clips,
+fake dataset folder recorded the way ``orbit_builder.assemble.state.Manifest`` records verified clips,
 and four methods:
 
 * ``good``: GT + 3 mm / 0.1 deg noise, in another world frame and scale (Sim(3) away);

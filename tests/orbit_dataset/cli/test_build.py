@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import orbit_dataset.cli as cli
-from orbit_builder.build.state import FolderLock
+from orbit_builder.assemble.state import FolderLock
 from orbit_dataset.release.io import write_release
 from tests.support.tiny_release import tiny
 

@@ -9,7 +9,7 @@ import shutil
 import numpy as np
 import pytest
 
-from orbit_builder.build.runner import build
+from orbit_builder.assemble.runner import build
 from orbit_dataset.cli import main
 from orbit_dataset.conventions import CV_FROM_GL
 from orbit_dataset.dataset.export import export, export_rows

@@ -435,7 +435,7 @@ def test_real_build_with_an_unavailable_source_reports_the_reduced_subset(tmp_pa
     """Issue 7: sources that cannot be fetched leave their clips unbuilt; eval says so and signs the rest."""
     import dataclasses
 
-    from orbit_builder.build.runner import build
+    from orbit_builder.assemble.runner import build
     from tests.support.tiny_release import make_release, synthetic_clip, synthetic_source, with_fingerprints
 
     src = synthetic_source("street", "synthetic://street?seed=9&w=256&h=128&fps=30&frames=14&tags=none", n_prints=2)

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from orbit_builder.build.state import lock_holder
+from orbit_builder.assemble.state import lock_holder
 from orbit_dataset.dataset.layout import Manifest, build_command, load_hint, stored_release, stored_releases_dir
 from orbit_dataset.dataset.renders import NOT_BUILT, local_renders
 from orbit_dataset.errors import BuildLockedError, NotABuildError, ReleaseLookupError

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from orbit_builder.build.runner import build
-from orbit_builder.build.verify import verify_folder
+from orbit_builder.assemble.runner import build
+from orbit_builder.assemble.verify import verify_folder
 from orbit_builder.sources.cache import download_path
 from orbit_builder.sources.fetch import FetchOptions, fetch_source
 from orbit_dataset.cli import main
@@ -160,7 +160,7 @@ def test_concurrent_builds_share_one_download(world, tmp_path):
     assert len(reports) == 2 and all(r.ok and len(r.rendered) == 1 for r in reports.values()), reports
     kept = download_path(net.sources["east"], tmp_path / "cache")
     assert kept.is_file()  # --keep-sources
-    from orbit_builder.build.status import config_status, format_status
+    from orbit_builder.assemble.status import config_status, format_status
 
     assert f"kept at {kept}" in format_status(config_status(tmp_path / "orbit0", "net"))
     # a later build without --keep-sources, with nothing to render, removes what is no longer needed
@@ -193,7 +193,7 @@ def test_disk_full_is_recorded_and_nothing_built_is_damaged(world, tmp_path, mon
 KILL_SCRIPT = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from orbit_builder.build import build
+    from orbit_builder.assemble import build
     from orbit_builder.sources import FetchOptions
     release, out, cache, marker, phase = sys.argv[1:6]
     def slow(ev):
@@ -435,7 +435,7 @@ def test_stale_partials_in_the_cache_are_cleaned(tmp_path):
 
 
 def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path, monkeypatch):
-    import orbit_builder.build.runner as build_mod
+    import orbit_builder.assemble.runner as build_mod
     from orbit_dataset.errors import OrbitError
 
     rel, data = world
@@ -479,7 +479,7 @@ def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
 
 INTERRUPT_SCRIPT = textwrap.dedent("""
     import sys
-    from orbit_builder.build import build
+    from orbit_builder.assemble import build
     from orbit_builder.sources import FetchOptions
     release, out, cache = sys.argv[1:4]
     try:

@@ -1,7 +1,7 @@
 """The dataset folder's served files: parquet rows (shards under a fingerprint-named folder), the
 dataset card, and the copy of the release a build used.
 
-The card is the single switch point (:mod:`orbit_builder.build.state`): shards are written into a
+The card is the single switch point (:mod:`orbit_builder.assemble.state`): shards are written into a
 new folder named by the render fingerprint, then the card is replaced, then the folders it
 no longer names are deleted. Call with the folder's lock held.
 """
@@ -12,7 +12,7 @@ import os
 import shutil
 from pathlib import Path
 
-from orbit_builder.build.card import CARD_COLUMNS, ConfigCard, release_info, render_card
+from orbit_builder.assemble.card import CARD_COLUMNS, ConfigCard, release_info, render_card
 from orbit_dataset import __version__
 from orbit_dataset.canonical import canonical_hash
 from orbit_dataset.dataset.layout import DATA_DIR, LAYOUT_VERSION, Manifest, stored_releases_dir

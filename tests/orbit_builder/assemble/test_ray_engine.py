@@ -1,4 +1,4 @@
-"""builder/build/ray_engine.py: orbit build --engine ray (one Ray task per source, the driver commits).
+"""builder/assemble/ray_engine.py: orbit build --engine ray (one Ray task per source, the driver commits).
 
 One local Ray cluster of 2 CPUs for the module; a two-source release.
 """
@@ -14,8 +14,8 @@ import time
 import pytest
 import ray
 
-from orbit_builder.build.runner import build
-from orbit_builder.build.verify import verify_folder
+from orbit_builder.assemble.runner import build
+from orbit_builder.assemble.verify import verify_folder
 from tests.support.tiny_release import make_release, synthetic_clip, synthetic_source, tiny, with_fingerprints
 
 #: Two 256x128 sources of 72 frames; one clip of 60 frames each (long enough to be killed mid-clip).

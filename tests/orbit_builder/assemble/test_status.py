@@ -1,4 +1,4 @@
-"""orbit_builder.build.status / `orbit status`: what a folder holds, what is missing and why."""
+"""orbit_builder.assemble.status / `orbit status`: what a folder holds, what is missing and why."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from orbit_builder.build.runner import build
-from orbit_builder.build.status import config_status, folder_status, format_status
+from orbit_builder.assemble.runner import build
+from orbit_builder.assemble.status import config_status, folder_status, format_status
 from orbit_dataset.cli import main
 from orbit_dataset.dataset.layout import Manifest
 from orbit_dataset.errors import BuildLockedError, NotABuildError, ReleaseLookupError
@@ -116,7 +116,7 @@ def test_not_a_build(tmp_path):
 def test_a_running_build_is_shown(built):
     import os
 
-    from orbit_builder.build.state import FolderLock
+    from orbit_builder.assemble.state import FolderLock
 
     _, out = built
     assert config_status(out, "tiny").building is None
@@ -129,7 +129,7 @@ def test_a_running_build_is_shown(built):
 def test_a_first_build_in_progress_is_reported(tmp_path, capsys):
     import os
 
-    from orbit_builder.build.state import FolderLock
+    from orbit_builder.assemble.state import FolderLock
 
     out = tmp_path / "orbit"
     with FolderLock(out):  # a first build that has recorded nothing yet

@@ -1,4 +1,4 @@
-"""orbit_builder.build end to end: build a tiny release, load it with `datasets`, resume, lock, staleness."""
+"""orbit_builder.assemble end to end: build a tiny release, load it with `datasets`, resume, lock, staleness."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import datasets
 import numpy as np
 import pytest
 
-from orbit_builder.build.runner import build
-from orbit_builder.build.state import FolderLock
+from orbit_builder.assemble.runner import build
+from orbit_builder.assemble.state import FolderLock
 from orbit_builder.render.clip_check import check_clip_video
 from orbit_dataset.dataset.layout import FRAME_NAME
 from orbit_dataset.dataset.render_keys import missing_clips
@@ -201,7 +201,7 @@ def test_lock_refuses_a_concurrent_build(rel, cache, tmp_path):
 KILL_SCRIPT = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from orbit_builder.build import build
+    from orbit_builder.assemble import build
     from orbit_dataset.release import load_release
     release, out, cache, marker = sys.argv[1:5]
     def slow(ev):
@@ -214,7 +214,7 @@ KILL_SCRIPT = textwrap.dedent("""
 ORPHAN_SCRIPT = textwrap.dedent("""
     import os, sys, time
     from pathlib import Path
-    from orbit_builder.build import build
+    from orbit_builder.assemble import build
     from orbit_dataset.release import load_release
     release, out, cache, marker = sys.argv[1:5]
     def started(ev):
@@ -370,7 +370,7 @@ def test_line_progress_of_a_synthetic_render_is_throttled():
 
 
 def test_summary_calls_clips_of_an_unusable_source_missing_not_failed(tmp_path):
-    from orbit_builder.build.runner import BuildReport, ClipResult
+    from orbit_builder.assemble.runner import BuildReport, ClipResult
 
     report = BuildReport(out=tmp_path, config="tiny", results=[
         ClipResult("a", "rendered", source_id="s1"),

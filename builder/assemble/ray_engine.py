@@ -7,7 +7,7 @@ NFS, Lustre, a cloud disk mounted on all nodes). A clip's video is written under
 ``.partial`` name and renamed when complete (:class:`orbit_dataset.media.video.VideoWriter`),
 so a task killed mid-clip leaves only a hidden partial file; Ray runs it again
 (``max_retries``), and the retry renders every clip of the source afresh. The task returns
-what the manifest records; the driver (the process running :func:`orbit_builder.build.build`)
+what the manifest records; the driver (the process running :func:`orbit_builder.assemble.build`)
 alone writes the manifest, rows and card, so nothing a dead or retried task did is ever
 recorded. Tasks in flight are bounded (``ray.wait``), so a release of hundreds of sources
 never queues more than ``workers`` renders at once.

@@ -9,12 +9,12 @@
    count, timestamps and frame fingerprints, then record it in the manifest;
 3. write the rows of every verified clip as parquet shards (``datasets`` features in
    the schema) into a folder named by the render fingerprint, then the dataset card
-   (:mod:`orbit_builder.build.writer`).
+   (:mod:`orbit_builder.assemble.writer`).
 
-Render keys (what decides a clip's pixels) are in :mod:`orbit_builder.build.render_keys`; this
+Render keys (what decides a clip's pixels) are in :mod:`orbit_builder.assemble.render_keys`; this
 module re-exports them and the dataset-file functions.
 
-Resumable and safe: see :mod:`orbit_builder.build.state` (lock, manifest, switch by card).
+Resumable and safe: see :mod:`orbit_builder.assemble.state` (lock, manifest, switch by card).
 Library code: never prints; progress goes to a callback (:class:`BuildEvent`) or, with
 ``progress=True``, to tqdm bars on stderr.
 
@@ -38,9 +38,9 @@ from typing import Iterable
 
 import numpy as np
 
-from orbit_builder.build.ray_engine import run_groups_on_ray
-from orbit_builder.build.state import FolderLock, clean_partials
-from orbit_builder.build.writer import store_release, write_dataset
+from orbit_builder.assemble.ray_engine import run_groups_on_ray
+from orbit_builder.assemble.state import FolderLock, clean_partials
+from orbit_builder.assemble.writer import store_release, write_dataset
 from orbit_builder.progress import BuildEvent, reporter
 from orbit_builder.render.group import (
     GroupTask,
@@ -210,7 +210,7 @@ def _record(manifest: Manifest, release, settings: RenderSettings, outcome) -> N
 def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit, on_done, engine: str = "local",
                 address: str | None = None) -> None:
     """Run the source groups in this process (workers == 1), in up to ``workers`` child processes,
-    or as Ray tasks (``engine="ray"``: :mod:`orbit_builder.build.ray_engine`)."""
+    or as Ray tasks (``engine="ray"``: :mod:`orbit_builder.assemble.ray_engine`)."""
     if engine == "ray":
         run_groups_on_ray(store_release(root, release), tasks, workers, emit, on_done, address=address)
         clean_partials(root, release.name)  # what killed tasks left half-written (all tasks are done)

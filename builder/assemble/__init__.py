@@ -3,9 +3,9 @@ dataset folder (state, rows, card), re-check built clips, and report what a fold
 """
 
 
-from orbit_builder.build.runner import BuildReport, build, open_release, resolve_release
-from orbit_builder.build.status import folder_status, format_status
-from orbit_builder.build.verify import verify_folder
+from orbit_builder.assemble.runner import BuildReport, build, open_release, resolve_release
+from orbit_builder.assemble.status import folder_status, format_status
+from orbit_builder.assemble.verify import verify_folder
 
 __all__ = [
     "BuildReport", "build", "folder_status", "format_status", "open_release", "resolve_release",
