@@ -12,7 +12,7 @@ camera, so one mask holds for the whole video:
   beside the camera at the left and right edges for the whole walk, and the nadir. Read off frames
   0, 300, 600, 900 and 1200.
 
-Run ``python builder/authoring/wild/make_masks.py`` to rewrite them; their SHA-256 are recorded
+Run ``python -m orbit_builder.authoring.wild.masks`` to rewrite them; their SHA-256 are recorded
 in the ``wild`` release's provenance (``orbit_builder.authoring.wild``).
 """
 
