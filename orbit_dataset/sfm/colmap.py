@@ -49,6 +49,7 @@ from orbit_dataset.sfm.specs import (
     quiet_pycolmap,
     rigid_from_matrix,
 )
+from orbit_dataset.sfm.windows import WindowSpec, frame_order_images, map_windows
 
 __all__ = ["CAMERA_MODELS", "CameraSpec", "RigSpec", "SfmError", "SfmModel", "SfmOptions", "SfmResult",
            "K_from_colmap_camera", "mean_reprojection_error", "reconstruct"]
@@ -373,7 +374,8 @@ def read_model(rec, index: int, path: Path, layout, rig: RigSpec | None, camera_
 # ----------------------------------------------------------------------------- the pipeline
 def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = None,
                 work_dir: str | os.PathLike, options: SfmOptions | None = None,
-                frames: Sequence[str] | None = None, progress: Progress | None = None) -> SfmResult:
+                frames: Sequence[str] | None = None, progress: Progress | None = None,
+                windows: WindowSpec | None = None) -> SfmResult:
     """Run SfM: extract_features -> (apply_rig_config) -> match -> incremental / global mapping.
 
     Args:
@@ -390,7 +392,11 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
             folder), e.g. the keyframes only; the others can be posed later by
             :func:`~orbit_dataset.sfm.register.register_frames`. Sequential matching follows name order.
         progress: ``progress(stage, done, total)`` with stages ``extract`` (cameras), ``rig``,
-            ``match``, ``map`` (registered images; total = images), ``write`` (models).
+            ``match``, ``map`` (registered images; total = images; windows when windowed), ``write`` (models).
+        windows: map the frames in overlapping windows stitched into one model per chain
+            (:mod:`orbit_dataset.sfm.windows`; incremental mapper only), when there are more frames
+            than one window holds; None: one mapping over every frame. The result's
+            ``options["windows"]`` records the spec and each window.
 
     Returns:
         :class:`SfmResult`; its ``models`` is empty when no model could be built (e.g. textureless
@@ -408,6 +414,9 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
     fixed = [c.fixed for _, c, _, _ in layout]
     if options.mapper == "global":
         global_options(options, any(fixed), all(fixed), rig is not None)  # validates before any work
+        if windows is not None:
+            raise InvalidInputError("windowed mapping needs the incremental mapper (mapper='incremental'); "
+                                    "GLOMAP maps every frame at once")
     work_dir.mkdir(parents=True, exist_ok=True)
     database_path = work_dir / "database.db"
     for stale in (database_path, Path(str(database_path) + "-wal"), Path(str(database_path) + "-shm")):
@@ -436,8 +445,17 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
         mapper_dir = work_dir / "mapper"
         mapper_dir.mkdir()
         fixed_ids = [camera_ids[k] for k, c, _, _ in layout if c.fixed]
-        recs = _map(database_path, image_dir, mapper_dir, options, fixed_ids, all(fixed), any(fixed),
-                    rig is not None, n_images, progress, used)
+        n_frames = len(layout[0][3])
+        if windows is not None and n_frames > windows.size:
+            o = lambda: incremental_options(options, fixed_ids, all(fixed), rig is not None)  # noqa: E731
+            used["mapper_options"] = _jsonable(o().todict())
+            recs, records = map_windows(database_path, image_dir, mapper_dir, frame_order_images(layout), n_frames,
+                                        windows, o, min_frames=max(2, options.min_model_size // len(layout)),
+                                        progress=progress)
+            used["windows"] = {"spec": windows.to_dict(), "windows": records}
+        else:
+            recs = _map(database_path, image_dir, mapper_dir, options, fixed_ids, all(fixed), any(fixed),
+                        rig is not None, n_images, progress, used)
         timings["map"] = time.perf_counter() - t
     t = time.perf_counter()
     recs = [r for r in recs if r.num_reg_images() > 0]
