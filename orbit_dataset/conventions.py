@@ -13,6 +13,8 @@ A transform named ``a_from_b`` maps coordinates in frame *b* to frame *a*:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: The text quoted in docs/conventions.md.
@@ -32,7 +34,12 @@ CONVENTIONS = """\
   f = (W / 2) / tan(HFOV / 2). Pixel centres sit at integer coordinates: the
   centre of the top-left pixel is (0, 0) and the image spans [-0.5, W - 0.5], so
   cx = (W - 1) / 2 and cy = (H - 1) / 2.
-- Equirectangular images are W x H with W = 2H. Pixel (u, v) (integer = pixel
+- Equirectangular images are W x H stored pixels of the whole sphere, whatever
+  their ratio: longitude spans the stored width and latitude the stored height
+  (2:1 has square sampling, W / (2 pi) = H / pi pixels per radian; a sphere
+  stretched to 16:9 such as 1920 x 1080, or 640 x 322 with a non-square sample
+  aspect, is the same mapping with other sampling rates; the sample aspect ratio
+  a container declares is ignored). Pixel (u, v) (integer = pixel
   centre) has longitude lon = 2*pi * ((u + 0.5) / W - 0.5) in [-pi, pi) and
   latitude lat = pi * (0.5 - (v + 0.5) / H) in (-pi/2, pi/2), positive up.
   Its unit ray in the rig frame is
@@ -59,6 +66,19 @@ CONVENTIONS = """\
   world_from_camera_gl = world_from_camera @ diag(1, -1, -1, 1). nerfstudio's
   transforms.json takes COLMAP's principal point (pixel centres at +0.5).
 """
+
+#: The one projection a source is rendered from: the whole sphere, longitude across the stored
+#: width and latitude down the stored height (any W x H; see :data:`CONVENTIONS`).
+EQUIRECTANGULAR = "equirectangular"
+
+
+def equirect_pixels_per_radian(width: int, height: int) -> tuple[float, float]:
+    """Sampling rates of a W x H equirectangular image: (pixels per radian of longitude
+    ``W / (2 pi)``, pixels per radian of latitude ``H / pi``); equal only for W = 2H.
+
+    Along a parallel at latitude ``lat`` one radian of arc spans ``W / (2 pi cos(lat))`` pixels."""
+    return width / (2.0 * math.pi), height / math.pi
+
 
 #: Intrinsic Euler sequence for (yaw, pitch, roll), as scipy spells it.
 EULER_SEQUENCE = "YXZ"

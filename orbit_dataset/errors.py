@@ -194,6 +194,20 @@ class WrongProjectionError(SourceMismatchError):
     status = "wrong-projection"
 
 
+class NotFullSphereError(InvalidInputError):
+    """A video (or panorama) is not the whole sphere stored equirectangular: spherical metadata
+    names another projection, a stereo layout or a crop, or its frames fail the full-sphere
+    test (:mod:`orbit_dataset.media.projection`). ``defects`` holds what was seen, as data; the
+    message names it and the fix (convert it, or ``--projection equirectangular`` when it is
+    the whole sphere after all)."""
+
+    status = "not-full-sphere"
+
+    def __init__(self, message: str, defects: tuple = ()):
+        super().__init__(message)
+        self.defects = tuple(defects)
+
+
 #: Every availability status a build records for a source ("ok" plus each error's ``status``).
 SOURCE_STATUSES = ("ok", "error", "unsupported", "not-allowed", "unavailable", "removed", "private", "geo-blocked",
                    "rate-limited", "unreachable", "timeout", "format-unavailable", "corrupt", "disk-full",

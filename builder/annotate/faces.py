@@ -156,19 +156,24 @@ def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_
 
 
 def read_mask(mask_path) -> np.ndarray:
-    """(H, 2H) uint8 grey equirectangular feature mask from ``mask_path``, or a typed error saying why not."""
+    """(H, W) uint8 grey equirectangular feature mask from ``mask_path``, or a typed error saying why not.
+
+    Any W x H of at least 8 x 4 pixels: like the frames, a mask spans the whole sphere (longitude
+    across its width, latitude down its height), so it need not have the video's size or ratio
+    (a 2:1 mask serves a 640 x 322 or a 16:9-stretched video)."""
     grey = read_image(mask_path, grey=True)
     h, w = grey.shape
-    if w != 2 * h:
-        raise InvalidInputError(f"feature mask {mask_path} is {w}x{h}; it must be a 2:1 equirectangular image "
-                                "(black = no features) like the video's frames")
+    if w < 8 or h < 4:
+        raise InvalidInputError(f"feature mask {mask_path} is {w}x{h}; it must be an equirectangular image of the "
+                                "whole sphere (black = no features), at least 8x4 pixels")
     return grey
 
 
 def cut_masks(mask, out_dir: Path, cut: CutFrames) -> dict:
     """Project an equirectangular feature mask onto every rig face and crop of ``cut``.
 
-    ``mask``: a path or :func:`read_mask` array, a 2:1 image (any size; grey) that is black (0) where no feature may be
+    ``mask``: a path or :func:`read_mask` array, an equirectangular image of the whole sphere (any size or ratio;
+    grey) that is black (0) where no feature may be
     taken: the sky, the camera's own vehicle or rider, a stitching seam, a logo. It is fixed in the
     rig, like the faces, so one mask per face serves every frame. Each face's mask is the renderer's
     projection of it, thresholded at half grey, written to ``out_dir/{faces,crops}/<name>.png``;

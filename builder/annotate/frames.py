@@ -4,6 +4,12 @@ A ``synthetic://`` source is rendered frame by frame (exact, no codec); any othe
 fetched by :func:`orbit_builder.sources.fetch.fetch_source` (not verified: there is no release
 yet) and decoded with :class:`orbit_dataset.media.video.VideoReader`. Times are seconds on the
 source timeline (a decoded frame's presentation time; a synthetic frame i is at i / fps).
+
+Any storage of the whole sphere is taken as it comes (2:1, stretched to 16:9, odd sizes, a
+non-square sample aspect; MP4 or WebM): before decoding, the file must be the whole sphere by
+:func:`orbit_dataset.media.full_sphere.require_full_sphere` (its spherical metadata, else a test
+on a few of the range's frames; ``projection="equirectangular"`` declares it instead), else
+:class:`~orbit_dataset.errors.NotFullSphereError` names what was seen.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import numpy as np
 
 from orbit_builder.sources.fetch import fetch_source
 from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.media.full_sphere import require_full_sphere
 from orbit_dataset.media.video import VideoReader
 from orbit_dataset.release.model import Source
 from orbit_dataset.synthetic import render_frame
@@ -30,8 +37,14 @@ def local_video(video: str, cache_dir: Path) -> Path | None:
     return Path(fetch_source(stub, cache_dir, verify=False))
 
 
-def iter_frames(video: str, path: Path | None, start: float, end: float | None) -> Iterator[tuple[float, np.ndarray]]:
-    """Yield (time s, (H, W, 3) uint8 RGB equirect) for ``start <= time < end`` (end None = to the end)."""
+def iter_frames(video: str, path: Path | None, start: float, end: float | None,
+                projection: str | None = None) -> Iterator[tuple[float, np.ndarray]]:
+    """Yield (time s, (H, W, 3) uint8 RGB equirect at its stored size) for ``start <= time < end`` (end None =
+    to the end). ``projection``: None (decide from metadata or frames) or ``"equirectangular"`` (declared).
+
+    Raises:
+        NotFullSphereError: the file is not the whole sphere (VR180, stereo, a crop, a flat video).
+    """
     if start < 0 or (end is not None and end <= start):
         raise InvalidInputError(f"--start/--end must satisfy 0 <= start < end; got start={start}, end={end}")
     if path is None:
@@ -41,10 +54,7 @@ def iter_frames(video: str, path: Path | None, start: float, end: float | None) 
         for i in range(first, last):
             yield i / spec.fps, render_frame(spec, i)
         return
+    require_full_sphere(path, override=projection, start=start, end=end, what=str(video))
     with VideoReader(path) as reader:
         for frame in reader.frames(start=start, end=end):
-            img = np.asarray(frame.data)
-            if img.shape[1] != 2 * img.shape[0]:
-                raise InvalidInputError(f"{video}: frames are {img.shape[1]}x{img.shape[0]}, not 2:1 "
-                                        "equirectangular; convert the video first")
-            yield float(frame.time), img
+            yield float(frame.time), np.asarray(frame.data)

@@ -60,7 +60,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
              attribution: str = "unknown", scale_factor: float | None = None, camera_height: float | None = None,
              depth_fn=None, crop_hfov_deg: float = 90.0, cross_validation: bool = True, flip_face: str | None = None,
              seed: int = 0, name: str | None = None, keep_images: bool = False, upsample: bool | None = None,
-             mask=None,
+             mask=None, projection: str | None = None,
              progress: Progress | None = None) -> AnnotationResult:
     """Annotate a 360° video: rig SfM ground truth, validated, as a recipe.
 
@@ -78,6 +78,8 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
         keep_images: keep the cut faces and crops in ``out/work``.
         mask: an equirectangular image, black where no feature may be taken (sky, own vehicle, a
             logo), fixed in the rig (:func:`orbit_builder.annotate.faces.cut_masks`); None: no mask.
+        projection: None (the file must be the whole sphere by its metadata or frames:
+            :mod:`orbit_builder.annotate.frames`) or ``"equirectangular"`` (declared, not tested).
         upsample: SIFT on 2x-upsampled faces (None: only below
             :data:`orbit_builder.annotate.rig.UPSAMPLE_BELOW_PX`, and again upsampled when the largest
             model holds fewer than :data:`~.rig.AUTO_UPSAMPLE_MIN_COVERAGE` of the keyframes, keeping
@@ -103,7 +105,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
     shutil.rmtree(work / "images", ignore_errors=True)
     shutil.rmtree(work / "crops", ignore_errors=True)
     shutil.rmtree(work / "masks", ignore_errors=True)
-    source = _Timed(iter_frames(video, path, start, end))
+    source = _Timed(iter_frames(video, path, start, end, projection))
     cut = cut_faces(source, work / "images", work / "crops", face_size=face_size, crop_hfov_deg=crop_hfov_deg,
                     color=depth_fn is not None, progress=lambda k: say("cut faces", k, None))
     timings["source_frames"] = source.seconds

@@ -18,6 +18,9 @@ it with single-camera SfM on crops at yaw 90/180/270 (the supplement's threshold
 Writes to DIR: trajectory.tum (world_from_rig of every frame of the largest segment, source
 seconds), segments/NN.tum, sfm/models/NN (COLMAP), registered.json, report.json, summary.txt,
 top_view.png, reprojection.png, scale.png and recipe.json (for `orbit release author --recipe`).
+Any storage of the whole sphere is accepted (2:1, stretched to 16:9, odd sizes, non-square sample
+aspect; MP4 or WebM); VR180, stereo pairs and cropped panoramas are refused, by the file's spherical
+metadata or else by a test on its frames (--projection equirectangular declares it instead).
 Refuses a static camera, a cut between shots, a range too short or too dark. See docs/annotation.md.
 """
 
@@ -58,6 +61,10 @@ def register(subparsers) -> None:
     p.add_argument("--mask", default=None, metavar="IMAGE",
                    help="equirectangular feature mask, black where no feature may be taken (the sky, your own "
                         "vehicle or helmet, a logo); fixed in the rig, cut onto every face and crop")
+    p.add_argument("--projection", choices=("equirectangular",), default=None,
+                   help="declare VIDEO the whole sphere, equirectangular (any stored size), instead of deciding it "
+                        "from its spherical metadata or, without any, from its frames (edges that continue each "
+                        "other, poles, no stereo pair); see docs/sources.md")
     up = p.add_mutually_exclusive_group()
     up.add_argument("--upsample", dest="upsample", action="store_true", default=None,
                     help="SIFT on 2x-upsampled faces (COLMAP's default: ~4x the feature cost, more features; "
@@ -79,6 +86,7 @@ def run(args) -> int:
                           attribution=args.attribution, scale_factor=args.scale, camera_height=args.camera_height,
                           crop_hfov_deg=args.crop_hfov, cross_validation=not args.no_cross_validation,
                           name=args.name, keep_images=args.keep_images, upsample=args.upsample, mask=args.mask,
+                          projection=args.projection,
                           progress=progress)
     finally:
         progress.close()

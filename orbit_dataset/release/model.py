@@ -63,7 +63,10 @@ class Source:
             or ``youtube://<id>``), ``hf://<repo>/<path>``, ``file://<path>``, ``synthetic://...``.
         license, attribution: the source's licence and the credit line it asks for.
         projection: "equirectangular".
-        width, height, fps, duration_s: what a correct download decodes to (pixels, frames/s, s).
+        width, height, fps, duration_s: what a correct download decodes to (pixels, frames/s, s);
+            width x height is the stored frame size, any ratio (2:1, the sphere stretched to 16:9,
+            640 x 322 with a non-square sample aspect): longitude spans the width and latitude the
+            height, so a build renders the same pixels from a file of that size.
         fingerprint_times: (K,) source times in seconds of the fingerprinted frames.
         fingerprints: K :func:`~orbit_dataset.media.fingerprint.frame_fingerprint` of the decoded
             RGB source frames at those times (verify a download with them).

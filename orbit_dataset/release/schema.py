@@ -36,7 +36,8 @@ CHALLENGE_DESCRIPTIONS = {
     "texture": "low texture in static regions (snow, desert, sky, bare walls)",
 }
 
-#: Projections a source may declare (the renderer reads equirectangular 2:1 frames).
+#: Projections a source may declare: the whole sphere, equirectangular, stored at any W x H
+#: (:data:`orbit_dataset.conventions.EQUIRECTANGULAR`).
 PROJECTIONS = ("equirectangular",)
 #: The benchmark's split; others are allowed (any safe id).
 DEFAULT_SPLIT = "test"
@@ -185,8 +186,8 @@ SOURCE_COLUMNS = {
     "license": ("string", "licence of the source video (SPDX id or text)"),
     "attribution": ("string", "credit line to show with renders of it"),
     "projection": ("string", "expected projection: equirectangular"),
-    "width": ("int32", "expected frame width, pixels"),
-    "height": ("int32", "expected frame height, pixels (width = 2 height)"),
+    "width": ("int32", "expected stored frame width, pixels (longitude spans it)"),
+    "height": ("int32", "expected stored frame height, pixels (latitude spans it; any ratio, 2:1 or not)"),
     "fps": ("double", "expected frame rate, frames per second"),
     "duration_s": ("double", "expected duration, seconds"),
     "fingerprint_times": ("list<double>", "source times (s) of the fingerprinted frames, increasing"),

@@ -172,9 +172,10 @@ def check_source(src) -> None:
         value = getattr(src, field)
         if not _is_int(value) or value <= 0:
             fail(FieldValueError, where, field, value, "must be a positive integer", "store the frame size in pixels")
-    if src.width != 2 * src.height:
-        fail(FieldValueError, where, "width", src.width, f"is not twice the height ({src.height})",
-             "equirectangular frames are 2:1; store the decoded frame size")
+    for field in ("width", "height"):
+        if getattr(src, field) < 2:
+            fail(FieldValueError, where, field, getattr(src, field), "is below 2 pixels",
+                 "store the decoded (stored) frame size: any W x H of the whole sphere, 2:1 or not")
     check_finite_number(src.fps, where, "fps")
     duration = check_finite_number(src.duration_s, where, "duration_s")
     times = np.asarray(src.fingerprint_times, dtype=np.float64)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from orbit_dataset.conventions import equirect_pixels_per_radian
 from orbit_dataset.render.exact import det_atan2, det_log2, det_log2_scalar
 
 #: Largest error (in output pixels) allowed for coarse-grid sampling maps: below what
@@ -267,9 +268,21 @@ class MapSampler:
                 self._grids[step] = tuple(r.ravel() for r in _pinhole_rays(u, v, K)), u.shape
         self.pool = _Buffers()
 
-    def _rho(self, cos_theta: np.ndarray, cos_lat: np.ndarray, src_h: int) -> np.ndarray:
-        """Source pixels per output pixel (largest direction) for rays at angle theta off-axis."""
-        return (src_h / np.pi) * (cos_theta / self.K[0, 0]) / np.maximum(cos_lat, 1e-6)
+    def _rho(self, cos_theta: np.ndarray, cos_lat: np.ndarray, src_w: int, src_h: int) -> np.ndarray:
+        """Source pixels per output pixel (largest direction) for rays at angle theta off-axis.
+
+        An output pixel spans at most ``cos(theta) / f`` radians of arc in any direction; along
+        the parallel one radian is ``W / (2 pi cos(lat))`` source pixels, along the meridian
+        ``H / pi`` (:func:`orbit_dataset.conventions.equirect_pixels_per_radian`): the footprint
+        is the larger of the two. For W = 2H the parallel's is never smaller (cos(lat) <= 1),
+        bit for bit ``(H / pi) (cos theta / f) / cos(lat)``.
+        """
+        per_lon, per_lat = equirect_pixels_per_radian(src_w, src_h)
+        arc = cos_theta / self.K[0, 0]
+        along = per_lon * arc / np.maximum(cos_lat, 1e-6)
+        if src_w == 2 * src_h:  # square sampling: the parallel's footprint is the larger
+            return along
+        return np.maximum(along, per_lat * arc)
 
     def _pole_cells(self, R: np.ndarray, step: int, shape) -> list[tuple[int, int]]:
         """Coarse cells (row, col) next to a pole's image, which interpolation cannot represent."""
@@ -293,7 +306,7 @@ class MapSampler:
         for k, step in enumerate(steps):
             rays, shape = self._grids[step]
             x, y, cos_lat = _lonlat_maps(_rotate(rays, R), yaw, src_width, src_height)
-            rho = self._rho(rays[2], cos_lat, src_height)
+            rho = self._rho(rays[2], cos_lat, src_width, src_height)
             cx, cy, crho = x.reshape(shape), y.reshape(shape), rho.reshape(shape)
             bad = _coarse_error(cx, cy) / np.maximum(_cells(crho, np.minimum), 1e-9) > self.tolerance
             poles = self._pole_cells(R, step, bad.shape)
@@ -325,7 +338,7 @@ class MapSampler:
             v, u = mask
         rays = _pinhole_rays(u, v, self.K)
         mx, my, cos_lat = _lonlat_maps(_rotate(rays, R), yaw, src_width, src_height)
-        lod = det_log2(self._rho(rays[2], cos_lat, src_height)).astype(np.float32)
+        lod = det_log2(self._rho(rays[2], cos_lat, src_width, src_height)).astype(np.float32)
         mx, my = mx.astype(np.float32), np.clip(my, 0, src_height - 1).astype(np.float32)
         _wrap_x(mx, src_width)
         if maps is None:

@@ -3,8 +3,9 @@
 Conventions (declared in :mod:`orbit_dataset.conventions`):
     * the output camera has intrinsics K (pixel centres at integer coordinates)
       and orientation ``rig_from_view`` inside the 360 rig (x right, y down, z forward);
-    * the source is an equirectangular image, W = 2H, pixel (u, v) ->
-      lon = 2 pi ((u + 0.5) / W - 0.5), lat = pi (0.5 - (v + 0.5) / H).
+    * the source is an equirectangular image of the whole sphere, any W x H (2:1, stretched
+      to 16:9, odd sizes), pixel (u, v) -> lon = 2 pi ((u + 0.5) / W - 0.5),
+      lat = pi (0.5 - (v + 0.5) / H).
 
 How a view is rendered
 ----------------------
@@ -30,8 +31,9 @@ How a view is rendered
    two-tap filter at 1.5x: :func:`_shrink`). Each supersample picks its level of a
    Gaussian mip chain (``cv2.pyrDown`` with horizontal wrap, built lazily once per
    source frame, only in the rows views read, and shared by every clip) from its
-   own footprint ``rho = (H / pi) (cos theta / f) / cos(lat)`` (source pixels per
-   sample), and blends the two nearest levels (trilinear mip-mapping), each level
+   own footprint ``rho = max((W / 2 pi) / cos(lat), H / pi) (cos theta / f)`` (source pixels
+   per sample: the larger of the two axes' sampling; ``(H / pi) (cos theta / f) / cos(lat)``
+   for 2:1), and blends the two nearest levels (trilinear mip-mapping), each level
    alone within :data:`LOD_PURE` of it ("brilinear": a footprint that barely
    crosses a level boundary needs one level). Each level is sampled only inside
    the rectangles (bands of rows) where its blend weight is non-zero. Magnified
@@ -303,17 +305,20 @@ class Projector:
         self._direct = _Sampler(self.K, self.width, self.height)
         self._supers: dict[float, _Sampler] = {}  # by factor, built on first use
 
-    def supersample_factor(self, src_height: int, rig_from_view: np.ndarray | None = None) -> float | None:
-        """The supersampling factor anti-aliased views from a source ``src_height`` rows high
-        use (None without anti-aliasing). The footprint at the view centre, at latitude
-        ``max_latitude_deg`` (None: that of ``rig_from_view``'s axis; the horizon if no view is
-        given), is ``rho = (H / pi) / f / cos(lat)`` source pixels per output pixel."""
+    def supersample_factor(self, src_height: int, rig_from_view: np.ndarray | None = None,
+                           src_width: int | None = None) -> float | None:
+        """The supersampling factor anti-aliased views from a source ``src_width`` x ``src_height``
+        (default width: 2 x the height) use (None without anti-aliasing). The footprint at the view
+        centre, at latitude ``max_latitude_deg`` (None: that of ``rig_from_view``'s axis; the horizon
+        if no view is given), is ``rho = max((W / 2 pi) / cos(lat), H / pi) / f`` source pixels per
+        output pixel (``(H / pi) / f / cos(lat)`` for 2:1)."""
         if not self.antialias:
             return None
         lat = self.max_latitude_deg
         if lat is None:
             lat = 0.0 if rig_from_view is None else max_axis_latitude_deg(rig_from_view)
-        rho = float(self._direct._rho(1.0, math.cos(math.radians(lat)), src_height))
+        width = 2 * int(src_height) if src_width is None else int(src_width)
+        rho = float(self._direct._rho(1.0, math.cos(math.radians(lat)), width, src_height))
         even = self.width % 2 == 0 and self.height % 2 == 0
         return LIGHT_SUPERSAMPLE if even and rho <= LIGHT_SUPERSAMPLE_MAX_RHO else float(SUPERSAMPLE)
 
@@ -362,7 +367,7 @@ class Projector:
 
     def plan(self, R: np.ndarray, src_width: int, src_height: int) -> tuple[float | None, SampleMaps]:
         """(supersampling factor or None, maps) for rendering view R from a source of the given size."""
-        ss = self.supersample_factor(src_height, R)
+        ss = self.supersample_factor(src_height, R, src_width)
         if ss is not None:
             maps = self._super(ss).maps(R, src_width, src_height)
             if maps.lod_max + det_log2_scalar(ss) > 0.0:  # minifies somewhere
@@ -415,7 +420,8 @@ def render_perspective(
     """Render one perspective view of an equirectangular image.
 
     Args:
-        equirect: uint8 (H, W, 3) RGB (or (H, W) plane) with W = 2H, or an :class:`EquirectSource`.
+        equirect: uint8 (H, W, 3) RGB (or (H, W) plane) of the whole sphere (any W x H), or an
+            :class:`EquirectSource`.
         rig_from_view: (3, 3) rotation of the view inside the rig
             (e.g. ``rotation_from_ypr(yaw, pitch, roll)``).
         K: (3, 3) output intrinsics, pixel centres at integer coordinates.
@@ -465,7 +471,11 @@ class YUV420Projector:
         # Chroma is never supersampled (trilinear mip-mapping at its own size when the
         # luma is); its maps come from the luma grid when possible (the usual case).
         chroma = self.chroma._direct
-        half = chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 2 * (ss or 1), chroma.pool)
+        # (an odd-sized source has chroma planes of ceil(W / 2) x ceil(H / 2), not half the luma:
+        # its chroma maps are the chroma plane's own)
+        exact_half = 2 * u.width == y.width and 2 * u.height == y.height
+        half = (chroma_maps(maps, chroma.width, chroma.height, u.width, u.height, 2 * (ss or 1), chroma.pool)
+                if exact_half else None)
         if half is None:
             half = chroma.maps(R, u.width, u.height)
         bias = LOD_BIAS if ss else None

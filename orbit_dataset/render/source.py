@@ -1,7 +1,8 @@
 """One equirectangular source frame and its Gaussian mip chain, shared by every clip's renderer.
 
-Conventions (declared in :mod:`orbit_dataset.conventions`): W = 2H, pixel (u, v)
--> lon = 2 pi ((u + 0.5) / W - 0.5), lat = pi (0.5 - (v + 0.5) / H). Mip level k is
+Conventions (declared in :mod:`orbit_dataset.conventions`): any W x H (2:1, the sphere
+stretched to 16:9, odd sizes), pixel (u, v) -> lon = 2 pi ((u + 0.5) / W - 0.5),
+lat = pi (0.5 - (v + 0.5) / H). Mip level k is
 ``cv2.pyrDown`` applied k times with horizontal wrap-around (columns 0 and W - 1
 are neighbours); level pixel j sits at level-0 coordinate 2**k * j.
 """
@@ -24,7 +25,8 @@ class EquirectSource:
     the mip levels are computed on first use and shared.
 
     Args:
-        image: uint8 (H, W) single plane or (H, W, C) image, W = 2 H (any size).
+        image: uint8 (H, W) single plane or (H, W, C) image of the whole sphere, any W x H with
+            W, H >= 2 (longitude spans the width, latitude the height, whatever their ratio).
     """
 
     def __init__(self, image: np.ndarray):
@@ -34,9 +36,9 @@ class EquirectSource:
         if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3, 4)):
             raise InvalidInputError(f"equirectangular image must be (H, W) or (H, W, 3); got shape {img.shape}")
         h, w = img.shape[:2]
-        if w != 2 * h:
+        if w < 2 or h < 2:
             raise InvalidInputError(
-                f"equirectangular image must be 2:1 (W = 2H); got {w}x{h}. A cubemap or "
+                f"equirectangular image must be at least 2x2 pixels; got {w}x{h}. A cubemap or "
                 "equi-angular cubemap (EAC) layout must be converted to equirectangular first"
             )
         self._levels = [np.ascontiguousarray(img)]

@@ -82,9 +82,11 @@ def test_mask_is_cut_onto_each_face_where_its_rays_point(tmp_path):
 
 
 def test_bad_masks_are_refused_with_the_reason(tmp_path):
-    cv2.imwrite(str(tmp_path / "square.png"), np.zeros((64, 64), np.uint8))
-    with pytest.raises(InvalidInputError, match="2:1"):
-        read_mask(tmp_path / "square.png")
+    cv2.imwrite(str(tmp_path / "tiny.png"), np.zeros((2, 6), np.uint8))
+    with pytest.raises(InvalidInputError, match="6x2.*at least 8x4"):
+        read_mask(tmp_path / "tiny.png")
+    cv2.imwrite(str(tmp_path / "stretched.png"), np.zeros((36, 64), np.uint8))  # 16:9: the whole sphere too
+    assert read_mask(tmp_path / "stretched.png").shape == (36, 64)
     with pytest.raises(FileNotFoundError, match="not found"):
         read_mask(tmp_path / "missing.png")
     (tmp_path / "junk.png").write_bytes(b"not an image")

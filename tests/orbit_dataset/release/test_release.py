@@ -306,8 +306,8 @@ RULES = [
      ["trajectory_hash", "'abc'"]),
     ("projection", lambda: _release(sources=[_source(projection="cubemap")]), E.FieldValueError,
      ["projection", "'cubemap'"]),
-    ("aspect", lambda: _release(sources=[_source(url="file:///a.mp4", width=300)]), E.FieldValueError,
-     ["width", "300", "twice the height"]),
+    ("tiny size", lambda: _release(sources=[_source(url="file:///a.mp4", height=1)]), E.FieldValueError,
+     ["height", "1", "below 2 pixels", "any W x H"]),
     ("synthetic mismatch", lambda: _release(sources=[_source(fps=25.0)]), E.FieldValueError,
      ["fps", "25.0", "synthetic URL"]),
     ("zero fps", lambda: _release(clips=[_clip(0, fps=0.0)]), E.FieldValueError, ["fps", "> 0"]),
@@ -522,3 +522,14 @@ def test_metadata_modules_do_not_import_pyav():
             "import orbit_dataset.media.fingerprint\nr = load_release('mini', verify_trajectories=True)\n"
             "format_summary(r)\nassert 'av' not in sys.modules, 'av imported'\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("size", [(640, 322), (1920, 1080), (643, 331), (1024, 512)])
+def test_any_stored_size_of_the_sphere_validates_and_round_trips(tmp_path, size):
+    """The release records the stored frame size whatever its ratio (the build renders the same
+    pixels from a file of that size): 640 x 322 (sample aspect 161:160), 16:9-stretched, odd."""
+    w, h = size
+    rel = _release(sources=[_source(url="file:///a.mp4", width=w, height=h)])
+    back = load_release(write_release(rel, tmp_path / "rel"))
+    src = next(iter(back.sources.values()))
+    assert (src.width, src.height) == size and src.projection == "equirectangular"

@@ -442,8 +442,9 @@ def test_yuv420_path_matches_rgb_path(pano):
 
 
 def test_bad_inputs_are_named():
-    with pytest.raises(InvalidInputError, match="2:1"):
-        EquirectSource(np.zeros((100, 150, 3), np.uint8))
+    with pytest.raises(InvalidInputError, match="at least 2x2"):
+        EquirectSource(np.zeros((1, 150, 3), np.uint8))
+    assert EquirectSource(np.zeros((100, 150, 3), np.uint8)).width == 150  # any ratio is the whole sphere
     with pytest.raises(InvalidInputError, match="uint8"):
         EquirectSource(np.zeros((100, 200, 3), np.float32))
     with pytest.raises(ValueError, match="rig_from_view"):
