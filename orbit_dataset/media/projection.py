@@ -21,8 +21,8 @@ Evidence, in order:
    * *stereo*: two halves that look alike (normalised cross-correlation of blurred 128 x 64
      thumbnails of the halves at least ``stereo_min_ncc``) are two eyes when each half is a
      panorama of its own: side by side when each half's own edges continue each other (or the
-     frame's do not; never below ``min_structure``: a uniform scene's halves are alike anyway),
-     top-bottom when the rows where the halves meet are poles.
+     frame's do not), top-bottom when the rows where the halves meet are poles; neither below
+     ``min_structure`` (a scene uniform along its rows has halves alike anyway).
 
    What the frames cannot tell: a panorama cropped a little in latitude whose top is a blank
    sky passes the pole test (a documented limit; give metadata or the override's opposite:
@@ -229,7 +229,7 @@ def frame_defects(m: FrameMeasures, thresholds: FrameThresholds = FRAME_THRESHOL
         out.append(SphereDefect(SIDE_BY_SIDE, f"the left and right halves are alike (correlation {m.lr_ncc:.2f}), "
                                               "each a panorama of its own: side-by-side stereo", m.lr_ncc,
                                 t.stereo_min_ncc))
-    if m.tb_ncc >= t.stereo_min_ncc and m.middle_pole <= t.pole_max_ratio:
+    if structured and m.tb_ncc >= t.stereo_min_ncc and m.middle_pole <= t.pole_max_ratio:
         out.append(SphereDefect(TOP_BOTTOM, f"the top and bottom halves are alike (correlation {m.tb_ncc:.2f}) and "
                                             "meet at poles: top-bottom stereo", m.tb_ncc, t.stereo_min_ncc))
     return tuple(out)

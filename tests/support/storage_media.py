@@ -146,3 +146,108 @@ def add_boxes(src: Path, dest: Path, entry_boxes: bytes = b"", track_boxes: byte
         break
     Path(dest).write_bytes(bytes(data[:mpos]) + bytes(moov) + bytes(data[mpos + msize:]))
     return Path(dest)
+
+
+# ----------------------------------------------------------------------------- Matroska elements
+
+
+def _ebml_id(data: bytes, pos: int) -> tuple[int, int]:
+    first, length = data[pos], 1
+    while not first & (0x80 >> (length - 1)):
+        length += 1
+    return int.from_bytes(data[pos:pos + length], "big"), length
+
+
+def _ebml_size(data: bytes, pos: int) -> tuple[int, int]:
+    first, length = data[pos], 1
+    while not first & (0x80 >> (length - 1)):
+        length += 1
+    value = int.from_bytes(data[pos:pos + length], "big") & ((1 << (7 * length)) - 1)
+    return value, length
+
+
+def _size_bytes(value: int, width: int) -> bytes:
+    while value >= (1 << (7 * width)) - 1:
+        width += 1
+    return ((1 << (7 * width)) | value).to_bytes(width, "big")
+
+
+def ebml_element(eid: int, body: bytes) -> bytes:
+    return eid.to_bytes((eid.bit_length() + 7) // 8, "big") + _size_bytes(len(body), 1) + body
+
+
+def ebml_uint(eid: int, value: int) -> bytes:
+    return ebml_element(eid, value.to_bytes(max(1, (value.bit_length() + 7) // 8), "big"))
+
+
+def mkv_projection(kind: int, crop=(0.0, 0.0, 0.0, 0.0)) -> bytes:
+    """A Matroska ``Projection`` element (0x7670): ``ProjectionType`` ``kind``; for 1
+    (equirectangular) a ``ProjectionPrivate`` with the crop bounds (top, bottom, left, right)."""
+    body = ebml_uint(0x7671, kind)
+    if kind == 1:
+        bounds = struct.pack(">IIII", *(min(int(round(v * 2 ** 32)), 2 ** 32 - 1) for v in crop))
+        body += ebml_element(0x7672, b"\x00\x00\x00\x00" + bounds)
+    return ebml_element(0x7670, body)
+
+
+def mkv_stereo(mode: int) -> bytes:
+    """A Matroska ``StereoMode`` element (0x53B8): 1 side by side, 3 top-bottom."""
+    return ebml_uint(0x53B8, mode)
+
+
+def add_to_mkv_video(src: Path, dest: Path, payload: bytes) -> Path:
+    """Copy the WebM/MKV ``src`` with ``payload`` (elements) appended to its video track's
+    ``Video`` element; the sizes of Video, TrackEntry, Tracks and Segment are rewritten (the
+    seek index is not: enough for a reader of the track headers, which is what this serves)."""
+    data = Path(src).read_bytes()
+    path = []  # (position, id length, size, size length) from Segment down to Video
+    targets = [0x18538067, 0x1654AE6B, 0xAE, 0xE0]
+    pos, end = 0, len(data)
+    for target in targets:
+        while pos < end:
+            eid, il = _ebml_id(data, pos)
+            size, sl = _ebml_size(data, pos + il)
+            body = pos + il + sl
+            stop = end if size == (1 << (7 * sl)) - 1 else body + size
+            if eid == target and (target != 0xAE or b"\xe0" in data[body:stop][:200]):
+                path.append((pos, il, size, sl, stop))
+                pos, end = body, stop
+                break
+            pos = stop
+        else:
+            raise ValueError(f"element {target:#x} not found in {src}")
+    # rebuild from the Video element outwards
+    vpos, vil, vsize, vsl, vstop = path[-1]
+    inner = data[vpos + vil + vsl:vstop] + payload
+    new = data[vpos:vpos + vil] + _size_bytes(len(inner), vsl) + inner
+    for ppos, pil, psize, psl, pstop in reversed(path[:-1]):
+        child_pos = path[path.index((ppos, pil, psize, psl, pstop)) + 1]
+        before = data[ppos + pil + psl:child_pos[0]]
+        after = data[child_pos[4]:pstop]
+        body = before + new + after
+        unknown = psize == (1 << (7 * psl)) - 1
+        new = data[ppos:ppos + pil] + (data[ppos + pil:ppos + pil + psl] if unknown else _size_bytes(len(body), psl)) + body
+    seg = path[0]
+    Path(dest).write_bytes(data[:seg[0]] + new + data[seg[4]:])
+    return Path(dest)
+
+
+# ----------------------------------------------------------------------------- not the whole sphere
+
+
+def not_full_sphere(pano: np.ndarray) -> dict:
+    """Frames that are not one whole sphere, made from the 2:1 ``pano``: VR180 (the front
+    half), side-by-side and top-bottom 360 stereo (the second eye turned by a few pixels, a
+    parallax stand-in), a panorama cropped in latitude, one cropped in longitude, a flat 16:9
+    perspective video's frame... each the layout cameras store."""
+    h, w = pano.shape[:2]
+    other = np.roll(pano, 4, axis=1)
+    front = pano[:, w // 4: 3 * w // 4]
+    return {
+        "vr180": front,
+        "vr180-side-by-side": np.concatenate([front, other[:, w // 4: 3 * w // 4]], axis=1),
+        "side-by-side": np.concatenate([pano, other], axis=1),
+        "top-bottom": np.concatenate([pano, other], axis=0),
+        "cropped-latitude": pano[h // 5: h - h // 5],
+        "cropped-longitude": pano[:, : 3 * w // 4],
+    }
