@@ -11,7 +11,12 @@ availability manifest. The rules, in the order they run:
    none, so everything below runs in every case.
 2. **Opens as a video.** ``probe`` failing or no video stream ->
    :class:`~orbit_dataset.errors.CorruptSourceError` (delete the file to fetch again).
-3. **Projection**, from the frame shape. 2:1 is equirectangular. 3:2 (3F x 2F) is
+3. **Projection**, from the frame shape. The release's own stored size ratio (its source's
+   ``width`` x ``height``: 2:1, the sphere stretched to 16:9, 640 x 322, ...), or 2:1, is
+   equirectangular (the release declares it the whole sphere). A file of another ratio is
+   equirectangular when :func:`orbit_dataset.media.full_sphere.video_projection` says it is the
+   whole sphere (its spherical metadata, else the frame test; a re-encode stretched otherwise),
+   except that 3:2 (3F x 2F) is
    YouTube's equi-angular cubemap (what YouTube serves unless asked otherwise): it is
    converted, frame by frame, to a 4F x 2F equirectangular H.264 video in ``work_dir``
    (:mod:`orbit_dataset.render.cubemap`; written under a temporary name and renamed; named by
@@ -31,7 +36,7 @@ availability manifest. The rules, in the order they run:
    stays below half a release frame. 25 vs 30, 15 vs 30, or 29.97 vs 30 over more
    than ~17 s -> :class:`~orbit_dataset.errors.FormatUnavailableError` naming both
    rates. A resolution other than the release's is only a warning: the renderer
-   accepts any 2:1 size and its K is in output pixels.
+   accepts any stored size of the sphere and its K is in output pixels.
 5. **Fingerprints and time offset.** The release stores 64-bit perceptual hashes
    (:mod:`orbit_dataset.media.fingerprint`) of the source frames at ``fingerprint_times``.
    Around each time one ``frames`` pass (windows closer than a second are merged)
@@ -93,6 +98,7 @@ from orbit_dataset.errors import (
     VideoError,
     WrongProjectionError,
 )
+from orbit_dataset.media.full_sphere import video_projection
 from orbit_dataset.media.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, frame_fingerprint
 from orbit_dataset.media.video import VideoReader, probe
 from orbit_dataset.render.cubemap import eac_face_size
@@ -103,7 +109,9 @@ RATE_ROUNDING = 1e-4
 MERGE_GAP_S = 1.0
 
 PROJECTIONS = ("equirectangular", "eac-3x2")
-_ACCEPTED = "2:1 equirectangular, or 3:2 equi-angular cubemap (YouTube's EAC 3x2 layout, converted)"
+_ACCEPTED = ("equirectangular of the whole sphere at the release's size ratio, 2:1, or any ratio whose spherical "
+             "metadata or frames show the whole sphere; or 3:2 equi-angular cubemap (YouTube's EAC 3x2 layout, "
+             "converted)")
 _KNOWN_LAYOUTS = {(6, 1): "a 6:1 cubemap strip", (1, 6): "a 1:6 cubemap strip", (4, 3): "a 4:3 cubemap cross",
                   (3, 4): "a 3:4 cubemap cross", (1, 1): "square (top-bottom stereo or a fisheye pair?)",
                   (16, 9): "a 16:9 flat video", (9, 16): "a 9:16 flat video"}
@@ -158,14 +166,27 @@ def _ratio(w: int, h: int) -> str:
     return f"{w // g}:{h // g}"
 
 
-def projection_of(width: int, height: int) -> str | None:
-    """``"equirectangular"`` (2:1), ``"eac-3x2"`` (3:2) or None for any other frame shape."""
+def projection_of(width: int, height: int, expected: tuple[int, int] | None = None) -> str | None:
+    """``"equirectangular"`` (2:1, or the ratio of ``expected``: the release's stored (width,
+    height)), ``"eac-3x2"`` (3:2) or None for any other frame shape (then the file's metadata or
+    frames decide: :func:`check_source`)."""
 
-    if width > 0 and width == 2 * height:
+    if width > 0 and height > 0 and (width == 2 * height or (
+            expected is not None and expected[0] > 0 and expected[1] > 0
+            and width * expected[1] == height * expected[0])):
         return "equirectangular"
     if eac_face_size(width, height) is not None and height % 2 == 0 and (width // 3) >= 8:
         return "eac-3x2"
     return None
+
+
+def _sphere_decision(path: Path):
+    """The full-sphere rule's decision on a file whose size ratio is not the release's (None when
+    it does not decode far enough to test)."""
+    try:
+        return video_projection(path)
+    except (VideoError, InvalidInputError):
+        return None
 
 
 def rate_drift(fps: float, release_fps: float, span_s: float) -> tuple[int, float, float]:
@@ -317,7 +338,7 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
         OrbitFileNotFoundError: ``path`` does not exist.
         ChecksumMismatchError: the SHA-256 differs from the release's.
         CorruptSourceError: the file does not open as a video, does not decode, or is truncated.
-        WrongProjectionError: neither 2:1 equirectangular nor 3:2 EAC.
+        WrongProjectionError: neither equirectangular of the whole sphere (rule 3) nor 3:2 EAC.
         FormatUnavailableError: an unusable frame rate, or a video shorter than needed.
         SourceMismatchError: the fingerprints match at no acceptable time offset.
     """
@@ -335,10 +356,17 @@ def check_source(source, path: Path, *, work_dir: Path, needed_until_s: float | 
                 f"source {sid!r}: {path} has SHA-256 {actual}, the release expects {source.sha256}: it is another "
                 f"file or an incomplete download; {refetch_hint(path)}", source_id=sid)
     info = _probe(source, path)
-    projection = projection_of(info.width, info.height)
+    projection = projection_of(info.width, info.height, (int(source.width), int(source.height)))
+    seen = ""
+    if projection is None:
+        decision = _sphere_decision(path)
+        if decision is not None and decision.full_sphere and decision.conclusive:
+            projection = "equirectangular"  # another stored ratio of the whole sphere (metadata or frames show it)
+        elif decision is not None and decision.defects:
+            seen = "; " + "; ".join(d.seen for d in decision.defects)
     if projection is None:
         known = _KNOWN_LAYOUTS.get(tuple(int(x) for x in _ratio(info.width, info.height).split(":")), None)
-        what = f" ({known})" if known else ""
+        what = f" ({known}{seen})" if known else (f" ({seen[2:]})" if seen else "")
         raise WrongProjectionError(
             f"source {sid!r}: {path} is {info.width}x{info.height}, aspect {_ratio(info.width, info.height)}{what}; "
             f"accepted layouts: {_ACCEPTED}. Fetch the equirectangular version (YouTube: the projection the "

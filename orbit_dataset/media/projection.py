@@ -131,13 +131,16 @@ class SphereDefect:
 @dataclass(frozen=True)
 class ProjectionDecision:
     """Outcome: ``status`` "full-sphere" or "not-full-sphere"; ``method`` "override", "metadata"
-    or "frames"; ``defects`` (empty when full sphere); ``measures`` of the frame test, if run."""
+    or "frames"; ``defects`` (empty when full sphere); ``measures`` of the frame test, if run;
+    ``conclusive``: False when the frames had too little structure along their rows to show
+    anything (``min_structure``): "full sphere" then only means "nothing against it"."""
 
     status: str
     method: str
     defects: tuple[SphereDefect, ...] = ()
     measures: FrameMeasures | None = None
     metadata: SphericalMetadata | None = None
+    conclusive: bool = True
 
     @property
     def full_sphere(self) -> bool:
@@ -146,7 +149,7 @@ class ProjectionDecision:
     def to_dict(self) -> dict:
         return {"status": self.status, "method": self.method, "defects": [d.to_dict() for d in self.defects],
                 "measures": None if self.measures is None else self.measures.to_dict(),
-                "metadata": None if self.metadata is None else self.metadata.to_dict()}
+                "metadata": None if self.metadata is None else self.metadata.to_dict(), "conclusive": self.conclusive}
 
 
 def _grey(frame: np.ndarray) -> np.ndarray:
@@ -271,4 +274,5 @@ def decide(metadata: SphericalMetadata | None, measures: FrameMeasures | None = 
     if measures is None:
         raise InvalidInputError("without an override or spherical metadata the rule needs frame measures")
     defects = frame_defects(measures, thresholds)
-    return ProjectionDecision("not-full-sphere" if defects else "full-sphere", "frames", defects, measures, metadata)
+    return ProjectionDecision("not-full-sphere" if defects else "full-sphere", "frames", defects, measures, metadata,
+                              conclusive=bool(defects) or measures.structure >= thresholds.min_structure)

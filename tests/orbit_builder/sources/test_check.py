@@ -16,7 +16,14 @@ import cv2
 import numpy as np
 import pytest
 
-from orbit_builder.sources.check import SourceCheck, _distances_text, check_source, rate_drift, rate_usable
+from orbit_builder.sources.check import (
+    SourceCheck,
+    _distances_text,
+    check_source,
+    projection_of,
+    rate_drift,
+    rate_usable,
+)
 from orbit_builder.sources.offset import OUTSIDE, SKIPPED, choose_offset
 from orbit_dataset.errors import (
     ChecksumMismatchError,
@@ -203,6 +210,25 @@ def test_other_layouts_are_wrong_projection(media, tmp_path):
     with pytest.raises(WrongProjectionError, match=r"64x384.*1:6") as info:
         _check(media, strip, tmp_path)
     assert info.value.status == "wrong-projection" and "3:2" in str(info.value) and "2:1" in str(info.value)
+
+
+def test_any_stored_size_of_the_sphere_is_equirectangular(media, tmp_path):
+    """A release's source stored 16:9-stretched (or 640 x 322): a file of that ratio is the release's
+    projection as declared; a download stretched to another ratio of the whole sphere is accepted
+    (its frames show the whole sphere; the fingerprints still match: they are of the whole frame);
+    the front half of the sphere (VR180-like, 1:1 here) is refused naming what its frames show."""
+    stretched = [cv2.resize(f, (256, 144), interpolation=cv2.INTER_AREA) for f in media["frames"]]
+    path = _write(tmp_path / "wide.mp4", stretched)
+    wide = dataclasses.replace(media["source"], width=256, height=144)
+    res = check_source(wide, path, work_dir=tmp_path / "work", needed_until_s=2.9)
+    assert res.projection == "equirectangular" and (res.width, res.height) == (256, 144) and res.warnings == []
+    assert projection_of(640, 322, (640, 322)) == "equirectangular" and projection_of(640, 322) is None
+    res = _check(media, path, tmp_path, needed_until_s=2.9)  # the 2:1 release, the 16:9 download
+    assert res.projection == "equirectangular" and res.max_distance <= 10
+    assert any("resolution 256x144 differs" in w for w in res.warnings)
+    front = _write(tmp_path / "front.mp4", [np.ascontiguousarray(f[:, 64:192]) for f in media["frames"]])
+    with pytest.raises(WrongProjectionError, match=r"128x128.*left and right edges do not continue"):
+        _check(media, front, tmp_path)
 
 
 def test_frame_rates(media, tmp_path):
