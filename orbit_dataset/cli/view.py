@@ -37,7 +37,8 @@ def register(subparsers) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("pano", help="equirectangular image (2:1), 360° video, or synthetic:// URL")
+    p.add_argument("pano", help="equirectangular image or 360° video of the whole sphere (any stored size: 2:1, "
+                                "stretched to 16:9, ...), or synthetic:// URL")
     p.add_argument("--yaw", type=float, default=0.0, help="degrees, > 0 turns right (default 0)")
     p.add_argument("--pitch", type=float, default=0.0, help="degrees, > 0 looks up (default 0)")
     p.add_argument("--roll", type=float, default=0.0, help="degrees, > 0 turns the camera clockwise (default 0)")
@@ -46,6 +47,9 @@ def register(subparsers) -> None:
     p.add_argument("--time", type=float, default=None, metavar="SECONDS",
                    help="for a video: presentation time of the frame to render (default: first frame)")
     p.add_argument("--no-antialias", action="store_true", help="plain bilinear sampling (aliases when minifying)")
+    p.add_argument("--projection", choices=("equirectangular",), default=None,
+                   help="declare PANO the whole sphere, equirectangular, instead of deciding it from its spherical "
+                        "metadata or its pixels (VR180, stereo pairs and cropped panoramas are refused)")
     p.add_argument("-o", "--output", required=True, help="output image (.png or .jpg)")
     p.set_defaults(func=run)
 
@@ -63,6 +67,7 @@ def run(args) -> int:
         size=args.size,
         time=args.time,
         antialias=not args.no_antialias,
+        projection=args.projection,
     )
     with np.printoptions(precision=6, suppress=True):
         print(f"source: {args.pano} ({result.source_width}x{result.source_height}"

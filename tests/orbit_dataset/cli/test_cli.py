@@ -60,3 +60,22 @@ def test_view_errors_are_clear(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["view", "x.jpg", "--size", "640by360", "-o", "o.png"])
     assert "WIDTHxHEIGHT" in capsys.readouterr().err
+
+
+def test_view_takes_any_storage_and_refuses_half_a_sphere(tmp_path, capsys, real360):
+    """The Alcatraz walk in its native 640 x 322 storage renders; the front half of a panorama
+    (VR180-like) is refused naming what its pixels show, unless --projection declares it."""
+    out = tmp_path / "v.png"
+    assert main(["view", str(real360("vrview_alcatraz-walk.mp4")), "--time", "2", "--size", "96x64",
+                 "-o", str(out)]) == 0
+    assert "640x322" in capsys.readouterr().out and out.exists()
+    from orbit_dataset.media.images import read_image, write_image
+
+    pano = read_image(real360("pannellum_examplepano.jpg"))
+    half = tmp_path / "half.png"
+    write_image(half, pano[::4, 1024:3072:4])
+    assert main(["view", str(half), "--size", "64x48", "-o", str(tmp_path / "h.png")]) == 1
+    err = capsys.readouterr().err
+    assert "not a whole-sphere" in err and "left and right edges" in err and "--projection equirectangular" in err
+    assert main(["view", str(half), "--projection", "equirectangular", "--size", "64x48",
+                 "-o", str(tmp_path / "h.png")]) == 0
