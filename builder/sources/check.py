@@ -98,8 +98,8 @@ from orbit_dataset.errors import (
     VideoError,
     WrongProjectionError,
 )
-from orbit_dataset.media.full_sphere import video_projection
 from orbit_dataset.media.fingerprint import FINGERPRINT_MATCH_BITS, FLAT_FINGERPRINT, frame_fingerprint
+from orbit_dataset.media.full_sphere import video_projection
 from orbit_dataset.media.video import VideoReader, probe
 from orbit_dataset.render.cubemap import eac_face_size
 

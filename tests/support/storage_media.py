@@ -226,7 +226,8 @@ def add_to_mkv_video(src: Path, dest: Path, payload: bytes) -> Path:
         after = data[child_pos[4]:pstop]
         body = before + new + after
         unknown = psize == (1 << (7 * psl)) - 1
-        new = data[ppos:ppos + pil] + (data[ppos + pil:ppos + pil + psl] if unknown else _size_bytes(len(body), psl)) + body
+        size = data[ppos + pil:ppos + pil + psl] if unknown else _size_bytes(len(body), psl)
+        new = data[ppos:ppos + pil] + size + body
     seg = path[0]
     Path(dest).write_bytes(data[:seg[0]] + new + data[seg[4]:])
     return Path(dest)

@@ -46,7 +46,8 @@ def test_mp4_v2_boxes(plain, tmp_path):
     assert _decodes(full) == 128  # still a valid MP4
     m = read_spherical_metadata(full)
     assert (m.projection, m.stereo, m.crop, m.box) == ("equirectangular", "mono", (0.0, 0.0, 0.0, 0.0), "sv3d")
-    vr180 = read_spherical_metadata(add_boxes(plain[0], tmp_path / "vr180.mp4", st3d(2) + sv3d_equi(left=0.25, right=0.25)))
+    boxes = st3d(2) + sv3d_equi(left=0.25, right=0.25)
+    vr180 = read_spherical_metadata(add_boxes(plain[0], tmp_path / "vr180.mp4", boxes))
     assert vr180.stereo == "left-right" and vr180.crop[2:] == pytest.approx((0.25, 0.25), abs=1e-9)
     tb = read_spherical_metadata(add_boxes(plain[0], tmp_path / "tb.mp4", st3d(1)))
     assert (tb.projection, tb.stereo, tb.box) == (None, "top-bottom", "st3d")
@@ -67,7 +68,8 @@ def test_matroska_elements(plain, tmp_path):
     sbs = read_spherical_metadata(add_to_mkv_video(plain[1], tmp_path / "s.webm",
                                                    mkv_stereo(1) + mkv_projection(1, (0, 0, 0.25, 0.25))))
     assert sbs.stereo == "left-right" and sbs.crop == pytest.approx((0, 0, 0.25, 0.25))
-    assert read_spherical_metadata(add_to_mkv_video(plain[1], tmp_path / "c.webm", mkv_projection(2))).projection == "cubemap"
+    cube = add_to_mkv_video(plain[1], tmp_path / "c.webm", mkv_projection(2))
+    assert read_spherical_metadata(cube).projection == "cubemap"
 
 
 def test_garbage_gives_none(tmp_path):
