@@ -215,11 +215,12 @@ def eac_maps(face_size: int, out_width: int | None = None, pad_px: float = EAC_P
 @functools.lru_cache(maxsize=4)
 def equirect_maps(width: int, height: int, face_size: int,
                   pad_px: float = EAC_PAD_PX) -> tuple[np.ndarray, np.ndarray]:
-    """Maps for ``cv2.remap`` from a W x H equirectangular frame, widened by one wrapped
-    column on each side ((H, W + 2, C)), to a (2F, 3F) EAC frame (read-only, cached)."""
+    """Maps for ``cv2.remap`` from a W x H equirectangular frame of the whole sphere (any ratio:
+    longitude spans W, latitude H), widened by one wrapped column on each side ((H, W + 2, C)),
+    to a (2F, 3F) EAC frame (read-only, cached)."""
     f = _check_face_size(face_size)
-    if width <= 0 or height <= 0 or width != 2 * height:
-        raise InvalidInputError(f"an equirectangular frame is W x H with W = 2H; got {width}x{height}")
+    if width < 2 or height < 2:
+        raise InvalidInputError(f"an equirectangular frame is at least 2x2 pixels; got {width}x{height}")
     ew, eh = eac_size(f)
     yy, xx = np.mgrid[0:eh, 0:ew].astype(np.float64)
     uv = equirect_pixels_from_rays(rays_from_eac_pixels(xx, yy, f, pad_px), width, height)
@@ -261,7 +262,7 @@ def eac_from_equirect(frame: np.ndarray, face_size: int, *, pad_px: float = EAC_
     """Convert one equirectangular frame to the EAC 3x2 layout (for tests and fixtures).
 
     Args:
-        frame: uint8 (H, 2H, C) or (H, 2H) equirectangular frame.
+        frame: uint8 (H, W, C) or (H, W) equirectangular frame of the whole sphere (any W x H).
         face_size: cell size F of the output.
         pad_px: padding of the layout; interpolation: a cv2 interpolation flag.
 

@@ -175,8 +175,9 @@ def test_sizes_validation_and_cache():
     assert eac_face_size(3840, 2560) == 1280 and eac_face_size(256, 128) is None and eac_face_size(64, 384) is None
     with pytest.raises(InvalidInputError, match="3F x 2F"):
         equirect_from_eac(np.zeros((128, 256, 3), np.uint8))
-    with pytest.raises(InvalidInputError, match="W = 2H"):
-        eac_from_equirect(np.zeros((128, 192, 3), np.uint8), 64)
+    with pytest.raises(InvalidInputError, match="at least 2x2"):
+        eac_from_equirect(np.zeros((1, 192, 3), np.uint8), 64)
+    assert eac_from_equirect(np.zeros((108, 192, 3), np.uint8), 64).shape == (128, 192, 3)  # 16:9-stretched
     with pytest.raises(InvalidInputError, match="even"):
         eac_maps(64, 255)
     a = eac_maps(64, 256)
