@@ -1,5 +1,5 @@
 """Tiny 360° test videos in the storage kinds real footage comes in (tests may import ``av``;
-the library may not): any size and sample aspect, H.264 in MP4, VP8/VP9 in WebM; and spherical
+the library may not): any size and sample aspect, H.264 in MP4, VP8/VP9/AV1 in WebM; and spherical
 metadata boxes added to an MP4 (Spherical Video V2 ``st3d``/``sv3d``, V1 GSpherical XML) the way
 cameras write them, for the metadata reader's tests."""
 
@@ -21,6 +21,7 @@ CODECS = {
     "h264": ("libx264", "mp4", {"crf": "6", "preset": "ultrafast"}),
     "vp9": ("libvpx-vp9", "webm", {"crf": "6", "b": "0", "deadline": "realtime", "cpu-used": "8"}),
     "vp8": ("libvpx", "webm", {"crf": "4", "b": "40M", "deadline": "realtime", "cpu-used": "8"}),
+    "av1": ("libsvtav1", "webm", {"preset": "12", "crf": "12"}),  # decoded by dav1d
 }
 
 

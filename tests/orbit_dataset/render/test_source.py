@@ -1,5 +1,5 @@
 """Any storage of the whole sphere renders the same view: 2:1, stretched to 16:9, 640 x 322 with
-a 161:160 sample aspect, an odd size, H.264 in MP4 and VP9/VP8 in WebM, against the view of the
+a 161:160 sample aspect, an odd size, H.264 in MP4 and VP9/VP8/AV1 in WebM, against the view of the
 2:1 original (PSNR >= 35 dB, and the rotation an OpenCV SIFT homography recovers between the two
 views within 0.05 deg). Plus the mip level's choice from both axes' sampling."""
 
@@ -27,6 +27,7 @@ KINDS = [
     ("odd 643x331 vp9", 643, 331, "vp9", None),
     ("16:9 vp9", 1280, 720, "vp9", None),
     ("2:1 vp8", 960, 480, "vp8", None),
+    ("16:9 av1", 1024, 576, "av1", None),
 ]
 #: Views (yaw, pitch, roll) on the textured ground: one rolled, one across the seam (150 +- 37.5 deg).
 VIEWS = [(30.0, -15.0, 0.0), (-100.0, -20.0, 10.0), (150.0, -30.0, 0.0)]
