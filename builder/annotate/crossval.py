@@ -14,24 +14,21 @@ or poses fewer than :data:`MIN_COMMON` common keyframes, fails.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from orbit_builder.annotate import sfm_settings
 from orbit_builder.annotate.faces import CutFrames
 from orbit_dataset.evaluation.crossval import cross_validate, tau_threshold
 from orbit_dataset.geometry.rotations import make_pose
 from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct
 
-MIN_COMMON = 5
-#: SIFT features per crop image, as a fraction of the rig's per-face budget: a crop is a single camera
-#: over keyframes only, and half the features halve its extraction and matching.
-FEATURE_FRACTION = 0.5
-#: Keyframes each crop keyframe is matched with (COLMAP's default; the rig's smaller overlap is
-#: multiplied by its 16 face pairs). A single camera needs the wider baselines to initialise: with
-#: 4, the right crop of the 512 px benchmark street (a facade, forward motion) found no initial pair.
-SEQUENTIAL_OVERLAP = 10
+MIN_COMMON = sfm_settings.CROSSVAL_MIN_COMMON
+#: SIFT features per crop image as a fraction of the rig's per-face budget (:mod:`.sfm_settings`).
+FEATURE_FRACTION = sfm_settings.CROSSVAL_FEATURE_FRACTION
+#: Keyframes each crop keyframe is matched with (:mod:`.sfm_settings`).
+SEQUENTIAL_OVERLAP = sfm_settings.CROSSVAL_OVERLAP
 
 
 def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: dict, work_dir: Path,
@@ -39,9 +36,10 @@ def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: d
     """face name -> {"passed", "ate", "rpe_r", "rpe_t", "tau", "thresholds", "checks", "n_frames", ...}.
 
     ``world_from_rig``: frame name -> final (aligned, scaled) rig pose of the keyframes of the segment.
+    ``options``: the rig SfM's; each crop's SfM takes its mapper, SIFT octave, seed and threads, and
+    every other option from :func:`.sfm_settings.crossval_options`.
     """
-    opts = replace(options, min_model_size=MIN_COMMON, sequential_overlap=SEQUENTIAL_OVERLAP,
-                   max_num_features=max(512, int(options.max_num_features * FEATURE_FRACTION)))
+    opts = sfm_settings.crossval_options(options)
     out = {}
     for k, crop in enumerate(cut.crops):
         if progress is not None:

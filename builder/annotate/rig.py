@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from orbit_builder.annotate import sfm_settings
 from orbit_builder.annotate.faces import CutFrames
-from orbit_builder.annotate.refusals import MIN_KEYFRAMES
 from orbit_dataset.sfm import CameraSpec, RigSpec, SfmOptions, SfmResult, reconstruct
 
 #: Faces at least this large (px) extract SIFT at their own resolution (``first_octave`` 0) unless
@@ -27,21 +27,19 @@ AUTO_UPSAMPLE_MIN_COVERAGE = 0.8
 
 
 def sfm_options(*, mapper: str = "incremental", workers: int = 1, face_size: int = 512, seed: int = 0,
-                overlap: int = 4, upsample: bool | None = None) -> SfmOptions:
-    """The :class:`SfmOptions` of the rig SfM (features scale with the face area).
+                upsample: bool | None = None) -> SfmOptions:
+    """The :class:`SfmOptions` of the rig SfM, every option pinned in :mod:`.sfm_settings` (features
+    scale with the face area).
 
     ``upsample``: SIFT on the 2x-upsampled faces (COLMAP's default ``first_octave`` -1: about 4x the
     extraction cost and 2.5x the features, so more matching and mapping too); None = only for faces
     under :data:`UPSAMPLE_BELOW_PX`. On the 512 px synthetic street, without it: 0.0066° instead of
     0.0043° median relative rotation error at a third of the SfM time (docs/benchmarks.md).
     """
-    features = int(min(8192, max(1024, 4096 * (face_size / 512) ** 2)))
     if upsample is None:
         upsample = face_size < UPSAMPLE_BELOW_PX
-    return SfmOptions(matcher="sequential", mapper=mapper, max_num_features=features, seed=seed,
-                      sift_first_octave=-1 if upsample else 0,
-                      num_threads=workers if workers > 0 else -1, sequential_overlap=overlap,
-                      min_model_size=MIN_KEYFRAMES * 4, multiple_models=True)
+    return sfm_settings.rig_options(mapper=mapper, num_threads=workers if workers > 0 else -1, face_size=face_size,
+                                    seed=seed, first_octave=-1 if upsample else 0)
 
 
 def rig_spec(cut: CutFrames, flip_face: str | None = None) -> RigSpec:

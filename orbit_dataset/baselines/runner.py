@@ -5,7 +5,8 @@ variant's files)::
 
     PRED/<run>/<clip_id>.txt      TUM, clip timestamps, world_from_camera: what `orbit eval` reads
     PRED/<run>/run.json           settings + one record per clip (wall time, registered frames, models,
-                                  reprojection error, every option, or the failure and its reason)
+                                  reprojection error, every option, or the failure and its reason);
+                                  ``deviations``: the method's listed departures from its tool's defaults
     PRED/<run>/.work/<clip_id>/   frames given to the method, SfM database and models, logs (hidden:
                                   `orbit eval` ignores it)
 
@@ -265,9 +266,11 @@ def run_baseline(root, method, out, *, config: str | None = None, clip_ids: Iter
                                 "--name, or --force to redo every clip with the new settings")
     if doc is None or doc.get("settings") != settings:
         doc = {"clips": {}}
+    opts = settings["options"] if isinstance(settings["options"], dict) else {}
     doc.update(format=RUN_FORMAT, format_version=RUN_FORMAT_VERSION, run=name, settings=settings,
                stride=int(stride), config=config, dataset=str(root.resolve()), orbit_dataset_version=__version__,
-               pycolmap_version=_pycolmap_version(), timeout_s=timeout, workers=workers)
+               pycolmap_version=_pycolmap_version(), timeout_s=timeout, workers=workers,
+               deviations=opts.get("deviations", []))
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / WORK_DIR).mkdir(exist_ok=True)
     records = doc["clips"]

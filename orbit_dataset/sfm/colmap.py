@@ -225,7 +225,8 @@ def incremental_options(options: SfmOptions, fixed_ids: list, all_fixed: bool, r
     o.init_num_trials = options.init_num_trials
     o.multiple_models = options.multiple_models
     o.max_num_models = options.max_num_models
-    o.min_model_size = options.min_model_size
+    if options.min_model_size is not None:
+        o.min_model_size = options.min_model_size
     o.num_threads = options.num_threads
     o.random_seed = options.seed
     o.extract_colors = False
@@ -254,7 +255,8 @@ def global_options(options: SfmOptions, any_fixed: bool, all_fixed: bool, rig: b
     o = pycolmap.GlobalPipelineOptions()
     o.min_num_matches = options.min_num_matches
     o.multiple_models = options.multiple_models
-    o.min_model_size = options.min_model_size
+    if options.min_model_size is not None:
+        o.min_model_size = options.min_model_size
     o.num_threads = options.num_threads
     o.random_seed = options.seed
     g = o.mapper
@@ -264,7 +266,8 @@ def global_options(options: SfmOptions, any_fixed: bool, all_fixed: bool, rig: b
     g.global_positioning.random_seed = options.seed
     g.global_positioning.use_gpu = False
     g.bundle_adjustment.ceres.use_gpu = False
-    g.bundle_adjustment.ceres.solver_options.num_threads = options.num_threads
+    if options.num_threads != -1:  # set to -1, this option reads back as the core count: leave the default
+        g.bundle_adjustment.ceres.solver_options.num_threads = options.num_threads
     if options.ba_function_tolerance is not None:
         g.bundle_adjustment.ceres.solver_options.function_tolerance = options.ba_function_tolerance
     if rig:

@@ -166,23 +166,33 @@ class RigSpec:
 class SfmOptions:
     """Every option of :func:`reconstruct` (and :func:`~orbit_dataset.sfm.register.register_frames`).
 
+    The defaults are pycolmap 4.2.1's own (SIFT 8192 features, sequential overlap 10 with quadratic
+    overlap, the mapper's own ``min_model_size``, ...), except ``seed`` 0 and ``num_threads`` 1,
+    which make runs repeatable. Callers that rely on other values (``orbit annotate``:
+    ``orbit_builder.annotate.sfm_settings``) give every field explicitly; the ``colmap`` / ``glomap``
+    baselines list each setting that is not pycolmap's default
+    (:data:`orbit_dataset.baselines.colmap.SETTINGS`).
+
     Attributes:
-        matcher: ``"sequential"`` (each image with the next ``sequential_overlap`` ones in name order;
-            quadratic overlap and loop detection off unless asked) or ``"exhaustive"`` (all pairs).
+        matcher: ``"sequential"`` (each image with the next ``sequential_overlap`` ones in name order,
+            plus the ``2**k``-th ones with ``quadratic_overlap``; loop detection off) or
+            ``"exhaustive"`` (all pairs).
         mapper: ``"incremental"`` (COLMAP) or ``"global"`` (GLOMAP, ``pycolmap.global_mapping``).
-        max_num_features: SIFT features per image.
+        max_num_features: SIFT features per image (pycolmap: 8192).
         sift_first_octave: -1 (COLMAP's default) upsamples each image 2x before the DoG pyramid: more
             and smaller features at about 4x the extraction cost; 0 works at the image's resolution.
         sift_peak_threshold: DoG peak threshold (None: COLMAP's 0.02 / octave_resolution); lower
             finds more, weaker features.
-        seed: random seed (``pycolmap.set_random_seed`` and every RANSAC / mapper seed).
-        num_threads: threads of every stage; 1 makes runs repeatable, -1 = all cores.
+        seed: random seed (``pycolmap.set_random_seed`` and every RANSAC / mapper seed; pycolmap's
+            own default -1 is unseeded).
+        num_threads: threads of every stage; 1 makes runs repeatable, -1 = all cores (pycolmap's).
         ba_function_tolerance: Ceres function tolerance of the bundle adjustments (incremental: local
             and global BA; global mapper: its BA); None keeps pycolmap's default.
         min_num_matches: verified matches for an image pair to be used by the mapper.
         init_num_trials: incremental mapper: trials to find a good initial pair.
         multiple_models: keep reconstructing the images left out of the first model.
-        max_num_models, min_model_size: at most that many models of at least that many images.
+        max_num_models, min_model_size: at most that many models of at least that many images
+            (``min_model_size`` None: the mapper's default, 10 incremental, 3 global).
         sequential_overlap, quadratic_overlap, loop_detection: sequential pairing.
         max_ratio: SIFT ratio test; ransac_max_error: two-view geometry RANSAC threshold (px).
         verbose: let pycolmap's C++ log through to stderr (silenced by default).
@@ -190,7 +200,7 @@ class SfmOptions:
 
     matcher: str = "sequential"
     mapper: str = "incremental"
-    max_num_features: int = 4096
+    max_num_features: int = 8192
     sift_first_octave: int = -1
     sift_peak_threshold: float | None = None
     seed: int = 0
@@ -200,9 +210,9 @@ class SfmOptions:
     init_num_trials: int = 200
     multiple_models: bool = True
     max_num_models: int = 50
-    min_model_size: int = 5
+    min_model_size: int | None = None
     sequential_overlap: int = 10
-    quadratic_overlap: bool = False
+    quadratic_overlap: bool = True
     loop_detection: bool = False
     max_ratio: float = 0.8
     ransac_max_error: float = 4.0
@@ -216,8 +226,11 @@ class SfmOptions:
         for name in ("max_num_features", "min_num_matches", "init_num_trials", "max_num_models",
                      "min_model_size", "sequential_overlap"):
             v = getattr(self, name)
+            if name == "min_model_size" and v is None:
+                continue
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InvalidInputError(f"SfmOptions.{name} must be a positive integer; got {v!r}")
+                raise InvalidInputError(f"SfmOptions.{name} must be a positive integer"
+                                        f"{' (or None)' if name == 'min_model_size' else ''}; got {v!r}")
         if not isinstance(self.num_threads, int) or (self.num_threads < 1 and self.num_threads != -1):
             raise InvalidInputError(f"SfmOptions.num_threads must be >= 1 or -1 (all cores); got {self.num_threads!r}")
         if isinstance(self.sift_first_octave, bool) or not isinstance(self.sift_first_octave, int) \

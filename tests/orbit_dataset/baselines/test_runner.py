@@ -15,6 +15,7 @@ import numpy as np
 import pycolmap
 import pytest
 
+from orbit_dataset.baselines.colmap import SfmBaseline
 from orbit_dataset.cli import main
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.evaluation.report import evaluate_predictions
@@ -83,6 +84,11 @@ def test_known_intrinsics_really_fix_K(runs):
     assert opts["sfm"]["matcher"] == "exhaustive" and opts["sfm"]["ba_function_tolerance"] == 1e-6
     assert run["clips"]["plain"]["info"]["mapper_options"]["ba_global_function_tolerance"] == 1e-6
     assert run["pycolmap_version"] == pycolmap.__version__ and run["clips"]["plain"]["wall_s"] > 0
+    # the listed deviations from pycolmap's defaults, with their reasons, at the top of run.json
+    assert run["deviations"] == opts["deviations"] == SfmBaseline("colmap").options()["deviations"]
+    assert {d["path"] for d in run["deviations"]} >= {"random_seed", "extract_colors", "num_threads"}
+    assert all(d["reason"] and d["source"] == "deviation" for d in run["deviations"])
+    assert opts["sfm"]["max_num_features"] == 8192 and opts["sfm"]["quadratic_overlap"] is True  # pycolmap's
     assert run["clips"]["plain"]["n_models"] >= 1 and run["clips"]["plain"]["mean_reprojection_error"] < 2
 
 

@@ -92,8 +92,11 @@ def test_single_camera_known_K_matches_ground_truth(fixed_run):
 
 
 def test_estimated_intrinsics_are_refined(single_dir, tmp_path):
+    # Exhaustive matching, as the paper's COLMAP estimates intrinsics. (Sequential matching with
+    # pycolmap's quadratic overlap initialises this 10-frame walk, at seed 0 only of seeds 0-4, from a
+    # pair with a wrong focal and keeps a 2-image model: estimated intrinsics are seed-sensitive.)
     res = reconstruct(single_dir, CameraSpec(SIZE, SIZE, None, model="SIMPLE_RADIAL"), work_dir=tmp_path,
-                      options=SfmOptions(), frames=KEYFRAMES)
+                      options=SfmOptions(matcher="exhaustive"), frames=KEYFRAMES)
     model = res.best
     rec = pycolmap.Reconstruction(str(model.path))
     (camera,) = rec.cameras.values()
@@ -176,8 +179,9 @@ def test_disconnected_sequences_give_two_models_largest_first(tmp_path):
     for p in d.iterdir():
         p.rename(d / ("a_" + p.name))
     sv.write_views(d, range(24, 36, 2), 270.0, K90, SIZE)
+    # min_model_size 5: the two sequences (7 and 6 images) are smaller than pycolmap's default of 10
     res = reconstruct(d, CameraSpec(SIZE, SIZE, K90, fixed=True), work_dir=tmp_path / "work",
-                      options=SfmOptions(matcher="exhaustive"))
+                      options=SfmOptions(matcher="exhaustive", min_model_size=5))
     # COLMAP may also keep a stray two-view model of re-used images; the two sequences come first
     assert [m.num_images for m in res.models][:2] == [7, 6]
     assert all(m.num_images <= 2 for m in res.models[2:])
