@@ -31,7 +31,8 @@ passes to pycolmap with fresh ones plus this list. ``glomap`` has no row in the 
 non-default settings is this package's choice, listed as a deviation.
 
 Variants: ``known_intrinsics`` fixes the clip's K (PINHOLE, COLMAP principal point ``cx + 0.5``, not
-refined); ``matcher="sequential"`` matches each frame with the next ``sequential_overlap`` frames only.
+refined); ``matcher="sequential"`` matches each frame with the next ``sequential_overlap`` frames and,
+COLMAP's default, the ``2**k``-th ones (quadratic overlap).
 Repeatability: ``seed`` and ``num_threads=1`` by default (pycolmap's RANSAC and mapper are then
 deterministic; see docs/baselines.md for what it costs): listed deviations.
 
