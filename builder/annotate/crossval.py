@@ -20,7 +20,6 @@ import numpy as np
 
 from orbit_builder.annotate import sfm_settings
 from orbit_builder.annotate.faces import CutFrames
-from orbit_builder.annotate.rig import WINDOWS
 from orbit_dataset.evaluation.crossval import cross_validate, tau_threshold
 from orbit_dataset.geometry.rotations import make_pose
 from orbit_dataset.sfm import CameraSpec, SfmOptions, reconstruct
@@ -49,7 +48,7 @@ def cross_validate_faces(cut: CutFrames, keyframes: list[str], world_from_rig: d
         camera = CameraSpec(cut.crop_size, cut.crop_size, cut.crop_K(), fixed=True, mask=cut.crop_masks.get(crop.name))
         try:
             res = reconstruct(cut.crop_dir / crop.name, camera, work_dir=work_dir / crop.name, options=opts,
-                              frames=keyframes, windows=WINDOWS if opts.mapper == "incremental" else None)
+                              frames=keyframes, windows=sfm_settings.CROSSVAL_WINDOWS if opts.mapper == "incremental" else None)
         except Exception as exc:  # noqa: BLE001 - a face whose SfM breaks simply fails the check
             out[crop.name] = {**entry, "error": f"{type(exc).__name__}: {exc}"}
             continue

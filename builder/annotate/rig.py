@@ -16,7 +16,6 @@ from pathlib import Path
 from orbit_builder.annotate import sfm_settings
 from orbit_builder.annotate.faces import CutFrames
 from orbit_dataset.sfm import CameraSpec, RigSpec, SfmOptions, SfmResult, reconstruct
-from orbit_dataset.sfm.windows import WindowSpec
 
 #: Faces at least this large (px) extract SIFT at their own resolution (``first_octave`` 0) unless
 #: told otherwise; smaller ones on the 2x-upsampled image (COLMAP's default), which they need.
@@ -25,12 +24,6 @@ UPSAMPLE_BELOW_PX = 384
 #: fraction is redone on upsampled faces: hard footage (the real overpass clip at 384 px) needs the
 #: finer features, and the fast path costs little when it fails.
 AUTO_UPSAMPLE_MIN_COVERAGE = 0.8
-#: Longer keyframe sequences are mapped in overlapping windows stitched into one model
-#: (:mod:`orbit_dataset.sfm.windows`): COLMAP's incremental mapper slows down far faster than linearly
-#: with the images in its database (the 40 s Alcatraz walk: 227 of 1604 images mapped in five
-#: minutes, where 400 images of it map whole in 37 s). 64 keyframes (256 face images) per window
-#: keep each mapping short; 16 shared keyframes fit the similarity between windows.
-WINDOWS = WindowSpec(size=64, overlap=16)
 
 
 def sfm_options(*, mapper: str = "incremental", workers: int = 1, face_size: int = 512, seed: int = 0,
@@ -90,4 +83,4 @@ def run_rig_sfm(cut: CutFrames, work_dir: Path, *, stride: int, options: SfmOpti
                for name in rig.names]
     return reconstruct(cut.image_dir, cameras, rig=rig, work_dir=work_dir, options=options,
                        frames=keyframe_names(cut, stride), progress=progress,
-                       windows=WINDOWS if options.mapper == "incremental" else None)
+                       windows=sfm_settings.RIG_WINDOWS if options.mapper == "incremental" else None)

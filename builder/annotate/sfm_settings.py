@@ -27,6 +27,16 @@ from __future__ import annotations
 
 from orbit_builder.annotate.refusals import MIN_KEYFRAMES
 from orbit_dataset.sfm import SfmOptions
+from orbit_dataset.sfm.windows import WindowSpec
+
+#: Longer keyframe sequences are mapped in overlapping windows stitched into one model
+#: (:mod:`orbit_dataset.sfm.windows`): COLMAP's incremental mapper slows down far faster than linearly
+#: with the images in its database (the 40 s Alcatraz walk: 227 of 1604 images mapped after five
+#: minutes, where 400 images of it map whole in 37 s). 64 keyframes (256 face images) per window keep
+#: each mapping short; 16 shared keyframes fit the similarity between windows. Shorter sequences are
+#: mapped at once, as before. The crops' single-camera SfM uses the same windows.
+RIG_WINDOWS = WindowSpec(size=64, overlap=16)
+CROSSVAL_WINDOWS = WindowSpec(size=64, overlap=16)
 
 #: Keyframes each rig keyframe is matched with (times 16 face pairs).
 RIG_OVERLAP = 4
