@@ -453,7 +453,7 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
             o = lambda: incremental_options(options, fixed_ids, all(fixed), rig is not None)  # noqa: E731
             used["mapper_options"] = _jsonable(o().todict())
             recs, records = map_windows(database_path, image_dir, mapper_dir, frame_order_images(layout), n_frames,
-                                        windows, o, min_frames=max(2, options.min_model_size // len(layout)),
+                                        windows, o, min_frames=max(2, int(o().min_model_size) // len(layout)),
                                         progress=progress)
             used["windows"] = {"spec": windows.to_dict(), "windows": records}
         else:

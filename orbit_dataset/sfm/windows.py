@@ -100,13 +100,21 @@ def _frame_poses(rec) -> dict[int, np.ndarray]:
             for fid in rec.reg_frame_ids()}
 
 
-def _chain(models: list, spec: WindowSpec) -> tuple[list[dict[int, np.ndarray]], list[dict]]:
-    """Chains of ``{frame id: world_from_ref}`` from each window's largest model (None: no model),
-    and one record per window (how it was joined, the fitted similarity's residuals)."""
-    chains: list[dict[int, np.ndarray]] = []
+def chain_windows(windows: list[dict], spec: WindowSpec) -> tuple[list[dict], list[dict]]:
+    """Chain windows of poses (module docstring, step 3).
+
+    Args:
+        windows: per window, ``{frame key: (4, 4) world_from_rig}`` in that window's own frame (empty:
+            no model), in time order.
+
+    Returns:
+        (chains: ``{frame key: world_from_rig}`` each in the frame of its first window, shared frames
+        keeping the earlier window's pose; one record per window: ``joined`` = "first" | "chained" |
+        "new chain" | "no model", with the cause and the fitted similarity's residuals).
+    """
+    chains: list[dict] = []
     records = []
-    for k, rec in enumerate(models):
-        poses = {} if rec is None else _frame_poses(rec)
+    for k, poses in enumerate(windows):
         record = {"window": k, "registered_frames": len(poses)}
         if not poses:
             records.append({**record, "joined": "no model"})
@@ -195,7 +203,7 @@ def map_windows(database_path: Path, image_dir: Path, mapper_dir: Path, window_i
         seconds.append(time.perf_counter() - t)
         largest.append(max(recs, key=lambda r: (r.num_reg_frames(), r.num_points3D())) if recs else None)
     _report(progress, "map", len(ranges), len(ranges))
-    chains, records = _chain(largest, spec)
+    chains, records = chain_windows([{} if r is None else _frame_poses(r) for r in largest], spec)
     for rec_, (lo, hi), sec in zip(records, ranges, seconds):
         rec_["frames"], rec_["seconds"] = [lo, hi], sec
     out = []
