@@ -22,7 +22,8 @@ rotation seed and spec, tags, per-frame fingerprints). See docs/release-format.m
 
   info    print a summary (clips per tag, mode, noise, format; frames) after
           validating every rule and re-synthesizing every clip's trajectory
-  author  render and fingerprint a release from a recipe: the built-in "mini",
+  author  render and fingerprint a release from a recipe: a built-in one ("mini",
+          "controls", "wild"),
           a JSON recipe, or an existing release re-seeded (--from)
   publish upload a release folder (metadata only: never videos or renders) and a
           dataset card to a Hugging Face Hub dataset repo; prints the pinned
@@ -42,7 +43,7 @@ examples:
 """
 
 #: Recipes built into the package (orbit_builder.<name>.mini_recipe).
-BUILTIN_RECIPES = ("mini", "controls")
+BUILTIN_RECIPES = ("mini", "controls", "wild")
 
 
 def register(subparsers) -> None:
@@ -164,7 +165,13 @@ def run_author(args) -> int:
         if forced:
             raise InvalidInputError("--force-mode/--force-noise/--force-format go with --from; a recipe forces "
                                     "components per clip")
-        if args.recipe in BUILTIN_RECIPES:
+        if args.recipe == "wild":
+            from orbit_builder.authoring.wild import wild_recipe
+
+            if args.frames or args.height:
+                raise InvalidInputError("--frames/--height shrink the synthetic recipes (mini, controls), not wild")
+            recipe = wild_recipe()
+        elif args.recipe in BUILTIN_RECIPES:
             from orbit_builder.authoring.controls import controls_recipe
 
             make = controls_recipe if args.recipe == "controls" else mini_recipe

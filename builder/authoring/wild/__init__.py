@@ -1,1 +1,205 @@
-"""Authoring material of the ``wild`` release: real 360° videos (feature masks in :mod:`.masks`)."""
+"""The recipe of ``wild``: clips of real 360° videos, with rig-SfM ground truth from ``orbit annotate``.
+
+Two real videos with a moving camera (provenance in ``../shared/data/real360/README.md``):
+
+* ``overpass``: a convertible on a freeway passing under overpasses, the camera above the car
+  (its bonnet, windscreen frame and passengers in view); 2048 x 1024, 120 frames (4 s).
+* ``alcatraz``: a hand-held Ricoh Theta carried at walking pace down the Alcatraz cell-house
+  corridor among a tour group (the holder's hand in view); 640 x 322 stored with sample aspect
+  161:160, 1202 frames (40 s).
+
+Authoring material, all in this folder: the feature masks (:mod:`.masks`), and per video the
+output of ``orbit annotate`` (``annotations/<id>/``: ``report.json``, ``summary.txt``,
+``segments/NN.tum``) run with the command in :data:`ANNOTATE_COMMANDS`. Each source's URL is the
+pinned URL of the file, with its SHA-256 and size, so ``orbit build wild`` fetches exactly that
+file (or takes it from ``--source-dir``, found by its content).
+
+Clips are cut only from faces whose cross-validation crop passed (a face whose crop failed gets
+no clip, and a video with no passing face is left out with its reasons, :func:`exclusions`): the
+clip's initial view is one of the passing faces, drawn from the master seed. The paper instead
+starts a clip from a *failed* face (Sec. 3.3: a hard viewing direction); on real footage a failed
+crop may as well mean wrong ground truth in that direction, so ``wild`` keeps to the directions the
+ground truth was checked in. Clips are shorter than the paper's 150 frames where a source is
+(``overpass``: 120 frames).
+
+Regenerate the shipped copy with::
+    orbit release author --recipe wild --source-dir ../shared/data/real360 --out orbit_dataset/releases/wild --overwrite
+
+Conventions: :mod:`orbit_dataset.conventions`; times on each source's own timeline (seconds).
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+
+from orbit_builder.authoring.plan import CROSS_VALIDATED_FACES, ClipRequest, SourceInput
+from orbit_builder.authoring.recipe import Recipe
+from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.release.io import EMBEDDED_RELEASES_DIR
+from orbit_dataset.rng import stream
+from orbit_dataset.trajectories.files import read_trajectory
+
+HERE = Path(__file__).resolve().parent
+ANNOTATIONS = HERE / "annotations"
+NAME = "wild"
+VERSION = "1.0.0"
+MASTER_SEED = 20261224
+
+
+@dataclass(frozen=True)
+class WildSource:
+    """A real video of ``wild`` and how it was annotated."""
+
+    id: str
+    url: str
+    sha256: str
+    size_bytes: int
+    license: str
+    attribution: str
+    #: The file's name in ../shared/data/real360 (authoring and tests only; builds find it by content).
+    shared_name: str
+    mask: str
+    #: Metres; why this height (orbit annotate --camera-height).
+    camera_height_m: float
+    camera_height_why: str
+    tags: tuple[str, ...]
+    tags_why: str
+
+
+SOURCES = (
+    WildSource(
+        id="overpass",
+        url="https://raw.githubusercontent.com/flimshaw/Valiant360/79f1b528886ab580e1624ef3b5857dbd541d62c4/"
+            "build/overpass-clip.mp4",
+        sha256="f90c37f0b28640bf17ec49b43310c4692082db0c97d6ad1050ff9abf61f18543", size_bytes=3998850,
+        license="MIT",
+        attribution="flimshaw/Valiant360, build/overpass-clip.mp4 @ 79f1b528 (MIT is the repository's licence; "
+                    "the footage's own credit is not stated)",
+        shared_name="valiant360_overpass-clip.mp4", mask="valiant360_overpass.png",
+        camera_height_m=1.6,
+        camera_height_why="the camera rides on a pole above the windscreen of a convertible: a car's roofline "
+                          "is ~1.3 m, and the camera sees the top of the windscreen frame just below it",
+        tags=("speed", "ego"),
+        tags_why="speed: a car at freeway speed (the overpass pillars pass within a second); ego: the car's "
+                 "bonnet, windscreen frame and passengers move rigidly with the camera and fill the lower views"),
+    WildSource(
+        id="alcatraz",
+        url="https://raw.githubusercontent.com/googlearchive/vrview/610e20c825f65f9a266da399b154d18e7c31de3f/"
+            "examples/adaptive/dash/richoh1_0_3.mp4",
+        sha256="0539aab55ddf13765f1c52388a86579500b1c0b3bb7417930d47938ace4a99ba", size_bytes=2754273,
+        license="Apache-2.0",
+        attribution="googlearchive/vrview, examples/adaptive/dash/richoh1_0_3.mp4 @ 610e20c8 (Apache-2.0 is the "
+                    "repository's licence; the footage's own credit is not stated)",
+        shared_name="vrview_alcatraz-walk.mp4", mask="vrview_alcatraz.png",
+        camera_height_m=1.3,
+        camera_height_why="a Ricoh Theta held out in front at chest height by a walking adult (the hand and "
+                          "thumb fill the bottom of the frame, so the arm is bent, not raised)",
+        tags=("crowd", "ego"),
+        tags_why="crowd: a tour group walks around and ahead of the camera, people within a metre; ego: the "
+                 "holder's hand covers the bottom of the sphere and moves with the camera"),
+)
+
+#: How each annotation was made (run from the repository root; ``--mask`` is this folder's image).
+ANNOTATE_COMMANDS = {
+    s.id: (f"orbit annotate ../shared/data/real360/{s.shared_name} --out builder/authoring/wild/annotations/{s.id} "
+           f"--mask builder/authoring/wild/{s.mask} --camera-height {s.camera_height_m} --face-size 256 "
+           f"--license {shlex.quote(s.license)} --attribution {shlex.quote(s.attribution)} --name {s.id}")
+    for s in SOURCES}
+
+#: (clip id, source id, first source frame, frames, mode, noise, frame format): the paper's rotation
+#: modes, noise levels and formats, spread over the two sources; HFOVs from the sampler's U(30, 120).
+CLIPS = (
+    ("overpass-orbit", "overpass", 0, 120, "orbit", "medium", "16:9-landscape"),
+    ("overpass-cinematic", "overpass", 0, 120, "cinematic", "none", "4:3-portrait"),
+    ("alcatraz-original", "alcatraz", 0, 300, "original", "none", "16:9-landscape"),
+    ("alcatraz-scan", "alcatraz", 300, 300, "scan", "medium", "4:3-landscape"),
+    ("alcatraz-waypoints", "alcatraz", 600, 300, "waypoints", "large", "16:9-portrait"),
+    ("alcatraz-roll", "alcatraz", 900, 300, "roll", "medium", "4:3-portrait"),
+)
+
+DESCRIPTION = (
+    "ORBIT wild: clips of two real 360° videos with a moving camera (a car on a freeway, a hand-held walk "
+    "among a tour group), with ground truth from rig SfM on the whole 360° video (orbit annotate), "
+    "cross-validated per face with the paper's thresholds; clips only from faces that passed."
+)
+
+
+def annotation(source_id: str, root: Path = ANNOTATIONS) -> dict:
+    """The ``report.json`` of a source's annotation."""
+    path = Path(root) / source_id / "report.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InvalidInputError(f"wild: no annotation of {source_id!r} at {path}: run "
+                                f"`{ANNOTATE_COMMANDS[source_id]}` first") from exc
+
+
+def passing_faces(segment: dict) -> list[str]:
+    """The cross-validated faces whose crop passed in a report segment."""
+    cv = segment.get("cross_validation") or {}
+    return [f for f in CROSS_VALIDATED_FACES if (cv.get(f) or {}).get("passed")]
+
+
+def exclusions(root: Path = ANNOTATIONS) -> dict[str, list[str]]:
+    """Source id -> reasons it gives no clip (every face failed), from the annotations."""
+    out = {}
+    for s in SOURCES:
+        seg = annotation(s.id, root)["segments"][0]
+        if not passing_faces(seg):
+            out[s.id] = [f"{f}: {(seg.get('cross_validation') or {}).get(f, {}).get('error') or 'failed'}"
+                         for f in CROSS_VALIDATED_FACES]
+    return out
+
+
+def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
+    """The ``wild`` recipe from the annotations in ``root`` (the largest segment of each video)."""
+    sources, clips, scale_methods, excluded = [], [], {}, {}
+    for s in SOURCES:
+        rep = annotation(s.id, root)
+        seg = rep["segments"][0]
+        faces = passing_faces(seg)
+        if not faces:
+            excluded[s.id] = "no face passed cross-validation"
+            continue
+        traj = read_trajectory(Path(root) / s.id / "segments" / "00.tum", "tum")
+        sc = seg["scale"]
+        scale_methods[s.id] = sc["method"] if sc.get("accepted") else "none"
+        sources.append(SourceInput(id=s.id, url=s.url, license=s.license, attribution=s.attribution,
+                                   timestamps=traj.timestamps, world_from_rig=traj.poses,
+                                   scale_factor=float(sc.get("factor_applied", 1.0)), tags=s.tags, sha256=s.sha256))
+        for cid, sid, first, n, mode, noise, fmt in CLIPS:
+            if sid != s.id:
+                continue
+            if first >= len(traj.timestamps) - 1:
+                excluded[cid] = f"the ground truth of {sid} ends before frame {first}"
+                continue
+            start = float(traj.timestamps[first])  # the GT frame `first` of the annotated segment
+            count = min(n, len(traj.timestamps) - first)
+            base = stream(MASTER_SEED, f"wild/base-face/{cid}").choice(faces) if len(faces) > 1 else faces[0]
+            clips.append(ClipRequest(id=cid, source_id=sid, start_s=start, n_frames=count, mode=mode, noise=noise,
+                                     frame_format=fmt, base_face=base,
+                                     failed_faces=tuple(f for f in CROSS_VALIDATED_FACES if f not in faces)))
+    provenance = {"recipe": "orbit_builder.authoring.wild",
+                  "annotations": {s.id: {"command": ANNOTATE_COMMANDS[s.id],
+                                         "camera_height_m": s.camera_height_m, "why": s.camera_height_why,
+                                         "tags": list(s.tags), "tags_why": s.tags_why, "mask": s.mask,
+                                         "mask_sha256": _sha256(HERE / s.mask)}
+                                  for s in SOURCES},
+                  "excluded_sources": excluded,
+                  "clip_base_faces": "a passing face (cross-validated), drawn from the master seed; see "
+                                     "orbit_builder.authoring.wild"}
+    return Recipe(name=NAME, master_seed=MASTER_SEED, sources=sources, clips=clips, version=VERSION,
+                  description=DESCRIPTION, provenance=provenance, scale_methods=scale_methods)
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+#: Where the shipped copy lives (inside the installed orbit_dataset package).
+SHIPPED: Path = EMBEDDED_RELEASES_DIR / NAME
