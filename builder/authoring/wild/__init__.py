@@ -62,6 +62,9 @@ class WildSource:
     #: The file's name in ../shared/data/real360 (authoring and tests only; builds find it by content).
     shared_name: str
     mask: str
+    #: orbit annotate --face-size: about the source's own sampling (a 120° face of a W-wide
+    #: equirectangular frame holds ~0.55 W pixels across), at most annotate's default 512.
+    face_size: int
     #: Metres; why this height (orbit annotate --camera-height).
     camera_height_m: float
     camera_height_why: str
@@ -76,9 +79,9 @@ SOURCES = (
             "build/overpass-clip.mp4",
         sha256="f90c37f0b28640bf17ec49b43310c4692082db0c97d6ad1050ff9abf61f18543", size_bytes=3998850,
         license="MIT",
-        attribution="flimshaw/Valiant360, build/overpass-clip.mp4 @ 79f1b528 (MIT is the repository's licence; "
-                    "the footage's own credit is not stated)",
-        shared_name="valiant360_overpass-clip.mp4", mask="valiant360_overpass.png",
+        attribution="flimshaw/Valiant360, build/overpass-clip.mp4 @ 79f1b528 (MIT is the repository licence; "
+                    "the footage credit is not stated)",
+        shared_name="valiant360_overpass-clip.mp4", mask="valiant360_overpass.png", face_size=512,
         camera_height_m=1.6,
         camera_height_why="the camera rides on a pole above the windscreen of a convertible: a car's roofline "
                           "is ~1.3 m, and the camera sees the top of the windscreen frame just below it",
@@ -92,8 +95,8 @@ SOURCES = (
         sha256="0539aab55ddf13765f1c52388a86579500b1c0b3bb7417930d47938ace4a99ba", size_bytes=2754273,
         license="Apache-2.0",
         attribution="googlearchive/vrview, examples/adaptive/dash/richoh1_0_3.mp4 @ 610e20c8 (Apache-2.0 is the "
-                    "repository's licence; the footage's own credit is not stated)",
-        shared_name="vrview_alcatraz-walk.mp4", mask="vrview_alcatraz.png",
+                    "repository licence; the footage credit is not stated)",
+        shared_name="vrview_alcatraz-walk.mp4", mask="vrview_alcatraz.png", face_size=256,
         camera_height_m=1.3,
         camera_height_why="a Ricoh Theta held out in front at chest height by a walking adult (the hand and "
                           "thumb fill the bottom of the frame, so the arm is bent, not raised)",
@@ -105,7 +108,7 @@ SOURCES = (
 #: How each annotation was made (run from the repository root; ``--mask`` is this folder's image).
 ANNOTATE_COMMANDS = {
     s.id: (f"orbit annotate ../shared/data/real360/{s.shared_name} --out builder/authoring/wild/annotations/{s.id} "
-           f"--mask builder/authoring/wild/{s.mask} --camera-height {s.camera_height_m} --face-size 256 "
+           f"--mask builder/authoring/wild/{s.mask} --camera-height {s.camera_height_m} --face-size {s.face_size} "
            f"--license {shlex.quote(s.license)} --attribution {shlex.quote(s.attribution)} --name {s.id}")
     for s in SOURCES}
 
