@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Callable
 from urllib.parse import parse_qs, unquote, urlsplit
 
+from orbit_builder.sources.content import find_by_content
 from orbit_builder.sources.cache import (
     DOWNLOADING,
     Lease,
@@ -234,14 +235,20 @@ def source_dir_candidates(source) -> list[str]:
 
 
 def find_in_source_dir(source, local_dir) -> Path | None:
-    """A file in ``local_dir`` that stands for ``source``: one of :func:`source_dir_candidates`,
-    or for a YouTube source a file named like yt-dlp's default ``<title> [<video id>].<ext>``
-    (or ``<video id>.<ext>``). Only files directly inside ``local_dir`` are considered."""
+    """A file in ``local_dir`` that stands for ``source``: first the file with the source's recorded
+    SHA-256 (and size), whatever its name (:func:`~orbit_builder.sources.content.find_by_content`);
+    else one of :func:`source_dir_candidates`, or for a YouTube source a file named like yt-dlp's
+    default ``<title> [<video id>].<ext>`` (or ``<video id>.<ext>``). Only files directly inside
+    ``local_dir`` are considered."""
     if local_dir is None:
         return None
     folder = Path(local_dir)
     if not folder.is_dir():
         raise OrbitFileNotFoundError(f"--source-dir {str(folder)!r} is not a folder")
+    by_content = find_by_content(folder, getattr(source, "sha256", None), getattr(source, "size_bytes", None),
+                                 VIDEO_SUFFIXES)
+    if by_content is not None:
+        return by_content
     for name in source_dir_candidates(source):
         if (folder / name).is_file():
             return folder / name
