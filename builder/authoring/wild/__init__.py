@@ -23,7 +23,8 @@ ground truth was checked in. Clips are shorter than the paper's 150 frames where
 (``overpass``: 120 frames).
 
 Regenerate the shipped copy with::
-    orbit release author --recipe wild --source-dir ../shared/data/real360 --out orbit_dataset/releases/wild --overwrite
+    orbit release author --recipe wild --source-dir ../shared/data/real360 --accept-unscaled \
+        --out orbit_dataset/releases/wild --overwrite
 
 Conventions: :mod:`orbit_dataset.conventions`; times on each source's own timeline (seconds).
 """
