@@ -56,7 +56,7 @@ def test_clips_start_only_from_faces_that_passed_cross_validation(release):
 def built_from_files(tmp_path_factory):
     out = tmp_path_factory.mktemp("wild") / "orbit"
     assert main(["build", "wild", "--out", str(out), "--clips", *CLIPS, "--source-dir", str(REAL360),
-                 "--cache", str(out.parent / "cache"), "--no-progress"]) == 0
+                 "--cache-dir", str(out.parent / "cache"), "--quiet"]) == 0
     return out
 
 
@@ -81,8 +81,8 @@ def test_built_by_url_from_a_loopback_server_gives_the_same_bytes(release, built
                    for sid, src in release.sources.items()}
         copy = write_release(dataclasses.replace(release, sources=sources), tmp_path / "wild-loopback")
         out = tmp_path / "orbit"
-        assert main(["build", str(copy), "--out", str(out), "--clips", *CLIPS, "--cache", str(tmp_path / "cache"),
-                     "--no-progress"]) == 0
+        assert main(["build", str(copy), "--out", str(out), "--clips", *CLIPS, "--cache-dir", str(tmp_path / "cache"),
+                     "--quiet"]) == 0
         assert {p for _m, p, _h in srv.requests} >= {"/" + s.url.split("/", 3)[3] for s in wild.SOURCES}
     assert _videos(out) == _videos(built_from_files)
 
@@ -93,8 +93,8 @@ def test_without_the_files_each_missing_url_is_named_with_the_fix(release, tmp_p
         sources = {sid: dataclasses.replace(src, url=srv.url(f"/{sid}.mp4")) for sid, src in release.sources.items()}
         copy = write_release(dataclasses.replace(release, sources=sources), tmp_path / "wild-gone")
         out = tmp_path / "orbit"
-        code = main(["build", str(copy), "--out", str(out), "--clips", *CLIPS, "--cache", str(tmp_path / "cache"),
-                     "--no-progress"])
+        code = main(["build", str(copy), "--out", str(out), "--clips", *CLIPS, "--cache-dir", str(tmp_path / "cache"),
+                     "--quiet"])
     text = capsys.readouterr()
     said = text.out + text.err
     assert code != 0
