@@ -23,12 +23,19 @@ the machine) and shut down at the end. With ``address`` (e.g. ``ray://head:10001
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from typing import Callable
 
 from orbit_builder.progress import BuildEvent
-from orbit_builder.render.group import GroupTask, crashed_group, outcome_from_json, outcome_to_json, render_group
+from orbit_builder.render.group import (
+    GroupTask,
+    crashed_group,
+    outcome_from_json,
+    outcome_to_json,
+    render_group,
+    task_from_json,
+    task_to_json,
+)
 from orbit_dataset.errors import MissingDependencyError
 from orbit_dataset.release.io import load_release
 
@@ -51,7 +58,7 @@ def _render_task(release_dir: str, task: dict) -> dict:
     """Body of one Ray task: render one source group; returns its outcome as JSON-able data
     (and the worker's pid, so that a retry can be told from the first attempt)."""
     release = load_release(release_dir)
-    out = outcome_to_json(render_group(release, GroupTask(**task), lambda ev: None))
+    out = outcome_to_json(render_group(release, task_from_json(task), lambda ev: None))
     out["worker_pid"] = os.getpid()
     return out
 
@@ -79,7 +86,7 @@ def run_groups_on_ray(release_dir, tasks: list[GroupTask], workers: int, emit: C
             while queue and len(pending) < limit:
                 task = queue.pop(0)
                 emit(BuildEvent("fetch", source_id=task.source_id))
-                pending[remote.remote(str(release_dir), dataclasses.asdict(task))] = task
+                pending[remote.remote(str(release_dir), task_to_json(task))] = task
             ready, _ = ray.wait(list(pending), num_returns=1)
             task = pending.pop(ready[0])
             try:

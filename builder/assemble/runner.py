@@ -52,7 +52,8 @@ from orbit_builder.render.group import (
     video_rel,
 )
 from orbit_builder.sources.cache import clean_stale_partials
-from orbit_builder.sources.fetch import REMOTE_RELEASE_KINDS, FetchOptions, discard_unneeded_download
+from orbit_builder.sources.fetch import discard_unneeded_download
+from orbit_builder.sources.options import REMOTE_RELEASE_KINDS, FetchOptions
 from orbit_builder.sources.hub import fetch_release
 from orbit_dataset.dataset.layout import (
     DATA_DIR,
@@ -351,9 +352,9 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
             n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
             emit(BuildEvent("plan", total=n_work, done=len(report.results)))
             tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])],
-                               [c.id for c in frames_only.get(sid, [])], want_frames, settings.job_kwargs(),
+                               [c.id for c in frames_only.get(sid, [])], want_frames, settings,
                                str(cache_dir), None if local_dir is None else str(local_dir), decoder_threads,
-                               fetch.to_dict(), release_dir)
+                               fetch, release_dir)
                      for sid in sorted(set(todo) | set(frames_only), key=lambda k: -_cost(release, k, todo.get(k, [])))]
 
             if origin:
@@ -409,16 +410,13 @@ def _check_fetch_inputs(local_dir, fetch) -> None:
     if fetch.cookies and not Path(fetch.cookies).is_file():
         raise OrbitFileNotFoundError(f"--cookies {fetch.cookies!r} does not exist; export a Netscape cookies.txt "
                                      "from your browser (see yt-dlp's FAQ on cookies)")
-    ca = (fetch.http or {}).get("ca_bundle")
+    ca = fetch.http.ca_bundle
     if ca:
         try:
             ssl.create_default_context().load_verify_locations(cafile=str(ca))
         except (OSError, ssl.SSLError) as exc:
             raise InvalidInputError(f"--ca-bundle {ca!r} is not a readable PEM file of CA certificates ({exc}); "
                                     "pass the mirror's CA certificate file") from None
-    if isinstance(fetch.max_offset_frames, bool) or not isinstance(fetch.max_offset_frames, int) or \
-            fetch.max_offset_frames < 0:
-        raise InvalidInputError(f"max_offset_frames must be an integer >= 0; got {fetch.max_offset_frames!r}")
 
 
 def _check_safe_names(release, clips) -> None:

@@ -29,9 +29,11 @@ from orbit_builder.progress import BuildEvent
 from orbit_builder.render.clip_check import ClipCheck, check_clip_video
 from orbit_builder.render.pipeline import ClipJob, render_source
 from orbit_builder.sources.cache import discard_source
-from orbit_builder.sources.fetch import FetchOptions, acquire_source, provider_for, source_dir_candidates
+from orbit_builder.sources.fetch import acquire_source, provider_for, source_dir_candidates
+from orbit_builder.sources.options import FetchOptions, options_from_dict, options_to_dict
 from orbit_dataset.canonical import sha256_file
 from orbit_dataset.dataset.layout import FRAMES_DIR, STATE_DIR, VIDEO_DIR
+from orbit_dataset.dataset.render_keys import RenderSettings
 from orbit_dataset.errors import ClipVerificationError, DiskFullError, OrbitError, source_status
 from orbit_dataset.release.io import load_release
 
@@ -55,12 +57,24 @@ class GroupTask:
     todo: list[str]
     frames_only: list[str]
     want_frames: bool
-    job_kwargs: dict
+    settings: RenderSettings
     cache_dir: str
     local_dir: str | None
     decoder_threads: int = 0
-    fetch: dict = field(default_factory=dict)  # FetchOptions.to_dict()
+    fetch: FetchOptions = field(default_factory=FetchOptions)
     release_dir: str | None = None  # for file:// paths relative to the release folder
+
+
+def task_to_json(task: GroupTask) -> dict:
+    """``task`` as JSON-able data (the process boundary: the one place options become dicts)."""
+    return {**dataclasses.asdict(task), "settings": options_to_dict(task.settings),
+            "fetch": options_to_dict(task.fetch)}
+
+
+def task_from_json(data: dict) -> GroupTask:
+    """The inverse of :func:`task_to_json` (options validated again as they are built)."""
+    return GroupTask(**{**data, "settings": options_from_dict(RenderSettings, data["settings"]),
+                        "fetch": options_from_dict(FetchOptions, data["fetch"])})
 
 
 @dataclass
@@ -131,7 +145,7 @@ def render_group(release, task: GroupTask, emit: Callable[[BuildEvent], None]) -
     out = GroupOutcome(sid)
     todo = [release.clip(c) for c in task.todo]
     frames_only = [release.clip(c) for c in task.frames_only]
-    options = FetchOptions.from_dict(task.fetch)
+    options = task.fetch
     source = release.sources[sid]
     if not todo:  # only image folders of clips already built: their videos suffice, the source is not needed
         _frames_only(release, task, frames_only, out, emit, t0)
@@ -234,9 +248,9 @@ def _render_and_verify(release, task: GroupTask, fetched, todo, frames_only, out
     jobs, clips = [], []
     for clip in todo:
         try:
-            jobs.append(ClipJob(root / video_rel(config, clip.id), clip.K, clip.width, clip.height,
-                                clip.source_times + offset,
-                                clip.rig_from_view(), fps=clip.fps, **task.job_kwargs))
+            jobs.append(ClipJob.with_settings(root / video_rel(config, clip.id), clip.K, clip.width, clip.height,
+                                              clip.source_times + offset, clip.rig_from_view(), fps=clip.fps,
+                                              settings=task.settings))
             clips.append(clip)
         except OrbitError as exc:
             out.fail([clip], str(exc))
@@ -353,7 +367,7 @@ def reset_workers() -> None:
 
 def run_subprocess(release_dir: Path, task: GroupTask, emit: Callable[[BuildEvent], None]) -> GroupOutcome:
     """Run :func:`render_group` for ``task`` in a child Python process (see above)."""
-    cmd = [sys.executable, "-m", "orbit_builder.render.group", str(release_dir), json.dumps(dataclasses.asdict(task))]
+    cmd = [sys.executable, "-m", "orbit_builder.render.group", str(release_dir), json.dumps(task_to_json(task))]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     with _CHILDREN_LOCK:
         _CHILDREN.add(proc)
@@ -384,7 +398,7 @@ def _main(argv: list[str]) -> int:
     _die_with_parent()
 
     release = load_release(argv[0])
-    task = GroupTask(**json.loads(argv[1]))
+    task = task_from_json(json.loads(argv[1]))
     lock = threading.Lock()
 
     def emit(ev: BuildEvent) -> None:

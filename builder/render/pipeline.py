@@ -20,11 +20,14 @@ from typing import Callable
 import numpy as np
 
 from orbit_builder.render.decode_plan import DecodePlan, plan_decode
-from orbit_dataset.dataset.render_keys import RENDER_DEFAULTS
+from orbit_dataset.dataset.render_keys import RenderSettings
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.video import VideoReader, VideoWriter
 from orbit_dataset.render.perspective import YUV420Projector, max_axis_latitude_deg
 from orbit_dataset.render.source import EquirectSource
+
+
+_DEFAULT = RenderSettings()  # the settings are declared there, once
 
 
 @dataclass
@@ -55,15 +58,22 @@ class ClipJob:
     source_times: np.ndarray
     rig_from_view: np.ndarray
     fps: float = 30.0
-    antialias: bool = RENDER_DEFAULTS["antialias"]
-    crf: int = RENDER_DEFAULTS["crf"]
-    preset: str = RENDER_DEFAULTS["preset"]
-    gop: int = RENDER_DEFAULTS["gop"]
+    antialias: bool = _DEFAULT.antialias
+    crf: int = _DEFAULT.crf
+    preset: str = _DEFAULT.preset
+    gop: int = _DEFAULT.gop
     lossless: bool = False
     encoder_threads: int = 1
     frame_record: bool = True  # frame hashes beside the video (VideoWriter's frame_record)
-    x264_params: str = RENDER_DEFAULTS["x264_params"]
+    x264_params: str = _DEFAULT.x264_params
     _projector: YUV420Projector | None = field(default=None, repr=False)
+
+    @classmethod
+    def with_settings(cls, output: Path, K, width: int, height: int, source_times, rig_from_view, *, fps: float,
+                      settings: RenderSettings) -> "ClipJob":
+        """A job rendering with ``settings`` (:class:`~orbit_dataset.dataset.render_keys.RenderSettings`)."""
+        return cls(output, K, width, height, source_times, rig_from_view, fps=fps, antialias=settings.antialias,
+                   crf=settings.crf, preset=settings.preset, gop=settings.gop, x264_params=settings.x264_params)
 
     def __post_init__(self):
         self.source_times = np.asarray(self.source_times, dtype=np.float64)

@@ -33,7 +33,6 @@ a source once.
 
 from __future__ import annotations
 
-import dataclasses
 import errno
 import hashlib
 import json
@@ -53,9 +52,10 @@ from orbit_builder.sources.cache import (
 from orbit_builder.sources.check import SourceCheck, check_source
 from orbit_builder.sources.eac import refetch_hint
 from orbit_builder.sources.early import SIZED, EarlyCheck, check_size
-from orbit_builder.sources.http import HttpOptions, download_http
+from orbit_builder.sources.http import download_http
 from orbit_builder.sources.hub import download_hub_file
-from orbit_builder.sources.ytdlp import YtdlpOptions, download_ytdlp
+from orbit_builder.sources.options import ALL_KINDS, REMOTE_RELEASE_KINDS, FetchOptions
+from orbit_builder.sources.ytdlp import download_ytdlp
 from orbit_dataset.errors import (
     DiskFullError,
     OrbitFileNotFoundError,
@@ -68,53 +68,6 @@ from orbit_dataset.release.schema import url_kind
 from orbit_dataset.synthetic.video import render_video
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi", ".m4v")
-#: Every URL kind (``orbit_dataset.release.schema.URL_KINDS``); ``allowed_kinds`` picks from these.
-ALL_KINDS = ("https", "youtube", "hf", "file", "synthetic")
-#: Kinds a release fetched from the Hub may use: a remote release may not name files on this machine.
-REMOTE_RELEASE_KINDS = ("https", "youtube", "hf", "synthetic")
-
-
-@dataclass(frozen=True)
-class FetchOptions:
-    """How sources are fetched (JSON-able: it travels to worker processes).
-
-    Attributes:
-        allowed_kinds: URL kinds a source may use (None: all of :data:`ALL_KINDS`); a source of
-            another kind fails with :class:`SchemeNotAllowedError`.
-        keep_sources: keep downloaded sources after their clips are built (default: delete them,
-            so a full build needs the disk of ``workers`` sources at a time, not of all 77).
-        cookies: a Netscape cookies.txt for yt-dlp (members-only or age-gated videos).
-        http: keyword arguments of :class:`orbit_builder.sources.http.HttpOptions`.
-        ytdlp: keyword arguments of :class:`orbit_builder.sources.ytdlp.YtdlpOptions`.
-        hub_endpoint: Hugging Face endpoint (default: ``HF_ENDPOINT`` or huggingface.co).
-        max_offset_frames: largest constant time offset (in frames) corrected between a
-            download and the release.
-        early_check: check the fingerprints of a direct (``https``) download's first seconds
-            while it arrives and stop a wrong one (:mod:`orbit_builder.sources.early`).
-    """
-
-    allowed_kinds: tuple[str, ...] | None = None
-    keep_sources: bool = False
-    cookies: str | None = None
-    http: dict = field(default_factory=dict)
-    ytdlp: dict = field(default_factory=dict)
-    hub_endpoint: str | None = None
-    max_offset_frames: int = 5
-    early_check: bool = True
-
-    def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["allowed_kinds"] = None if self.allowed_kinds is None else list(self.allowed_kinds)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> "FetchOptions":
-        d = dict(d or {})
-        if d.get("allowed_kinds") is not None:
-            d["allowed_kinds"] = tuple(d["allowed_kinds"])
-        return cls(**d)
-
-
 @dataclass
 class FetchedSource:
     """A local, verified copy of a source.
@@ -281,15 +234,12 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
     if provider == "http":
         on_retry = None if notify is None else (lambda why, s: notify(f"{why}; waiting {s:.0f} s"))
         early = EarlyCheck(source, max_offset_frames=options.max_offset_frames) if options.early_check else None
-        download_http(source.url, dest, sha256=source.sha256, options=HttpOptions(**options.http),
+        download_http(source.url, dest, sha256=source.sha256, options=options.http,
                       progress=progress, source_id=source.id, on_retry=on_retry,
                       expected_size=getattr(source, "size_bytes", None), early_check=early)
     elif provider == "yt-dlp":
-        yopts = dict(options.ytdlp)
-        if options.cookies:
-            yopts["cookies"] = options.cookies
         download_ytdlp(source.url, dest, width=int(source.width), height=int(source.height), fps=float(source.fps),
-                       options=YtdlpOptions(**yopts), progress=progress, source_id=source.id)
+                       options=options.ytdlp, progress=progress, source_id=source.id)
     elif provider == "hub":
         download_hub_file(source.url, dest, endpoint=options.hub_endpoint, progress=progress, source_id=source.id,
                           sha256=source.sha256)

@@ -108,7 +108,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from orbit_builder.assemble.runner import build
-    from orbit_builder.sources.fetch import ALL_KINDS, FetchOptions
+    from orbit_builder.sources.options import ALL_KINDS, FetchOptions
     from orbit_dataset.dataset.layout import load_hint
 
     challenges = [t.strip() for t in args.challenges.split(",") if t.strip()] if args.challenges else None
@@ -130,9 +130,9 @@ def run(args) -> int:
         bad = [k for k in allowed if k not in ALL_KINDS]
         if bad:
             raise InvalidInputError(f"--allow: unknown URL kind(s) {', '.join(bad)}; use {','.join(ALL_KINDS)}")
-    fetch = FetchOptions(allowed_kinds=allowed, keep_sources=args.keep_sources, cookies=args.cookies,
+    fetch = FetchOptions(allowed_kinds=allowed, keep_sources=args.keep_sources,
                          max_offset_frames=args.max_offset_frames,
-                         http={"ca_bundle": args.ca_bundle} if args.ca_bundle else {})
+                         http={"ca_bundle": args.ca_bundle}, ytdlp={"cookies": args.cookies})
     report = build(args.release, args.out, challenges=challenges, clip_ids=args.clips, split=args.split,
                    workers=args.workers, format=args.format, cache_dir=args.cache_dir, local_dir=args.source_dir,
                    wait=args.wait, prune=args.prune, progress=None if args.quiet else True, fetch=fetch,

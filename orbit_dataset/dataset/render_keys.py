@@ -15,43 +15,46 @@ import numpy as np
 
 from orbit_dataset.canonical import canonical_hash, sha256_file
 from orbit_dataset.dataset.layout import FRAME_NAME, Manifest, file_stat
-from orbit_dataset.errors import NotABuildError
+from orbit_dataset.errors import InvalidInputError, NotABuildError
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
 #: 4: dispatch-independent renderer (basic-ops maps, fixed-point remap, integer blend) and
 #: pinned x264 threading options.
 RENDER_KEY_VERSION = 4
 
-#: The default render and encode settings (``antialias``: the renderer's supersampled path;
-#: ``crf``/``preset``/``gop``/``x264_params``: libx264's). The x264 options: CAVLC entropy
-#: coding, no sub-macroblock partition search and a fixed pattern of 3 B-frames (no adaptive
-#: B-frame decision, which runs a low-resolution analysis of every frame) cost a third less
-#: encoder CPU than plain superfast for the same PSNR and about 8 % more bytes
-#: (benchmarks/render.py, section 5). ``rc-lookahead=0`` states superfast's own value
-#: explicitly (a lookahead's decisions must not follow a preset that changes between x264
-#: versions); the threading options are pinned by the writer itself
-#: (:data:`orbit_dataset.media.video.X264_PINNED`), the thread count by ``ClipJob.encoder_threads``.
-RENDER_DEFAULTS = {"crf": 20, "preset": "superfast", "gop": 30, "antialias": True,
-                   "x264_params": "cabac=0:partitions=none:b-adapt=0:rc-lookahead=0"}
-
 @dataclass(frozen=True)
 class RenderSettings:
-    """Encoder/renderer settings (part of each clip's key: changing one re-renders).
-    None = the default in :data:`RENDER_DEFAULTS` (the render pipeline's ``ClipJob`` uses
-    the same values)."""
+    """The render and encode settings of a clip, declared once (part of each clip's key:
+    changing one re-renders). ``antialias``: the renderer's supersampled path;
+    ``crf``/``preset``/``gop``/``x264_params``: libx264's. The default x264 options: CAVLC
+    entropy coding, no sub-macroblock partition search and a fixed pattern of 3 B-frames (no
+    adaptive B-frame decision, which runs a low-resolution analysis of every frame) cost a
+    third less encoder CPU than plain superfast for the same PSNR and about 8 % more bytes
+    (benchmarks/render.py, section 5). ``rc-lookahead=0`` states superfast's own value
+    explicitly (a lookahead's decisions must not follow a preset that changes between x264
+    versions); the threading options are pinned by the writer itself
+    (:data:`orbit_dataset.media.video.X264_PINNED`), the thread count by ``ClipJob.encoder_threads``.
+    The render pipeline's ``ClipJob`` takes its defaults from here. Validated when built."""
 
-    crf: int | None = None
-    preset: str | None = None
-    gop: int | None = None
-    antialias: bool | None = None
-    x264_params: str | None = None
+    crf: int = 20
+    preset: str = "superfast"
+    gop: int = 30
+    antialias: bool = True
+    x264_params: str = "cabac=0:partitions=none:b-adapt=0:rc-lookahead=0"
 
-    def job_kwargs(self) -> dict:
-        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+    def __post_init__(self):
+        for name, kind in (("crf", int), ("gop", int), ("preset", str), ("x264_params", str), ("antialias", bool)):
+            value = getattr(self, name)
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise InvalidInputError(f"RenderSettings.{name} must be a {kind.__name__}; got {value!r}")
+        if not 0 <= self.crf <= 51:
+            raise InvalidInputError(f"RenderSettings.crf must be in 0..51 (libx264); got {self.crf}")
+        if self.gop < 1:
+            raise InvalidInputError(f"RenderSettings.gop must be >= 1 frame; got {self.gop}")
 
     def effective(self) -> dict:
-        """Every setting, defaults filled in (what the render key hashes)."""
-        return {**RENDER_DEFAULTS, **self.job_kwargs()}
+        """Every setting by name (what the render key hashes)."""
+        return dataclasses.asdict(self)
 
 
 def clip_key(release, clip, settings: RenderSettings) -> str:

@@ -412,7 +412,7 @@ def test_frames_for_built_clips_need_no_source_and_bad_inputs_fail_first(world, 
     with pytest.raises(OrbitFileNotFoundError, match="--source-dir"):
         build(net, out, local_dir=tmp_path / "nowhere", cache_dir=cache)
     with pytest.raises(OrbitFileNotFoundError, match="--cookies"):
-        build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, cookies=str(tmp_path / "none.txt")))
+        build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, ytdlp={"cookies": str(tmp_path / "none.txt")}))
     with pytest.raises(InvalidInputError, match="max_offset_frames"):
         build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, max_offset_frames=-1))
 
