@@ -27,15 +27,9 @@ import os
 from typing import Callable
 
 from orbit_builder.progress import BuildEvent
-from orbit_builder.render.group import (
-    GroupTask,
-    crashed_group,
-    outcome_from_json,
-    outcome_to_json,
-    render_group,
-    task_from_json,
-    task_to_json,
-)
+from orbit_builder.render.group import GroupTask, render_group
+from orbit_builder.render.outcome import Cause, crashed_group, outcome_from_json, outcome_to_json
+from orbit_builder.render.transport import task_from_json, json_from_task
 from orbit_dataset.errors import MissingDependencyError
 from orbit_dataset.release.io import load_release
 
@@ -86,7 +80,7 @@ def run_groups_on_ray(release_dir, tasks: list[GroupTask], workers: int, emit: C
             while queue and len(pending) < limit:
                 task = queue.pop(0)
                 emit(BuildEvent("fetch", source_id=task.source_id))
-                pending[remote.remote(str(release_dir), task_to_json(task))] = task
+                pending[remote.remote(str(release_dir), json_from_task(task))] = task
             ready, _ = ray.wait(list(pending), num_returns=1)
             task = pending.pop(ready[0])
             try:
@@ -96,7 +90,7 @@ def run_groups_on_ray(release_dir, tasks: list[GroupTask], workers: int, emit: C
                 if group.source:
                     group.source["ray_worker_pid"] = pid
             except Exception as exc:  # noqa: BLE001 - retries spent: this source's clips fail, the others go on
-                group = crashed_group(task, exc)
+                group = crashed_group(task, Cause.of(exc, "worker", source_id=task.source_id))
             for o in group.outcomes:
                 emit(BuildEvent("clip", clip_id=o.clip_id, status=o.status))
             on_done(group)

@@ -42,15 +42,10 @@ from orbit_builder.assemble.ray_engine import run_groups_on_ray
 from orbit_builder.assemble.state import FolderLock, clean_partials
 from orbit_builder.assemble.writer import store_release, write_dataset
 from orbit_builder.progress import BuildEvent, reporter
-from orbit_builder.render.group import (
-    GroupTask,
-    crashed_group,
-    render_group,
-    reset_workers,
-    run_subprocess,
-    stop_workers,
-    video_rel,
-)
+from orbit_builder.render.group import GroupTask, render_group, video_rel
+from orbit_builder.render.outcome import Cause, ClipStatus, crashed_group
+from orbit_builder.render.transport import run_subprocess
+from orbit_builder.render.watchdog import reset_workers, stop_workers
 from orbit_builder.sources.cache import clean_stale_partials
 from orbit_builder.sources.fetch import discard_unneeded_download
 from orbit_builder.sources.options import REMOTE_RELEASE_KINDS, FetchOptions
@@ -77,15 +72,19 @@ ENGINES = ("local", "ray")
 
 @dataclass
 class ClipResult:
-    """What the build did with one selected clip: status "skipped" (complete and verified
-    before), "rendered", "frames" (only its image folder was added) or "failed" (``error``)."""
+    """What the build did with one selected clip: its :class:`ClipStatus` and, when it did not
+    succeed, its :class:`Cause`."""
 
     clip_id: str
-    status: str
-    error: str | None = None
+    status: ClipStatus
+    cause: Cause | None = None
     seconds: float = 0.0
     match_fraction: float | None = None
     source_id: str | None = None
+
+    @property
+    def error(self) -> str | None:
+        return None if self.cause is None else self.cause.describe()
 
 
 @dataclass
@@ -93,7 +92,8 @@ class BuildReport:
     """Summary of :func:`build`. ``render_fingerprint`` is the config's (in the card);
     ``sources`` holds the availability record of each source this build fetched (status
     "ok" or why not, see :data:`orbit_dataset.errors.SOURCE_STATUSES`); ``origin`` says where
-    the release came from (``{"ref", "commit", "pinned"}`` for ``hf://``)."""
+    the release came from (``{"ref", "commit", "pinned"}`` for ``hf://``); ``notes``: things the
+    build did on the way that are worth a line (a damaged cache entry fetched again)."""
 
     out: Path
     config: str
@@ -106,55 +106,57 @@ class BuildReport:
     rows: int = 0
     sources: dict = field(default_factory=dict)
     origin: dict | None = None
+    notes: list[str] = field(default_factory=list)
 
     @property
     def unavailable(self) -> dict:
         """Source id -> record, for the sources that could not be used."""
         return {k: v for k, v in self.sources.items() if v.get("status") != "ok"}
 
-    @property
-    def missing(self) -> list[ClipResult]:
-        """The failed clips whose source could not be used (a rerun fixes them only if the source
-        comes back or is provided with ``--source-dir``)."""
-        bad = self.unavailable
-        return [r for r in self.failed if r.source_id in bad]
-
-    def _with(self, status):
+    def with_status(self, status: ClipStatus) -> list[ClipResult]:
         return [r for r in self.results if r.status == status]
 
     @property
+    def missing(self) -> list[ClipResult]:
+        """The clips not built because of their source (a rerun fixes them only if the source
+        comes back or is provided with ``--source-dir``)."""
+        return [r for r in self.results if r.status.missing]
+
+    @property
     def rendered(self) -> list[ClipResult]:
-        return self._with("rendered")
+        return self.with_status(ClipStatus.RENDERED)
 
     @property
     def skipped(self) -> list[ClipResult]:
-        return self._with("skipped")
+        return self.with_status(ClipStatus.SKIPPED)
 
     @property
     def failed(self) -> list[ClipResult]:
-        return self._with("failed")
+        """Every clip that is not built (missing, refused, failed or crashed)."""
+        return [r for r in self.results if not r.status.ok]
 
     @property
     def ok(self) -> bool:
         return not self.failed
 
+    def counts(self) -> dict[ClipStatus, int]:
+        """Clips per status that did not succeed, in :class:`ClipStatus` order."""
+        return {s: n for s in ClipStatus if not s.ok and (n := len(self.with_status(s)))}
+
     def summary(self) -> str:
-        n_missing = len(self.missing)  # their source could not be used: "missing", never "failed"
-        missing = f", {n_missing} missing" if n_missing else ""
+        bad = ", ".join(f"{n} {s}" for s, n in self.counts().items()) or "0 failed"
         lines = [f"{self.config} -> {self.out}: {len(self.rendered)} rendered, {len(self.skipped)} already built, "
-                 f"{len(self._with('frames'))} image folders added, {len(self.failed) - n_missing} failed{missing}; "
-                 f"{self.rows} rows; "
+                 f"{len(self.with_status(ClipStatus.FRAMES))} image folders added, {bad}; {self.rows} rows; "
                  f"{self.source_frames} source frames matched ({self.decoded_frames} decoded), "
                  f"{self.clip_frames} clip frames written in "
                  f"{self.seconds:.1f} s; render fingerprint {self.render_fingerprint[:16]}"]
+        lines += [f"  note: {n}" for n in self.notes]
         if self.unavailable:
             lines.append(f"  {len(self.unavailable)} of {len(self.sources)} sources could not be used (their clips "
                          "are missing):")
             lines += [f"    {sid}: {rec['status']}: {_first_line(rec.get('error'))}"
                       for sid, rec in sorted(self.unavailable.items())]
-        bad_sources = set(self.unavailable)
-        lines += [f"  FAILED {r.clip_id}: {r.error}" for r in self.failed
-                  if not any(f"source {s} [" in (r.error or "") for s in bad_sources)]
+        lines += [f"  {str(r.status).upper()} {r.clip_id}: {r.error}" for r in self.failed if not r.status.missing]
         return "\n".join(lines)
 
     def raise_for_failures(self) -> None:
@@ -236,7 +238,8 @@ def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit,
             try:
                 group = fut.result()
             except Exception as exc:  # noqa: BLE001 - a crashed worker fails its own source only
-                group = crashed_group(futures[fut], exc)
+                task = futures[fut]
+                group = crashed_group(task, Cause.of(exc, "worker", source_id=task.source_id))
             on_done(group)  # recorded at once: an interrupted build keeps what finished
     except BaseException:  # Ctrl-C: start no queued source, stop the running ones, keep what is recorded
         pool.shutdown(wait=False, cancel_futures=True)
@@ -341,7 +344,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                 key = clip_key(release, clip, settings)
                 entry = entries.get(clip.id)
                 if entry_is_complete(root, entry, key, want_frames):
-                    report.results.append(ClipResult(clip.id, "skipped", source_id=clip.source_id))
+                    report.results.append(ClipResult(clip.id, ClipStatus.SKIPPED, source_id=clip.source_id))
                 elif want_frames and entry_is_complete(root, entry, key):
                     frames_only.setdefault(clip.source_id, []).append(clip)
                 else:
@@ -370,10 +373,11 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                 report.source_frames += group.source_frames
                 report.decoded_frames += group.decoded_frames
                 report.clip_frames += group.clip_frames
+                report.notes += group.notes
                 for o in group.outcomes:
-                    if o.status != "failed":
+                    if o.status.ok:
                         _record(manifest, release, settings, o)
-                    report.results.append(ClipResult(o.clip_id, o.status, o.error, o.seconds,
+                    report.results.append(ClipResult(o.clip_id, o.status, o.cause, o.seconds,
                                                      o.check.match_fraction if o.check else None,
                                                      group.source_id))
                 manifest.save()

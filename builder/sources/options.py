@@ -4,7 +4,7 @@ typed (:class:`~orbit_builder.sources.http.HttpOptions`, :class:`~orbit_builder.
 Every option object is validated when it is built: a mistyped key or a value of the wrong
 kind is refused there (:class:`~orbit_dataset.errors.InvalidInputError` naming the key), not
 as one failed source after another later in a worker. Options become plain dicts only at the
-process boundary (:func:`options_to_dict` / :func:`options_from_dict`, used by the worker
+process boundary (:func:`dict_from_options` / :func:`options_from_dict`, used by the worker
 transport alone).
 """
 
@@ -52,7 +52,7 @@ def typed_options(cls, value, where: str):
 
 @dataclass(frozen=True)
 class FetchOptions:
-    """How sources are fetched (validated when built; JSON-able through :func:`options_to_dict`).
+    """How sources are fetched (validated when built; JSON-able through :func:`dict_from_options`).
 
     Attributes:
         allowed_kinds: URL kinds a source may use (None: all of :data:`ALL_KINDS`); a source of
@@ -98,11 +98,11 @@ class FetchOptions:
         return self.ytdlp.cookies
 
 
-def options_to_dict(options) -> dict:
+def dict_from_options(options) -> dict:
     """An options dataclass (nested ones included) as JSON-able data: the process boundary."""
     return dataclasses.asdict(options)
 
 
 def options_from_dict(cls, data: Mapping | None, where: str | None = None):
-    """The inverse of :func:`options_to_dict` (validated as when built)."""
+    """The inverse of :func:`dict_from_options` (validated as when built)."""
     return typed_options(cls, dict(data or {}), where or cls.__name__)

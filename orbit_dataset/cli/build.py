@@ -108,6 +108,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from orbit_builder.assemble.runner import build
+    from orbit_builder.render.outcome import ADVICE
     from orbit_builder.sources.options import ALL_KINDS, FetchOptions
     from orbit_dataset.dataset.layout import load_hint
 
@@ -147,12 +148,8 @@ def run(args) -> int:
     if report.ok:
         print(f"load it: {hint}")
         return 0
-    missing, failed = len(report.missing), len(report.failed) - len(report.missing)
-    if missing:
-        print(f"orbit build: {missing} clip(s) missing: their source could not be used (`orbit status {args.out}` "
-              "says why; a file you have can be given with --source-dir)", file=sys.stderr)
-    if failed:
-        print(f"orbit build: {failed} clip(s) failed; re-run to retry them", file=sys.stderr)
+    for status, n in report.counts().items():  # the advice follows the status alone
+        print(f"orbit build: {n} clip(s) {status}: {ADVICE[status].format(dir=args.out)}", file=sys.stderr)
     if report.rows:
         print(f"the {report.rows} built clip(s) load with: {hint}")
     return 1

@@ -371,14 +371,67 @@ def test_line_progress_of_a_synthetic_render_is_throttled():
 
 def test_summary_calls_clips_of_an_unusable_source_missing_not_failed(tmp_path):
     from orbit_builder.assemble.runner import BuildReport, ClipResult
+    from orbit_builder.render.outcome import Cause, ClipStatus
 
+    gone = Cause("fetch", "SourceRemovedError", "gone", source_status="removed", source_id="s2")
+    bad = Cause("verify", "ClipVerificationError", "3 of 10 frames match", source_id="s1")
     report = BuildReport(out=tmp_path, config="tiny", results=[
-        ClipResult("a", "rendered", source_id="s1"),
-        ClipResult("b", "failed", error="source s2 [removed]: gone", source_id="s2"),
-        ClipResult("c", "failed", error="source s2 [removed]: gone", source_id="s2"),
-        ClipResult("d", "failed", error="verification: 3 of 10 frames match", source_id="s1"),
+        ClipResult("a", ClipStatus.RENDERED, source_id="s1"),
+        ClipResult("b", ClipStatus.MISSING_SOURCE, gone, source_id="s2"),
+        ClipResult("c", ClipStatus.MISSING_SOURCE, gone, source_id="s2"),
+        ClipResult("d", ClipStatus.REFUSED, bad, source_id="s1"),
     ], sources={"s1": {"status": "ok"}, "s2": {"status": "removed", "error": "gone"}})
-    first = report.summary().splitlines()[0]
-    assert "1 rendered" in first and "1 failed, 2 missing" in first
-    assert "their clips are missing" in report.summary() and "FAILED d:" in report.summary()
-    assert "FAILED b" not in report.summary()
+    assert [r.clip_id for r in report.missing] == ["b", "c"] and len(report.failed) == 3 and not report.ok
+    assert report.counts() == {ClipStatus.MISSING_SOURCE: 2, ClipStatus.REFUSED: 1}
+    listed = [line.split()[1].rstrip(":") for line in report.summary().splitlines()[1:] if line.startswith("  REFUSED")]
+    assert listed == ["d"]  # the missing clips are covered by their source's line, not listed one by one
+
+
+def _worker_pid(source_id: str) -> int | None:
+    """The pid of this process's build worker rendering ``source_id`` (from /proc)."""
+    from orbit_builder.render.transport import WORKER_CODE
+
+    for proc in Path("/proc").iterdir():
+        try:
+            stat = (proc / "stat").read_text()
+            args = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == os.getpid() and WORKER_CODE.encode() in args and f'"source_id": "{source_id}"'.encode() in b" ".join(
+                args):
+            return int(proc.name)
+    return None
+
+
+def test_a_worker_killed_by_a_signal_reads_as_crashed_and_the_next_run_rebuilds_it(rel, cache, tmp_path, capsys):
+    """SIGSEGV in the worker rendering canal-b: its clip is crashed (with the signal and the
+    stage), not missing; its source is not marked unusable; the advice is to re-run; it does."""
+    from orbit_builder.render.outcome import ADVICE, ClipStatus
+    from orbit_dataset.cli import main
+
+    out = tmp_path / "orbit"
+    killed = []
+
+    def progress(ev):
+        if ev.kind == "source" and ev.source_id == "canal-b" and not killed:
+            pid = _worker_pid("canal-b")
+            assert pid is not None
+            os.kill(pid, signal.SIGSEGV)
+            killed.append(pid)
+
+    report = build(rel, out, cache_dir=cache, workers=2, progress=progress)
+    assert killed
+    (crash,) = report.failed
+    assert crash.clip_id == "b-fluid" and crash.status == ClipStatus.CRASHED
+    assert crash.cause.signal == "SIGSEGV" and crash.cause.exit_code == -signal.SIGSEGV
+    assert crash.cause.stage == "render"
+    assert report.missing == [] and report.unavailable == {} and len(report.rendered) == 3
+    assert "SIGSEGV" in crash.error and not crash.error.rstrip().endswith(":")
+    assert report.counts() == {ClipStatus.CRASHED: 1}
+
+    again = build(rel, out, cache_dir=cache, workers=2)
+    assert again.ok and [r.clip_id for r in again.rendered] == ["b-fluid"] and len(again.skipped) == 3
+    assert main(["status", str(out)]) == 0
+    # the advice fits the cause: a crash is re-run; --source-dir only for a source that could not be fetched
+    assert "--source-dir" not in ADVICE[ClipStatus.CRASHED] and "--source-dir" in ADVICE[ClipStatus.MISSING_SOURCE]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -22,6 +23,8 @@ import pytest
 
 from orbit_builder.assemble.runner import build
 from orbit_builder.assemble.verify import verify_folder
+from orbit_builder.render.outcome import ClipStatus
+from orbit_builder.render.transport import WORKER_CODE
 from orbit_builder.sources.cache import download_path
 from orbit_builder.sources.fetch import FetchOptions, fetch_source
 from orbit_dataset.cli import main
@@ -84,7 +87,7 @@ def test_two_of_four_sources_unavailable(world, tmp_path, capsys):
         ranges = [h.get("Range") for h in srv.gets("/north.mp4")]
     notes = {e.source_id: e.message for e in events if e.kind == "note"}
     assert "500" in notes["east"] and "retry 1 of 2" in notes["east"]  # retries are told, not silent
-    assert sorted(e.clip_id for e in events if e.kind == "clip" and e.status == "missing") == ["south-0", "west-0"]
+    assert sorted(e.clip_id for e in events if e.kind == "clip" and e.status == ClipStatus.MISSING_SOURCE) == ["south-0", "west-0"]
     assert sorted(r.clip_id for r in report.rendered) == ["east-0", "north-0"]
     assert {k: v["status"] for k, v in report.unavailable.items()} == {"south": "removed", "west": "private"}
     assert "404" in report.unavailable["south"]["error"] and "403" in report.unavailable["west"]["error"]
@@ -434,7 +437,8 @@ def test_stale_partials_in_the_cache_are_cleaned(tmp_path):
     assert not stale.exists() and not stale2.exists() and live.exists() and part.exists()
 
 
-def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path, monkeypatch):
+def test_a_worker_that_raises_crashes_its_source_only_and_leaves_its_availability_alone(world, tmp_path,
+                                                                                         monkeypatch):
     import orbit_builder.assemble.runner as build_mod
     from orbit_dataset.errors import OrbitError
 
@@ -443,7 +447,7 @@ def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path,
 
     def dying(release_dir, task, emit):
         if task.source_id == "east":
-            raise OrbitError("the worker rendering source east failed (exit -9):\nKilled")
+            raise OrbitError("the pool thread broke")
         return real(release_dir, task, emit)
 
     monkeypatch.setattr(build_mod, "run_subprocess", dying)
@@ -454,7 +458,9 @@ def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path,
         report = build(net, tmp_path / "orbit", clip_ids=["north-0", "east-0"], cache_dir=tmp_path / "cache",
                        fetch=FAST, workers=2)
     assert [r.clip_id for r in report.rendered] == ["north-0"] and [r.clip_id for r in report.failed] == ["east-0"]
-    assert report.sources["east"]["status"] == "error" and "exit -9" in report.sources["east"]["error"]
+    crashed = report.failed[0]
+    assert crashed.status == ClipStatus.CRASHED and crashed.cause.error_type == "OrbitError"
+    assert report.missing == [] and "east" not in report.unavailable  # nothing says the source is unusable
     assert report.rows == 1
 
 
@@ -462,7 +468,7 @@ def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
     """E.g. the encoder writing a cubemap conversion: VideoError from an ENOSPC OSError."""
     import errno
 
-    from orbit_builder.render.group import as_orbit_error
+    from orbit_builder.render.outcome import as_orbit_error
     from orbit_dataset.errors import VideoError, source_status
 
     try:
@@ -526,7 +532,7 @@ def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(worl
     assert rc == 130 and took < 10, (rc, took)
     assert sum(gets.values()) <= 3, gets  # north + the one slow source running beside it (+1 started late)
     assert list(Manifest.load(out).config("net")["clips"]) == ["north-0"]
-    assert not subprocess.run(["pgrep", "-f", f"orbit_builder.render.group {folder}"], capture_output=True).stdout
+    assert not subprocess.run(["pgrep", "-f", re.escape(f"{WORKER_CODE} {folder}")], capture_output=True).stdout
 
 
 def test_frames_for_built_clips_survive_an_unavailable_source_and_a_new_clip(world, tmp_path):
@@ -542,7 +548,8 @@ def test_frames_for_built_clips_survive_an_unavailable_source_and_a_new_clip(wor
         assert build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=FAST).ok
         del srv.routes["/north.mp4"]
         report = build(net, out, clip_ids=["north-0", "north-1"], cache_dir=cache, fetch=FAST, format="frames")
-    assert {r.clip_id: r.status for r in report.results} == {"north-0": "frames", "north-1": "failed"}
+    assert {r.clip_id: r.status for r in report.results} == {"north-0": ClipStatus.FRAMES,
+                                                               "north-1": ClipStatus.MISSING_SOURCE}
     assert [r.clip_id for r in report.missing] == ["north-1"]
     assert (out / "frames" / "net" / "north-0" / "000000.png").is_file()
     assert (out / "videos" / "net" / "north-0.mp4").is_file()

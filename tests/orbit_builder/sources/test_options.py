@@ -7,7 +7,7 @@ import json
 import pytest
 
 from orbit_builder.sources.http import HttpOptions
-from orbit_builder.sources.options import FetchOptions, options_from_dict, options_to_dict
+from orbit_builder.sources.options import FetchOptions, options_from_dict, dict_from_options
 from orbit_builder.sources.ytdlp import YtdlpOptions
 from orbit_dataset.dataset.render_keys import RenderSettings
 from orbit_dataset.errors import InvalidInputError
@@ -40,7 +40,7 @@ def test_options_survive_the_process_boundary_unchanged():
     opts = FetchOptions(allowed_kinds=["https", "synthetic"], keep_sources=True, http=HttpOptions(ca_bundle="x.pem"),
                         ytdlp=YtdlpOptions(js_runtimes=("node",), rate_limit=1000), max_offset_frames=3)
     assert opts.allowed_kinds == ("https", "synthetic")
-    back = options_from_dict(FetchOptions, json.loads(json.dumps(options_to_dict(opts))))
+    back = options_from_dict(FetchOptions, json.loads(json.dumps(dict_from_options(opts))))
     assert back == opts
     settings = RenderSettings(crf=12, antialias=False)
-    assert options_from_dict(RenderSettings, json.loads(json.dumps(options_to_dict(settings)))) == settings
+    assert options_from_dict(RenderSettings, json.loads(json.dumps(dict_from_options(settings)))) == settings
