@@ -54,14 +54,14 @@ if job["kind"] == "build":
     out["cpu_s"] = sum(u.ru_utime + u.ru_stime for u in cpu)
 elif job["kind"] == "decode":
     from orbit_dataset.dataset.loading import decode_frames
-    from orbit_builder.assemble.state import Manifest
+    from orbit_dataset.dataset.layout import Manifest
     m = Manifest.load(job["out"])
     rates = {}
-    for cid, e in sorted(m.data["configs"][rel.name]["clips"].items()):
+    for cid, e in sorted(m.config(rel.name).clips.items()):
         clip = rel.clip(cid)
         key = f"{clip.width}x{clip.height}"
         t0 = time.perf_counter()
-        frames = decode_frames(os.path.join(job["out"], e["video"]), clip.timestamps, clip.fps, threads=1)
+        frames = decode_frames(os.path.join(job["out"], e.video), clip.timestamps, clip.fps, threads=1)
         dt = time.perf_counter() - t0
         n, s = rates.get(key, (0, 0.0))
         rates[key] = (n + len(frames), s + dt)

@@ -29,7 +29,7 @@ from typing import Callable
 from orbit_builder.progress import BuildEvent
 from orbit_builder.render.group import GroupTask, render_group
 from orbit_builder.render.outcome import Cause, crashed_group, outcome_from_json, outcome_to_json
-from orbit_builder.render.transport import task_from_json, json_from_task
+from orbit_builder.render.transport import json_from_task, task_from_json
 from orbit_dataset.errors import MissingDependencyError
 from orbit_dataset.release.io import load_release
 

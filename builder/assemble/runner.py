@@ -25,7 +25,6 @@ centres at integer coordinates).
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 import ssl
@@ -34,33 +33,33 @@ import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
-
-import numpy as np
 
 from orbit_builder.assemble.ray_engine import run_groups_on_ray
 from orbit_builder.assemble.state import FolderLock, clean_partials
+from orbit_builder.assemble.steps import plan, record_group, record_plan
 from orbit_builder.assemble.writer import store_release, write_dataset
 from orbit_builder.progress import BuildEvent, reporter
-from orbit_builder.render.group import GroupTask, render_group, video_rel
+from orbit_builder.render.group import GroupTask, render_group
 from orbit_builder.render.outcome import Cause, ClipStatus, crashed_group
 from orbit_builder.render.transport import run_subprocess
 from orbit_builder.render.watchdog import reset_workers, stop_workers
 from orbit_builder.sources.cache import clean_stale_partials
 from orbit_builder.sources.fetch import discard_unneeded_download
-from orbit_builder.sources.options import REMOTE_RELEASE_KINDS, FetchOptions
 from orbit_builder.sources.hub import fetch_release
+from orbit_builder.sources.options import REMOTE_RELEASE_KINDS, FetchOptions, typed_options
 from orbit_dataset.dataset.layout import (
     DATA_DIR,
     FRAMES_DIR,
     MANIFEST_NAME,
     STATE_DIR,
     VIDEO_DIR,
+    ClipRecord,
     Manifest,
+    SourceRecord,
     state_dir,
     stored_releases_dir,
 )
-from orbit_dataset.dataset.render_keys import RenderSettings, clip_key, entry_is_complete
+from orbit_dataset.dataset.render_keys import RenderSettings
 from orbit_dataset.errors import BuildError, InvalidInputError, OrbitFileNotFoundError, UnsafeIdError
 from orbit_dataset.media.frame_record import frame_record_path
 from orbit_dataset.release.io import load_release
@@ -159,6 +158,18 @@ class BuildReport:
         lines += [f"  {str(r.status).upper()} {r.clip_id}: {r.error}" for r in self.failed if not r.status.missing]
         return "\n".join(lines)
 
+    def add_group(self, group, source: SourceRecord | None) -> None:
+        """Count a finished source group in the report (``source``: its recorded availability)."""
+        if source is not None and group.source:
+            self.sources[group.source_id] = source.to_json()
+        self.source_frames += group.source_frames
+        self.decoded_frames += group.decoded_frames
+        self.clip_frames += group.clip_frames
+        self.notes += group.notes
+        self.results += [ClipResult(o.clip_id, o.status, o.cause, o.seconds,
+                                    o.check.match_fraction if o.check else None, group.source_id)
+                         for o in group.outcomes]
+
     def raise_for_failures(self) -> None:
         if self.failed:
             raise BuildError(self.summary())
@@ -199,17 +210,6 @@ def open_release(release, *, hub_endpoint: str | None = None):
 # --------------------------------------------------------------------------- build
 
 
-def _record(manifest: Manifest, release, settings: RenderSettings, outcome) -> None:
-    """Record a verified clip in the manifest (the parent process is its only writer)."""
-    check = outcome.check
-    manifest.config(release.name)["clips"][outcome.clip_id] = {
-        "key": clip_key(release, release.clip(outcome.clip_id), settings),
-        "video": video_rel(release.name, outcome.clip_id), "video_size": outcome.video_size,
-        "video_mtime_ns": outcome.video_mtime_ns, "video_sha256": outcome.video_sha256,
-        "n_frames": check.n_frames, "frames_dir": outcome.frames_dir, "match_fraction": check.match_fraction,
-        "max_distance": check.max_distance}
-
-
 def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit, on_done, engine: str = "local",
                 address: str | None = None) -> None:
     """Run the source groups in this process (workers == 1), in up to ``workers`` child processes,
@@ -248,156 +248,160 @@ def _run_groups(root: Path, release, tasks: list[GroupTask], workers: int, emit,
     pool.shutdown()
 
 
-def _cost(release, source_id: str, clips: list) -> float:
-    """Rough work of a source group (pixels decoded + rendered), to start the largest first."""
-    s = release.sources[source_id]
-    n_src = len(np.unique(np.concatenate([c.source_times for c in clips]))) if clips else 0
-    return n_src * s.width * s.height + sum(c.n_frames * c.width * c.height * 8 for c in clips)
-
-
 def default_workers(n_groups: int) -> int:
     """Worker processes when not given: the cores this process may use, at most one per source."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(cores, n_groups))
 
 
-def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str] | None = None,
-          clip_ids: Iterable[str] | None = None, split: str | None = None, workers: int | None = None,
-          format: str = "video", cache_dir=None, local_dir=None, settings: RenderSettings | None = None,
-          wait: bool = False, prune: bool = False, progress=None, decoder_threads: int = 0,
-          fetch=None, engine: str = "local", address: str | None = None) -> BuildReport:
-    """Render the selected clips of ``release`` into the dataset folder ``out`` and (re)write its rows and card.
+@dataclass(frozen=True)
+class BuildConfig:
+    """What to build and how (validated when built: a mistyped key or a bad value is refused then).
 
-    Args:
-        release: a release object or ``load_release`` argument (``"mini"``, a release folder).
-        out: the dataset folder (created; default ``./orbit``).
+    Attributes:
         challenges: keep clips with any of these tags; clip_ids: only these; split: only this split.
         workers: sources rendered at once, each in its own child process (None: one per core, at
             most one per source; 1: everything in this process).
         format: ``"video"``, or ``"frames"`` to also write a PNG folder per clip.
         cache_dir: source cache (default ``out/.orbit/sources``); local_dir: folder of
             ``<source_id>.mp4`` files to use instead of the URLs.
-        settings: encoder settings (part of each clip's key).
+        settings: :class:`~orbit_dataset.dataset.render_keys.RenderSettings` (part of each clip's key).
         wait: wait for another build's lock instead of raising ``BuildLockedError``.
         prune: drop the clips of this release that are not selected (rows and files). The clips
             asked for are recorded in the manifest (``selected``: accumulated over builds, the
             current selection with ``prune``), so that ``orbit status`` tells clips no build asked
             for from missing ones.
-        progress: None, True (tqdm bars on stderr) or a callable taking :class:`BuildEvent`.
+        decoder_threads: FFmpeg decoder threads per source (0: FFmpeg's choice).
         fetch: :class:`orbit_builder.sources.FetchOptions` (allowed URL kinds, keep_sources,
             cookies, downloader settings). A release from ``hf://`` may not use ``file://``
             sources unless ``fetch.allowed_kinds`` says so.
         engine: ``"local"`` (worker processes on this machine) or ``"ray"`` (one Ray task per
             source; ``address`` names a running cluster, None starts a local one with ``workers``
             CPUs). The driver (this process) alone writes the manifest, rows and card either way.
+    """
+
+    challenges: tuple[str, ...] | None = None
+    clip_ids: tuple[str, ...] | None = None
+    split: str | None = None
+    workers: int | None = None
+    format: str = "video"
+    cache_dir: str | os.PathLike | None = None
+    local_dir: str | os.PathLike | None = None
+    settings: RenderSettings = field(default_factory=RenderSettings)
+    wait: bool = False
+    prune: bool = False
+    decoder_threads: int = 0
+    fetch: FetchOptions = field(default_factory=FetchOptions)
+    engine: str = "local"
+    address: str | None = None
+
+    def __post_init__(self):
+        if isinstance(self.challenges, str):
+            object.__setattr__(self, "challenges", (self.challenges,))
+        for name in ("challenges", "clip_ids"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, tuple(getattr(self, name)))
+        object.__setattr__(self, "settings", typed_options(RenderSettings, self.settings or {}, "settings"))
+        object.__setattr__(self, "fetch", typed_options(FetchOptions, self.fetch or {}, "fetch"))
+        if self.engine not in ENGINES:
+            raise InvalidInputError(f"engine must be one of {ENGINES}; got {self.engine!r}")
+        if self.format not in FORMATS:
+            raise InvalidInputError(f"format must be one of {FORMATS}; got {self.format!r}")
+        w = self.workers
+        if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):
+            raise InvalidInputError(f"workers must be an integer >= 1 or None (one per core); got {w!r}")
+
+
+def build(release, out: str | os.PathLike = "orbit", config: BuildConfig | None = None, *, progress=None,
+          **options) -> BuildReport:
+    """Render the selected clips of ``release`` into the dataset folder ``out`` and (re)write its rows and card.
+
+    Args:
+        release: a release object or ``load_release`` argument (``"mini"``, a release folder,
+            ``hf://ORG/REPO@REVISION``).
+        out: the dataset folder (created; default ``./orbit``).
+        config: :class:`BuildConfig`; ``options``: its fields by name instead (or on top of it),
+            e.g. ``build("mini", "orbit", clip_ids=["a"], workers=2)``.
+        progress: None, True (tqdm bars on stderr) or a callable taking :class:`BuildEvent`.
 
     Returns:
-        :class:`BuildReport`; failed clips are listed there (``raise_for_failures()``), the
-        others are built and in the rows.
+        :class:`BuildReport`; clips not built are listed there with their status and cause
+        (``raise_for_failures()``), the others are built and in the rows.
     """
 
     t0 = time.perf_counter()
-    fetch = fetch or FetchOptions()
-    release, origin = open_release(release, hub_endpoint=fetch.hub_endpoint)
-    if origin and "commit" in origin and fetch.allowed_kinds is None:
-        fetch = dataclasses.replace(fetch, allowed_kinds=REMOTE_RELEASE_KINDS)
-    release_dir = origin.get("folder", origin["ref"]) if origin else None
-    if engine not in ENGINES:
-        raise InvalidInputError(f"engine must be one of {ENGINES}; got {engine!r}")
-    if format not in FORMATS:
-        raise InvalidInputError(f"format must be one of {FORMATS}; got {format!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise InvalidInputError(f"workers must be an integer >= 1 or None (one per core); got {workers!r}")
-    challenges = [challenges] if isinstance(challenges, str) else (None if challenges is None else list(challenges))
-    selected = release.select(challenges=challenges, clip_ids=clip_ids, split=split)
+    base = {f.name: getattr(config, f.name) for f in dataclasses.fields(BuildConfig)} if config else {}
+    cfg = typed_options(BuildConfig, {**base, **options}, "build()") if options or config is None else config
+    release, origin = open_release(release, hub_endpoint=cfg.fetch.hub_endpoint)
+    if origin and "commit" in origin and cfg.fetch.allowed_kinds is None:
+        cfg = dataclasses.replace(cfg, fetch=dataclasses.replace(cfg.fetch, allowed_kinds=REMOTE_RELEASE_KINDS))
+    selected = release.select(challenges=None if cfg.challenges is None else list(cfg.challenges),
+                              clip_ids=cfg.clip_ids, split=cfg.split)
     if not selected:
-        raise InvalidInputError(f"no clip of release {release.name!r} matches challenges={challenges!r}, "
-                                f"clip_ids={clip_ids!r}, split={split!r}")
+        raise InvalidInputError(f"no clip of release {release.name!r} matches challenges={cfg.challenges!r}, "
+                                f"clip_ids={cfg.clip_ids!r}, split={cfg.split!r}")
     root = Path(out)
-    settings = settings or RenderSettings()
-    emit = reporter(progress)
-    cache_dir = Path(cache_dir) if cache_dir is not None else state_dir(root) / "sources"
-    report = BuildReport(out=root, config=release.name, origin=origin)
     _check_safe_names(release, selected)
-    _check_fetch_inputs(local_dir, fetch)
+    _check_fetch_inputs(cfg.local_dir, cfg.fetch)
     _check_folder(root)
+    emit = reporter(progress)
+    report = BuildReport(out=root, config=release.name, origin=origin)
     try:
-        with FolderLock(root, wait=wait):
-            clean_partials(root, release.name)
-            clean_stale_partials(cache_dir)
-            manifest = Manifest.load(root)
-            cfg = manifest.config(release.name)
-            entries = cfg["clips"]
-            if not (stored_releases_dir(root) / release.name).is_dir():
-                store_release(root, release)  # a first build: `orbit status` can report it while it runs
-            want_frames = format == "frames"
-            todo: dict[str, list] = {}
-            frames_only: dict[str, list] = {}
-            recorded = json.dumps(entries, sort_keys=True)
-            asked_before = cfg.get("selected")
-            # Every clip a build of this folder was asked for (orbit status tells "not selected" from
-            # "missing"); an older manifest without the list: the clips it has built were asked for.
-            asked = {c.id for c in selected} | (set() if prune else set(entries if asked_before is None else
-                                                                            asked_before))
-            cfg["selected"] = sorted(asked)
-            for clip in selected:
-                key = clip_key(release, clip, settings)
-                entry = entries.get(clip.id)
-                if entry_is_complete(root, entry, key, want_frames):
-                    report.results.append(ClipResult(clip.id, ClipStatus.SKIPPED, source_id=clip.source_id))
-                elif want_frames and entry_is_complete(root, entry, key):
-                    frames_only.setdefault(clip.source_id, []).append(clip)
-                else:
-                    entries.pop(clip.id, None)
-                    todo.setdefault(clip.source_id, []).append(clip)
-            if json.dumps(entries, sort_keys=True) != recorded or cfg["selected"] != asked_before:
-                manifest.save()  # mtimes refreshed after a copy; the selection recorded
-            n_work = sum(map(len, todo.values())) + sum(map(len, frames_only.values()))
-            emit(BuildEvent("plan", total=n_work, done=len(report.results)))
-            tasks = [GroupTask(str(root), sid, [c.id for c in todo.get(sid, [])],
-                               [c.id for c in frames_only.get(sid, [])], want_frames, settings,
-                               str(cache_dir), None if local_dir is None else str(local_dir), decoder_threads,
-                               fetch, release_dir)
-                     for sid in sorted(set(todo) | set(frames_only), key=lambda k: -_cost(release, k, todo.get(k, [])))]
-
-            if origin:
-                cfg["origin"] = {k: v for k, v in origin.items() if k != "folder"}
-            sources_rec = cfg.setdefault("sources", {})
-
-            def on_done(group) -> None:
-                if group.source:
-                    n_sel = sum(c.source_id == group.source_id for c in selected)
-                    rec = {**group.source, "url": release.sources[group.source_id].url, "checked": _now(),
-                           "clips_selected": n_sel}
-                    sources_rec[group.source_id] = report.sources[group.source_id] = rec
-                report.source_frames += group.source_frames
-                report.decoded_frames += group.decoded_frames
-                report.clip_frames += group.clip_frames
-                report.notes += group.notes
-                for o in group.outcomes:
-                    if o.status.ok:
-                        _record(manifest, release, settings, o)
-                    report.results.append(ClipResult(o.clip_id, o.status, o.cause, o.seconds,
-                                                     o.check.match_fraction if o.check else None,
-                                                     group.source_id))
-                manifest.save()
-
-            n_workers = workers if workers is not None else default_workers(len(tasks))
-            _run_groups(root, release, tasks, n_workers, emit, on_done, engine, address)
-            if not fetch.keep_sources:  # bounded disk: downloads whose selected clips are all built go
-                for sid in sorted({c.source_id for c in selected}):
-                    if all(c.id in entries for c in selected if c.source_id == sid):
-                        discard_unneeded_download(release.sources[sid], cache_dir)
-            if prune:
-                keep = {c.id for c in selected}
-                for cid in [c for c in entries if c not in keep]:
-                    _remove_clip_files(root, entries.pop(cid))
-            emit(BuildEvent("write"))
-            report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
+        with FolderLock(root, wait=cfg.wait):
+            _build_locked(release, selected, root, cfg, emit, report)
     finally:
         getattr(emit, "close", lambda: None)()  # progress bars end before anything else is printed
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _build_locked(release, selected, root: Path, cfg: BuildConfig, emit, report: BuildReport) -> None:
+    """The build with the folder's lock held: plan, record the plan, run the groups (each
+    recorded as it finishes), then write rows and card."""
+    cache_dir = Path(cfg.cache_dir) if cfg.cache_dir is not None else state_dir(root) / "sources"
+    clean_partials(root, release.name)
+    clean_stale_partials(cache_dir)
+    manifest = Manifest.load(root)
+    if not (stored_releases_dir(root) / release.name).is_dir():
+        store_release(root, release)  # a first build: `orbit status` can report it while it runs
+    want_frames = cfg.format == "frames"
+    work = plan(release, selected, root, settings=cfg.settings, want_frames=want_frames, prune=cfg.prune,
+                manifest=manifest)
+    if record_plan(manifest, work):
+        manifest.save()  # mtimes refreshed after a copy; records that no longer hold dropped; the selection
+    by_id = {c.id: c for c in selected}
+    report.results += [ClipResult(cid, ClipStatus.SKIPPED, source_id=by_id[cid].source_id) for cid in work.skipped]
+    report.notes += [f"clip {cid}: its video changed since its build (damaged); rendered again" for cid in work.damaged]
+    emit(BuildEvent("plan", total=work.n_work, done=len(report.results)))
+    origin = report.origin
+    release_dir = origin.get("folder", origin["ref"]) if origin else None
+    tasks = [GroupTask(str(root), sid, [c.id for c in work.todo.get(sid, [])],
+                       [c.id for c in work.frames_only.get(sid, [])], want_frames, cfg.settings, str(cache_dir),
+                       None if cfg.local_dir is None else str(cfg.local_dir), cfg.decoder_threads, cfg.fetch,
+                       release_dir)
+             for sid in work.sources()]
+    if origin:
+        manifest.config(release.name).origin = {k: v for k, v in origin.items() if k != "folder"}
+    n_selected = {sid: sum(c.source_id == sid for c in selected) for sid in {c.source_id for c in selected}}
+
+    def on_done(group) -> None:  # recorded at once: an interrupted build keeps what finished
+        record_group(manifest, release, cfg.settings, group, n_selected=n_selected[group.source_id], checked=_now())
+        manifest.save()
+        report.add_group(group, manifest.config(release.name).sources.get(group.source_id))
+
+    workers = cfg.workers if cfg.workers is not None else default_workers(len(tasks))
+    _run_groups(root, release, tasks, workers, emit, on_done, cfg.engine, cfg.address)
+    records = manifest.config(release.name).clips
+    if not cfg.fetch.keep_sources:  # bounded disk: downloads whose selected clips are all built go
+        for sid in sorted(n_selected):
+            if all(c.id in records for c in selected if c.source_id == sid):
+                discard_unneeded_download(release.sources[sid], cache_dir)
+    if cfg.prune:
+        keep = {c.id for c in selected}
+        for cid in [c for c in records if c not in keep]:
+            _remove_clip_files(root, records.pop(cid))
+    emit(BuildEvent("write"))
+    report.render_fingerprint, report.rows = write_dataset(root, release, manifest, cfg.settings)
 
 
 def _now() -> str:
@@ -452,10 +456,10 @@ def _check_folder(root: Path) -> None:
                                 f"{', '.join(others[:5])}); build into a new or empty folder (--out)")
 
 
-def _remove_clip_files(root: Path, entry: dict) -> None:
-    (root / entry["video"]).unlink(missing_ok=True)
-    frame_record_path(root / entry["video"]).unlink(missing_ok=True)
-    if entry.get("frames_dir"):
-        shutil.rmtree(root / entry["frames_dir"], ignore_errors=True)
+def _remove_clip_files(root: Path, rec: ClipRecord) -> None:
+    (root / rec.video).unlink(missing_ok=True)
+    frame_record_path(root / rec.video).unlink(missing_ok=True)
+    if rec.frames_dir:
+        shutil.rmtree(root / rec.frames_dir, ignore_errors=True)
 
 

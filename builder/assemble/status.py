@@ -17,8 +17,16 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from orbit_builder.assemble.state import lock_holder
-from orbit_dataset.dataset.layout import Manifest, build_command, load_hint, stored_release, stored_releases_dir
-from orbit_dataset.dataset.renders import NOT_BUILT, local_renders
+from orbit_dataset.dataset.layout import (
+    ClipState,
+    Manifest,
+    SourceRecord,
+    build_command,
+    load_hint,
+    stored_release,
+    stored_releases_dir,
+)
+from orbit_dataset.dataset.renders import NOT_BUILT, VIDEO_MISSING, local_renders
 from orbit_dataset.errors import BuildLockedError, NotABuildError, ReleaseLookupError
 from orbit_dataset.evaluation.scoring import clip_set_signature
 from orbit_dataset.messages import preview
@@ -29,6 +37,8 @@ from orbit_dataset.release.io import embedded_releases
 #: no build has fetched it yet (an interrupted build; a folder built before selections were recorded).
 NOT_SELECTED = "not-selected"
 NOT_FETCHED = "not-fetched"
+#: Why a built clip is missing: its video is gone, or it changed since its build (damaged).
+VIDEO_GONE, DAMAGED = "video_missing", "video_damaged_since_build"
 
 
 @dataclass
@@ -43,7 +53,7 @@ class SourceStatus:
     error: str | None
     clips: int
     built: int
-    record: dict = field(default_factory=dict)
+    record: SourceRecord | None = None
 
 
 @dataclass
@@ -89,7 +99,7 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
 
     root = Path(root)
     holder = lock_holder(root)
-    cfg = _manifest(root, holder).data["configs"].get(config)
+    cfg = _manifest(root, holder).configs.get(config)
     if cfg is None:
         raise _no_such_config(root, config, holder)
     if not (stored_releases_dir(root) / config).is_dir() and holder:
@@ -97,8 +107,8 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
     release = stored_release(root, config)
     clips = [c for c in release.clips if split is None or c.split == split]
     renders = local_renders(root, release, clips)
-    records = cfg.get("sources", {})
-    asked = set(cfg["selected"]) if cfg.get("selected") is not None else None  # None: an older build
+    records = cfg.sources
+    asked = set(cfg.selected) if cfg.selected is not None else None  # None: an older build
     missing: dict[str, str] = {}
     not_selected: list[str] = []
     for clip in clips:
@@ -109,8 +119,10 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
             not_selected.append(clip.id)
             continue
         rec = records.get(clip.source_id)
-        if reason == NOT_BUILT and rec and rec.get("status") != "ok":
-            reason = f"source {clip.source_id} {rec['status']}"
+        if reason == NOT_BUILT and rec and not rec.ok:
+            reason = f"source {clip.source_id} {rec.status}"
+        elif reason == VIDEO_MISSING:  # which of the two: gone, or changed since its build
+            reason = VIDEO_GONE if cfg.clips[clip.id].state(root) == ClipState.MISSING else DAMAGED
         missing[clip.id] = reason
     built = [c.id for c in clips if renders[c.id] is None]
     sources = []
@@ -118,23 +130,25 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
         mine = [c for c in clips if c.source_id == sid]
         if not mine:
             continue
-        rec = records.get(sid, {})
+        rec = records.get(sid)
         n_built = sum(renders[c.id] is None for c in mine)
-        status = rec.get("status")
-        if not status:  # no availability record: no build of this folder has fetched it
+        if rec is not None:
+            status, error, record = rec.status, rec.error, rec
+        else:  # no availability record: no build of this folder has fetched it
             status = ("ok" if n_built == len(mine) else
                       NOT_SELECTED if asked is not None and not any(c.id in asked for c in mine) else NOT_FETCHED)
-        sources.append(SourceStatus(sid, src.url, status, rec.get("error"), len(mine), n_built, rec))
+            error, record = None, SourceRecord(status)
+        sources.append(SourceStatus(sid, src.url, status, error, len(mine), n_built, record))
     return ConfigStatus(config, str(release.version), release.fingerprint(), split, len(clips), built, missing,
                         sources, clip_set_signature(built), clip_set_signature(c.id for c in clips),
-                        cfg.get("origin"), holder, not_selected, str(root.resolve()))
+                        cfg.origin, holder, not_selected, str(root.resolve()))
 
 
 def folder_status(root, configs: list[str] | None = None, split: str | None = "test") -> list[ConfigStatus]:
     """:func:`config_status` of every config in ``root`` (or of ``configs``); raises as it does."""
 
     holder = lock_holder(root)
-    names = configs or sorted(_manifest(root, holder).data["configs"])
+    names = configs or sorted(_manifest(root, holder).configs)
     if not names:
         if holder:
             raise _first_build(Path(root), holder, "its first build")
@@ -165,7 +179,7 @@ def _no_such_config(root: Path, config: str, holder: str | None):
     """The error for a config the folder holds no build of: a release (suggest building it) or a typo."""
 
 
-    held = sorted(Manifest.load(root).data["configs"])
+    held = sorted(Manifest.load(root).configs)
     has = f"it holds {preview(held)}" if held else "it holds no build yet"
     if config in embedded_releases() or (Path(config) / "release.json").is_file():
         running = f"; a build (pid {holder}) is running on it now" if holder else ""
@@ -178,6 +192,8 @@ def _no_such_config(root: Path, config: str, holder: str | None):
 def status_dict(st: ConfigStatus) -> dict:
     """JSON-able form of a :class:`ConfigStatus`."""
     d = asdict(st)
+    for src, out in zip(st.sources, d["sources"]):
+        out["record"] = src.record.to_json() if src.record is not None else {}
     d["complete"] = st.complete
     return d
 
@@ -210,16 +226,16 @@ def format_status(st: ConfigStatus) -> str:
     lines.append("  sources:")
     for s in st.sources:
         extra = ""
-        r = s.record
+        r = s.record or SourceRecord(s.status)
         if s.status == "ok" and r.get("width"):
-            extra = f"  {r.get('provider')}, {r['width']}x{r['height']} @ {r['fps']:g} fps"
+            extra = f"  {r.get('provider')}, {r.get('width')}x{r.get('height')} @ {r.get('fps'):g} fps"
             if r.get("projection") not in (None, "equirectangular"):
-                extra += f", converted from {r['projection']}"
+                extra += f", converted from {r.get('projection')}"
             if r.get("time_offset_s"):
-                extra += f", time offset {r['time_offset_s']:+.3f} s corrected"
+                extra += f", time offset {r.get('time_offset_s'):+.3f} s corrected"
             kept = r.get("provider") in ("http", "yt-dlp", "hub") and not r.get("deleted")
             if r.get("file") and (r.get("provider") in ("source-dir", "local") or kept):
-                extra += f", {'kept at' if kept else 'from'} {r['file']}"
+                extra += f", {'kept at' if kept else 'from'} {r.get('file')}"
         elif s.error:
             extra = "  " + s.error.splitlines()[0]
         elif s.status == NOT_SELECTED:

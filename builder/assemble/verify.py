@@ -22,8 +22,8 @@ from orbit_dataset.release.expected import compare_exact, expected_bytes
 @dataclass
 class ClipVerdict:
     """``orbit verify`` result of one built clip: ``status`` "ok", "missing" (video gone),
-    "changed" (bytes differ from the build's record) or "mismatch" (decoded frames do not
-    match the release); ``detail`` says what was found."""
+    "damaged" (changed since its build: size or bytes differ from the build's record) or
+    "mismatch" (decoded frames do not match the release); ``detail`` says what was found."""
 
     config: str
     clip_id: str
@@ -67,10 +67,10 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, exa
 
     root = Path(root)
     manifest = Manifest.load(root, must_exist=True)
-    names = sorted(manifest.data["configs"]) if configs is None else list(configs)
+    names = sorted(manifest.configs) if configs is None else list(configs)
     for name in names:
-        if name not in manifest.data["configs"]:
-            raise NotABuildError(f"{root} holds no release {name!r}; it has {sorted(manifest.data['configs'])}")
+        if name not in manifest.configs:
+            raise NotABuildError(f"{root} holds no release {name!r}; it has {sorted(manifest.configs)}")
     releases = {name: stored_release(root, name) for name in names}
     wanted = None if clip_ids is None else set(clip_ids)
     if wanted is not None:
@@ -80,16 +80,17 @@ def verify_folder(root, configs=None, clip_ids=None, *, decode: bool = True, exa
         release = releases[name]
         ids = {c.id for c in release.clips}
         expected = expected_bytes(release) if exact else None
-        for cid, entry in sorted(manifest.data["configs"][name]["clips"].items()):
+        for cid, rec in sorted(manifest.configs[name].clips.items()):
             if wanted is not None and cid not in wanted:
                 continue
-            video = root / entry["video"]
+            video = root / rec.video
             if not video.is_file():
-                v = ClipVerdict(name, cid, "missing", f"{entry['video']} does not exist; `orbit build` re-renders it")
+                v = ClipVerdict(name, cid, "missing", f"{rec.video} does not exist; `orbit build` re-renders it")
             elif cid not in ids:
                 v = ClipVerdict(name, cid, "mismatch", f"clip {cid!r} is not in the stored release {name!r}")
-            elif (sha := sha256_file(video)) != entry["video_sha256"]:
-                v = ClipVerdict(name, cid, "changed", f"{entry['video']} differs from the file the build verified")
+            elif video.stat().st_size != rec.video_size or (sha := sha256_file(video)) != rec.video_sha256:
+                v = ClipVerdict(name, cid, "damaged", f"{rec.video} changed since its build (not the file the build "
+                                                      "verified); `orbit build` re-renders it")
             elif not decode:
                 v = ClipVerdict(name, cid, "ok", "SHA-256 as built")
             else:
@@ -125,7 +126,7 @@ def _check_clip_ids(root: Path, manifest, releases: dict, wanted: set) -> None:
     and pass) and ids that are in a release but not built there."""
 
 
-    built = {name: set(manifest.data["configs"][name]["clips"]) for name in releases}
+    built = {name: set(manifest.configs[name].clips) for name in releases}
     held = sorted(set().union(*built.values()))
     unknown = sorted(wanted - {c.id for r in releases.values() for c in r.clips})
     where = f"release {next(iter(releases))!r}" if len(releases) == 1 else f"releases {sorted(releases)}"

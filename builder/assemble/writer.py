@@ -36,21 +36,20 @@ def write_dataset(root: Path, release, manifest: Manifest, settings: RenderSetti
     """Write the rows of ``release``'s verified clips (shards under a fingerprint-named folder) and
     the card; call with the lock held. Returns (render fingerprint, number of rows)."""
     cfg = manifest.config(release.name)
-    entries = cfg["clips"]
     rows, sig = [], []
     ids = {c.id for c in release.clips}
-    for cid in sorted(entries):
-        entry = entries[cid]
+    for cid in sorted(cfg.clips):
+        rec = cfg.clips[cid]
         clip = release.clip(cid) if cid in ids else None
-        if clip is None or entry.get("key") != clip_key(release, clip, settings):
+        if clip is None or rec.key != clip_key(release, clip, settings):
             continue  # built from other metadata: not served (re-rendered when selected again)
-        rows.append(clip_row(release, clip, entry["video"], entry.get("frames_dir")))
-        sig.append([cid, entry["key"], entry["video_sha256"], entry.get("frames_dir")])
+        rows.append(clip_row(release, clip, rec.video, rec.frames_dir))
+        sig.append([cid, rec.key, rec.video_sha256, rec.frames_dir])
     fp = canonical_hash({"layout": LAYOUT_VERSION, "release": release.fingerprint(), "clips": sig}, compact=False)
     data_rel = f"{DATA_DIR}/{release.name}/{fp[:16]}"
     splits = sorted({r["split"] for r in rows})
     vocab = list(release.tag_vocabulary)
-    if cfg.get("render_fingerprint") != fp or not (root / data_rel).is_dir() or not (root / CARD_NAME).is_file():
+    if cfg.render_fingerprint != fp or not (root / data_rel).is_dir() or not (root / CARD_NAME).is_file():
         final = root / data_rel
         tmp = final.with_name(f".{final.name}.{os.getpid()}.partial")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -63,10 +62,10 @@ def write_dataset(root: Path, release, manifest: Manifest, settings: RenderSetti
                                rows_table(part[k * ROWS_PER_SHARD:(k + 1) * ROWS_PER_SHARD], vocab))
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
-        cfg.update({"render_fingerprint": fp, "data_dir": data_rel if rows else None,
-                    "release_fingerprint": release.fingerprint(), "release_version": str(release.version),
-                    "info": release_info(release), "card_rows": [_card_row(r, vocab) for r in rows],
-                    "splits": splits, "package_version": __version__})
+        cfg.render_fingerprint, cfg.data_dir = fp, (data_rel if rows else None)
+        cfg.release_fingerprint, cfg.release_version = release.fingerprint(), str(release.version)
+        cfg.info, cfg.card_rows = release_info(release), [_card_row(r, vocab) for r in rows]
+        cfg.splits, cfg.package_version = splits, __version__
         store_release(root, release)
         manifest.save()
         write_card(root, manifest)
@@ -83,18 +82,18 @@ def _write_parquet(path: Path, table) -> None:
 def write_card(root: Path, manifest: Manifest) -> Path:
     """(Re)write ``README.md`` for every config in the manifest that has rows."""
     cards = []
-    for name, cfg in sorted(manifest.data["configs"].items()):
-        if not cfg.get("data_dir") or "info" not in cfg:
+    for name, cfg in sorted(manifest.configs.items()):
+        if not cfg.data_dir or cfg.info is None:
             continue
-        files = {s: f"{cfg['data_dir']}/{s}-*.parquet" for s in cfg["splits"]}
-        unavailable = {k: v for k, v in cfg.get("sources", {}).items() if v.get("status") != "ok"}
-        cards.append(ConfigCard(cfg["info"], cfg["render_fingerprint"], files, cfg["card_rows"], unavailable))
+        files = {s: f"{cfg.data_dir}/{s}-*.parquet" for s in cfg.splits}
+        unavailable = {k: v.to_json() for k, v in cfg.sources.items() if not v.ok}
+        cards.append(ConfigCard(cfg.info, cfg.render_fingerprint, files, cfg.card_rows or [], unavailable))
     root = Path(root)
     return atomic_write_text(root / CARD_NAME, render_card(root.resolve().name, cards, __version__))
 
 
 def _remove_unreferenced_data(root: Path, manifest: Manifest) -> None:
-    keep = {cfg.get("data_dir") for cfg in manifest.data["configs"].values()}
+    keep = {cfg.data_dir for cfg in manifest.configs.values()}
     base = root / DATA_DIR
     if not base.is_dir():
         return

@@ -26,7 +26,6 @@ from orbit_dataset.media.video import VideoReader, VideoWriter
 from orbit_dataset.render.perspective import YUV420Projector, max_axis_latitude_deg
 from orbit_dataset.render.source import EquirectSource
 
-
 _DEFAULT = RenderSettings()  # the settings are declared there, once
 
 

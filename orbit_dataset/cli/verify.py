@@ -11,7 +11,7 @@ DESCRIPTION = """\
 Decode every clip recorded in DIR/.orbit/manifest.json and compare it with the copy
 of the release its build stored: file bytes (SHA-256 as built), frame count,
 frame timestamps (i / fps) and per-frame fingerprints. Prints one line per clip;
-exits 1 if any clip is missing, changed or does not match (re-run `orbit build`
+exits 1 if any clip is missing, damaged (changed since its build) or does not match (re-run `orbit build`
 to re-render those).
 
 With --exact, each clip's video must also be byte-identical to the bytes the release

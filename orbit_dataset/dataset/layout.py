@@ -19,10 +19,15 @@ either the old card with its shards or the new one with its shards.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shlex
+from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
+from typing import Mapping
 
+from orbit_dataset.canonical import sha256_file
 from orbit_dataset.errors import InvalidInputError, NotABuildError, ReleaseLookupError
 from orbit_dataset.files import atomic_write_text
 from orbit_dataset.messages import preview
@@ -44,19 +49,149 @@ def state_dir(root: Path) -> Path:
     return Path(root) / STATE_DIR
 
 
-class Manifest:
-    """``DIR/.orbit/manifest.json``: for each config, the clips that are complete and verified.
+class ClipState(StrEnum):
+    """What a recorded clip's video on disk is now (:meth:`ClipRecord.state`)."""
 
-    ``data = {"layout": 1, "configs": {name: {"release_fingerprint", "release_version",
-    "render_fingerprint", "data_dir", "clips": {clip_id: entry}}}}``; an entry holds the
-    clip's render ``key``, ``video`` (relative path), ``video_size``, ``video_mtime_ns``,
-    ``video_sha256``, ``n_frames``, ``frames_dir`` and the verification result. Saved atomically.
+    COMPLETE = "complete"  # the recorded size and mtime
+    MOVED = "moved"  # other mtime, same bytes (a copy of the folder): complete; the record's mtime is stale
+    MISSING = "missing"  # the video is gone
+    DAMAGED = "damaged"  # the video changed since its build (other size or bytes)
+
+
+def _fields_of(cls, data: Mapping) -> tuple[dict, dict]:
+    """(known fields, everything else) of a JSON record of ``cls``."""
+    names = {f.name for f in dataclasses.fields(cls)} - {"extra"}
+    return {k: v for k, v in data.items() if k in names}, {k: v for k, v in data.items() if k not in names}
+
+
+@dataclass
+class ClipRecord:
+    """A built and verified clip (one entry of a config's ``clips``): its render ``key``, its
+    video (path relative to the folder, size, mtime, SHA-256), frame count, image folder, and
+    the verification result."""
+
+    key: str
+    video: str
+    video_size: int
+    video_mtime_ns: int
+    video_sha256: str
+    n_frames: int
+    frames_dir: str | None = None
+    match_fraction: float | None = None
+    max_distance: int | None = None
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> "ClipRecord":
+        known, _ = _fields_of(cls, data)
+        return cls(**known)
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def state(self, root) -> ClipState:
+        """The video's state against this record (reads, never writes; a SHA-256 only when the
+        mtime differs)."""
+        video = Path(root) / self.video
+        try:
+            size, mtime = file_stat(video)
+        except FileNotFoundError:
+            return ClipState.MISSING
+        if size != self.video_size:
+            return ClipState.DAMAGED
+        if mtime == self.video_mtime_ns:
+            return ClipState.COMPLETE
+        return ClipState.MOVED if sha256_file(video) == self.video_sha256 else ClipState.DAMAGED
+
+    def has_frames(self, root) -> bool:
+        """Whether its image folder (``--format frames``) is complete."""
+        return bool(self.frames_dir) and (Path(root) / self.frames_dir / FRAME_NAME.format(self.n_frames - 1)).is_file()
+
+
+@dataclass
+class SourceRecord:
+    """A source's availability as the last build that fetched it found it: ``status`` ("ok" or
+    why not, :data:`orbit_dataset.errors.SOURCE_STATUSES`), the provider's ``error`` text, the
+    provider, the URL, when it was checked and how many selected clips use it; ``extra``: what the
+    source check found (projection, size, fps, time offset, warnings, the file, ...)."""
+
+    status: str
+    error: str | None = None
+    provider: str | None = None
+    url: str | None = None
+    checked: str | None = None
+    clips_selected: int | None = None
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> "SourceRecord":
+        known, extra = _fields_of(cls, data)
+        return cls(**known, extra=extra)
+
+    def to_json(self) -> dict:
+        out = {**self.extra, **{k: v for k, v in dataclasses.asdict(self).items() if k != "extra"}}
+        return out
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def get(self, name: str, default=None):
+        """A field or an ``extra`` entry by name (what the check found: ``width``, ``file``, ...)."""
+        return getattr(self, name) if name in _SOURCE_FIELDS else self.extra.get(name, default)
+
+
+@dataclass
+class ConfigRecord:
+    """One release built into the folder: its verified ``clips``, each source's availability
+    record, the clips builds were asked for (``selected``; None in folders built before it was
+    recorded), where the release came from (``origin``), and what the writer wrote (fingerprints,
+    ``data_dir``, card ``info`` and rows, ``splits``, the package version)."""
+
+    clips: dict[str, ClipRecord] = field(default_factory=dict)
+    sources: dict[str, SourceRecord] = field(default_factory=dict)
+    selected: list[str] | None = None
+    origin: dict | None = None
+    release_fingerprint: str | None = None
+    release_version: str | None = None
+    render_fingerprint: str | None = None
+    data_dir: str | None = None
+    info: dict | None = None
+    card_rows: list | None = None
+    splits: list[str] = field(default_factory=list)
+    package_version: str | None = None
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> "ConfigRecord":
+        known, extra = _fields_of(cls, data)
+        known["clips"] = {k: ClipRecord.from_json(v) for k, v in known.get("clips", {}).items()}
+        known["sources"] = {k: SourceRecord.from_json(v) for k, v in known.get("sources", {}).items()}
+        return cls(**known, extra=extra)
+
+    def to_json(self) -> dict:
+        out = {**self.extra, "clips": {k: v.to_json() for k, v in self.clips.items()},
+               "sources": {k: v.to_json() for k, v in self.sources.items()}}
+        for f in dataclasses.fields(self):
+            if f.name not in ("clips", "sources", "extra") and getattr(self, f.name) is not None:
+                out[f.name] = getattr(self, f.name)
+        return out
+
+
+_SOURCE_FIELDS = {f.name for f in dataclasses.fields(SourceRecord)} - {"extra"}
+
+
+class Manifest:
+    """``DIR/.orbit/manifest.json``: for each config (release) its :class:`ConfigRecord`.
+
+    On disk: ``{"layout": 1, "configs": {name: ConfigRecord.to_json()}}`` (the JSON of today's
+    and of older builds reads the same; keys this version does not know are kept). Saved atomically.
     """
 
-    def __init__(self, root: Path, data: dict | None = None):
+    def __init__(self, root: Path, configs: dict[str, ConfigRecord] | None = None, layout: int = LAYOUT_VERSION):
         self.root = Path(root)
         self.path = state_dir(root) / MANIFEST_NAME
-        self.data = data or {"layout": LAYOUT_VERSION, "configs": {}}
+        self.configs: dict[str, ConfigRecord] = configs or {}
+        self.layout = layout
 
     @classmethod
     def load(cls, root: Path, must_exist: bool = False) -> "Manifest":
@@ -69,16 +204,24 @@ class Manifest:
                         f"is not an ORBIT dataset folder built by `orbit build` (no {STATE_DIR}/{MANIFEST_NAME})")
                 raise NotABuildError(f"{root} {what}; build one with `orbit build RELEASE --out {root}` "
                                      "(RELEASE: mini, a release folder or hf://ORG/REPO@REVISION)") from None
-            data = None
+            return cls(root)
         except ValueError as exc:
             raise NotABuildError(f"{path} is corrupt ({exc}); delete it and rebuild (videos are re-verified)") from None
-        return cls(root, data)
+        try:
+            configs = {k: ConfigRecord.from_json(v) for k, v in data.get("configs", {}).items()}
+        except (TypeError, AttributeError) as exc:
+            raise NotABuildError(f"{path} is corrupt ({exc}); delete it and rebuild (videos are re-verified)") from None
+        return cls(root, configs, data.get("layout", LAYOUT_VERSION))
 
-    def config(self, name: str) -> dict:
-        return self.data["configs"].setdefault(name, {"clips": {}})
+    def config(self, name: str) -> ConfigRecord:
+        """The record of config ``name`` (created empty when the folder has none)."""
+        return self.configs.setdefault(name, ConfigRecord())
+
+    def to_json(self) -> dict:
+        return {"layout": self.layout, "configs": {k: v.to_json() for k, v in self.configs.items()}}
 
     def save(self) -> None:
-        atomic_write_text(self.path, json.dumps(self.data, indent=1, sort_keys=True))
+        atomic_write_text(self.path, json.dumps(self.to_json(), indent=1, sort_keys=True))
 
 
 def file_stat(path: Path) -> tuple[int, int]:
@@ -108,10 +251,10 @@ def release_ref(root, config: str) -> str:
     release the build stored in ``root`` (always a valid release folder)."""
     root = Path(root)
     try:
-        cfg = Manifest.load(root).data["configs"].get(config) or {}
+        cfg = Manifest.load(root).configs.get(config)
     except NotABuildError:
-        cfg = {}
-    origin = cfg.get("origin") or {}
+        cfg = None
+    origin = (cfg.origin if cfg else None) or {}
     if origin.get("commit"):
         return origin.get("pinned_url") or origin["ref"]
     if origin.get("ref") and (Path(origin["ref"]) / "release.json").is_file():
@@ -154,7 +297,7 @@ def built_rows(root, config: str | None = None, clip_ids=None) -> tuple[str, lis
     import pyarrow.parquet as pq  # lazy: heavy optional dependency
 
     root = Path(root)
-    configs = {k: v for k, v in Manifest.load(root, must_exist=True).data["configs"].items() if v.get("data_dir")}
+    configs = {k: v for k, v in Manifest.load(root, must_exist=True).configs.items() if v.data_dir}
     if config is None:
         if len(configs) != 1:
             raise InvalidInputError(f"{root} holds releases {sorted(configs)}; name one with config= (--config)")
@@ -162,7 +305,7 @@ def built_rows(root, config: str | None = None, clip_ids=None) -> tuple[str, lis
     if config not in configs:
         raise ReleaseLookupError(f"{root} holds no built release {config!r} (it has {sorted(configs)}); "
                                  "name one of those with config= (--config)")
-    shards = sorted((root / configs[config]["data_dir"]).glob("*.parquet"))
+    shards = sorted((root / configs[config].data_dir).glob("*.parquet"))
     # use_threads=False: small reads, and pyarrow's pool can abort the process at exit (apache/arrow#34314)
     rows = [r for s in shards for r in pq.read_table(s, use_threads=False).to_pylist()]
     if clip_ids is not None:

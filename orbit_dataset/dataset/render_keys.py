@@ -2,7 +2,7 @@
 
 A clip is complete when the manifest lists it with its current :func:`clip_key` and its
 video still has the recorded size and mtime (or SHA-256, after a copy):
-:func:`entry_is_complete`. :class:`RenderSettings` are part of the key.
+:func:`entry_is_complete`; :func:`clip_problems` says why the others are not. :class:`RenderSettings` are part of the key.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from orbit_dataset.canonical import canonical_hash, sha256_file
-from orbit_dataset.dataset.layout import FRAME_NAME, Manifest, file_stat
+from orbit_dataset.canonical import canonical_hash
+from orbit_dataset.dataset.layout import ClipRecord, ClipState, Manifest
 from orbit_dataset.errors import InvalidInputError, NotABuildError
 
 #: Bump when the render of identical metadata changes on purpose (re-renders every clip).
@@ -70,43 +70,49 @@ def clip_key(release, clip, settings: RenderSettings) -> str:
     }, compact=False)
 
 
-def entry_is_complete(root: Path, entry: dict | None, key: str, want_frames: bool = False) -> bool:
-    """Whether a manifest entry still describes a complete clip on disk: same render key, and a
-    video with the recorded size and mtime, or (after a copy that changed mtimes) the recorded
-    SHA-256, in which case ``entry``'s mtime is updated. With ``want_frames`` also its image folder."""
-    if not entry or entry.get("key") != key:
+def entry_is_complete(root: Path, record: ClipRecord | None, key: str, want_frames: bool = False) -> bool:
+    """Whether a clip record still describes a complete clip on disk: same render key, and a
+    video with the recorded size and mtime or (after a copy that changed mtimes) the recorded
+    SHA-256; with ``want_frames`` also its image folder. Reads, never writes."""
+    if record is None or record.key != key:
         return False
-    video = Path(root) / entry["video"]
-    try:
-        size, mtime = file_stat(video)
-    except FileNotFoundError:
+    if record.state(root) not in (ClipState.COMPLETE, ClipState.MOVED):
         return False
-    if size != entry["video_size"]:
-        return False
-    if mtime != entry["video_mtime_ns"]:
-        if sha256_file(video) != entry["video_sha256"]:
-            return False
-        entry["video_mtime_ns"] = mtime  # same bytes (the folder was copied): remember the new mtime
-    if want_frames:
-        fd = entry.get("frames_dir")
-        if not fd or not (Path(root) / fd / FRAME_NAME.format(entry["n_frames"] - 1)).is_file():
-            return False
-    return True
+    return record.has_frames(root) if want_frames else True
 
 
-def missing_clips(root, release, clips, format: str = "video", settings: RenderSettings | None = None) -> list[str]:
-    """Ids of ``clips`` (of the :class:`~orbit_dataset.release.Release` ``release``) that a build
-    of ``root`` would still have to render (read-only, no lock)."""
+def clip_problems(root, release, clips, format: str = "video",
+                  settings: RenderSettings | None = None) -> dict[str, str]:
+    """Clip id -> why a build of ``root`` would still have to render it, for ``clips`` (of the
+    :class:`~orbit_dataset.release.Release` ``release``) that are not complete: ``"not-built"``,
+    ``"stale"`` (built from other metadata or settings), a :class:`ClipState` (``"missing"``:
+    its video is gone, ``"damaged"``: it changed since its build) or ``"no-frames"`` (read-only,
+    no lock)."""
     settings = settings or RenderSettings()
     root = Path(root)
     try:
-        manifest = Manifest.load(root)
+        cfg = Manifest.load(root).configs.get(release.name)
     except NotABuildError:
-        return [c.id for c in clips]
-    cfg = manifest.data["configs"].get(release.name, {})
-    entries = cfg.get("clips", {})
-    missing = [c.id for c in clips
-               if not entry_is_complete(root, entries.get(c.id), clip_key(release, c, settings), format == "frames")]
-    if not missing and cfg.get("release_fingerprint") != release.fingerprint():
-        return [c.id for c in clips]  # same clips, other metadata: the rows must be rewritten
-    return missing
+        cfg = None
+    if cfg is None:
+        return {c.id: "not-built" for c in clips}
+    out = {}
+    for c in clips:
+        rec = cfg.clips.get(c.id)
+        if rec is None:
+            out[c.id] = "not-built"
+        elif rec.key != clip_key(release, c, settings):
+            out[c.id] = "stale"
+        elif (state := rec.state(root)) not in (ClipState.COMPLETE, ClipState.MOVED):
+            out[c.id] = str(state)
+        elif format == "frames" and not rec.has_frames(root):
+            out[c.id] = "no-frames"
+    if not out and cfg.release_fingerprint != release.fingerprint():
+        return {c.id: "stale" for c in clips}  # same clips, other metadata: the rows must be rewritten
+    return out
+
+
+def missing_clips(root, release, clips, format: str = "video", settings: RenderSettings | None = None) -> list[str]:
+    """Ids of ``clips`` that a build of ``root`` would still have to render (:func:`clip_problems`)."""
+    problems = clip_problems(root, release, clips, format, settings)
+    return [c.id for c in clips if c.id in problems]

@@ -4,9 +4,8 @@ what ``orbit eval --data`` scores, and why the others are left out."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
 
-from orbit_dataset.dataset.layout import Manifest
+from orbit_dataset.dataset.layout import ConfigRecord, Manifest
 from orbit_dataset.dataset.render_keys import RenderSettings, clip_key, entry_is_complete
 from orbit_dataset.errors import OrbitFileNotFoundError
 
@@ -38,26 +37,26 @@ def local_renders(data_dir, release, clips=None, *, release_fingerprint: str | N
     if not root.is_dir():
         raise OrbitFileNotFoundError(f"dataset folder {str(root)!r} does not exist; build it with `orbit build "
                                      f"{release.name} --out {root}`, or leave out --data to score every clip")
-    cfg = Manifest.load(root, must_exist=True).data.get("configs", {}).get(release.name, {})
-    entries = cfg.get("clips", {})
+    cfg = Manifest.load(root, must_exist=True).configs.get(release.name) or ConfigRecord()
+    entries = cfg.clips
     fingerprint = release_fingerprint or release.fingerprint()
-    served = _served_ids(root, cfg) if cfg.get("release_fingerprint") == fingerprint else set()
+    served = _served_ids(root, cfg) if cfg.release_fingerprint == fingerprint else set()
     settings, out = RenderSettings(), {}
     for clip in release.clips if clips is None else clips:
         entry = entries.get(clip.id)
         if not entry:
             out[clip.id] = NOT_BUILT
-        elif not entry_is_complete(root, entry, entry.get("key")):
+        elif not entry_is_complete(root, entry, entry.key):
             out[clip.id] = VIDEO_MISSING
-        elif entry.get("key") != clip_key(release, clip, settings) and clip.id not in served:
+        elif entry.key != clip_key(release, clip, settings) and clip.id not in served:
             out[clip.id] = STALE
         else:
             out[clip.id] = None
     return out
 
 
-def _served_ids(root: Path, cfg: Mapping) -> set[str]:
-    files = sorted((root / cfg["data_dir"]).glob("*.parquet")) if cfg.get("data_dir") else []
+def _served_ids(root: Path, cfg: ConfigRecord) -> set[str]:
+    files = sorted((root / cfg.data_dir).glob("*.parquet")) if cfg.data_dir else []
     if not files:
         return set()
     import pyarrow.parquet as pq  # lazy: heavy optional dependency

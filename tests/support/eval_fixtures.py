@@ -1,7 +1,7 @@
 """A small release and synthetic predictions for the `orbit eval` tests (no video is rendered).
 
 Six 30-frame clips of one synthetic street (one per rotation mode, various challenge tags), a
-fake dataset folder recorded the way ``orbit_builder.assemble.state.Manifest`` records verified clips,
+fake dataset folder recorded the way ``orbit_dataset.dataset.layout.Manifest`` records verified clips,
 and four methods:
 
 * ``good``: GT + 3 mm / 0.1 deg noise, in another world frame and scale (Sim(3) away);
@@ -130,14 +130,14 @@ def write_predictions(release, root: Path) -> dict[str, Path]:
 def fake_build(release, root: Path, clip_ids=None) -> Path:
     """A dataset folder whose manifest records ``clip_ids`` (default all) as built and verified,
     each with a small stand-in video, the way ``orbit_builder`` records completed clips."""
-    from orbit_dataset.dataset.layout import Manifest, file_stat
+    from orbit_dataset.dataset.layout import ClipRecord, Manifest, file_stat
     from orbit_dataset.dataset.render_keys import RenderSettings, clip_key
 
     root = Path(root)
     manifest = Manifest.load(root)
     cfg = manifest.config(release.name)
-    cfg["release_fingerprint"] = release.fingerprint()
-    cfg["release_version"] = release.version
+    cfg.release_fingerprint = release.fingerprint()
+    cfg.release_version = release.version
     for clip in release.clips:
         if clip_ids is not None and clip.id not in clip_ids:
             continue
@@ -146,10 +146,9 @@ def fake_build(release, root: Path, clip_ids=None) -> Path:
         video.parent.mkdir(parents=True, exist_ok=True)
         video.write_bytes(b"stand-in video " + clip.id.encode())
         size, mtime = file_stat(video)
-        cfg["clips"][clip.id] = {"key": clip_key(release, clip, RenderSettings()), "video": rel,
-                                 "video_size": size, "video_mtime_ns": mtime, "video_sha256": "0" * 64,
-                                 "n_frames": clip.n_frames, "frames_dir": None, "match_fraction": 1.0,
-                                 "max_distance": 0}
+        cfg.clips[clip.id] = ClipRecord(key=clip_key(release, clip, RenderSettings()), video=rel, video_size=size,
+                                        video_mtime_ns=mtime, video_sha256="0" * 64, n_frames=clip.n_frames,
+                                        match_fraction=1.0, max_distance=0)
     manifest.save()
     return root
 

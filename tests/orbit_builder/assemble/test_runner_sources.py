@@ -515,7 +515,7 @@ def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(worl
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline and proc.poll() is None:
                 try:
-                    if "north-0" in Manifest.load(out).config("net")["clips"]:
+                    if "north-0" in Manifest.load(out).config("net").clips:
                         break
                 except Exception:  # noqa: BLE001 - not written yet
                     pass
@@ -531,7 +531,7 @@ def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(worl
         gets = {n: len(srv.gets(f"/{n}.mp4")) for n in NAMES}
     assert rc == 130 and took < 10, (rc, took)
     assert sum(gets.values()) <= 3, gets  # north + the one slow source running beside it (+1 started late)
-    assert list(Manifest.load(out).config("net")["clips"]) == ["north-0"]
+    assert list(Manifest.load(out).config("net").clips) == ["north-0"]
     assert not subprocess.run(["pgrep", "-f", re.escape(f"{WORKER_CODE} {folder}")], capture_output=True).stdout
 
 

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from orbit_builder.assemble.runner import build
-from orbit_builder.assemble.status import config_status, folder_status, format_status
+from orbit_builder.assemble.status import VIDEO_GONE, config_status, folder_status, format_status
 from orbit_dataset.cli import main
 from orbit_dataset.dataset.layout import Manifest
 from orbit_dataset.errors import BuildLockedError, NotABuildError, ReleaseLookupError
@@ -33,7 +33,7 @@ def test_a_partial_build_by_choice_is_not_missing(built, capsys):
     assert st.full_signature == clip_set_signature(c.id for c in rel.clips)
     src = {s.source_id: (s.status, s.clips, s.built) for s in st.sources}
     assert src == {"street-a": ("ok", 3, 1), "canal-b": ("ok", 1, 1)}
-    assert st.sources[0].record["provider"] == "synthetic"
+    assert st.sources[0].record.provider == "synthetic"
     text = format_status(st)
     assert "2 of 4 clips of split test built" in text and "2 clips of split test not selected" in text
     assert "missing clips" not in text and "a subset of 2 clips" in text
@@ -51,7 +51,7 @@ def test_a_selected_clip_that_is_not_built_is_missing(built, tmp_path, capsys):
     copy = tmp_path / "orbit"
     shutil.copytree(out, copy)
     m = Manifest.load(copy)
-    m.config("tiny")["selected"].append("a-plain")  # asked for, e.g. by a build that was interrupted
+    m.config("tiny").selected.append("a-plain")  # asked for, e.g. by a build that was interrupted
     m.save()
     st = config_status(copy, "tiny")
     assert st.missing == {"a-plain": "not_built"} and st.not_selected == ["a-light"] and not st.complete
@@ -73,7 +73,7 @@ def test_sources_no_build_asked_for_are_not_selected(tmp_path, capsys):
     assert build(rel, out, cache_dir=work / "cache", clip_ids=["a-crowd"]).ok
     st = config_status(out, "tiny")
     assert st.not_selected == ["a-light", "a-plain"] and st.complete
-    assert Manifest.load(out).data["configs"]["tiny"]["selected"] == ["a-crowd", "b-fluid"]
+    assert Manifest.load(out).config("tiny").selected == ["a-crowd", "b-fluid"]
 
 
 def test_a_deleted_video_and_an_older_manifest(built, tmp_path):
@@ -84,11 +84,11 @@ def test_a_deleted_video_and_an_older_manifest(built, tmp_path):
     shutil.copytree(out, copy)
     (copy / "videos" / "tiny" / "a-crowd.mp4").unlink()
     m = Manifest.load(copy)
-    m.config("tiny").pop("sources")  # a folder built before availability records existed
-    m.config("tiny").pop("selected")  # ... and before selections were recorded
+    m.config("tiny").sources = {}  # a folder built before availability records existed
+    m.config("tiny").selected = None  # ... and before selections were recorded
     m.save()
     st = folder_status(copy)[0]
-    assert st.missing["a-crowd"] == "video_missing_or_changed" and st.built == ["b-fluid"]
+    assert st.missing["a-crowd"] == VIDEO_GONE and st.built == ["b-fluid"]
     assert st.missing["a-light"] == "not_built" and st.not_selected == []  # unknown selection: missing
     # no record: a source whose clips are all there is "ok", one with clips missing "not-fetched"
     assert {s.source_id: s.status for s in st.sources} == {"street-a": "not-fetched", "canal-b": "ok"}

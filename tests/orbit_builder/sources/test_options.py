@@ -7,7 +7,7 @@ import json
 import pytest
 
 from orbit_builder.sources.http import HttpOptions
-from orbit_builder.sources.options import FetchOptions, options_from_dict, dict_from_options
+from orbit_builder.sources.options import FetchOptions, dict_from_options, options_from_dict
 from orbit_builder.sources.ytdlp import YtdlpOptions
 from orbit_dataset.dataset.render_keys import RenderSettings
 from orbit_dataset.errors import InvalidInputError

@@ -51,7 +51,7 @@ def test_build_verify_export(release_dir, tmp_path, capsys):
     videos = out / "videos" / "tiny"
     shutil.copy(videos / "b-fluid.mp4", videos / "a-crowd.mp4")  # another clip's pixels under a-crowd's name
     assert cli.main(["verify", str(out)]) == 1
-    assert "changed  tiny/a-crowd" in capsys.readouterr().out
+    assert "damaged  tiny/a-crowd" in capsys.readouterr().out
     # the build notices the change, re-renders a-crowd and verify is happy again
     assert cli.main(argv) == 0 and "1 rendered" in capsys.readouterr().out
     assert cli.main(["verify", str(out), "--quick"]) == 0
