@@ -114,9 +114,10 @@ def clean_stale_partials(cache_dir) -> int:
     return removed
 
 
-def discard_source(fetched) -> bool:
-    """Delete a downloaded source's cache files unless another build holds them; returns whether
-    they were deleted. Local files and ``source-dir`` files are never touched."""
+def discard_source(fetched, aside: Path | None = None) -> bool:
+    """Delete a downloaded source's cache files unless another build holds them (``aside``: move
+    its first file, the download, there instead); returns whether they were deleted. Local files
+    and ``source-dir`` files are never touched."""
     if not fetched.downloaded or not fetched.files:
         return False
     fetched.release()
@@ -126,7 +127,9 @@ def discard_source(fetched) -> bool:
         except OSError:
             return False  # another build renders from it
         try:
-            for f in fetched.files:
+            for k, f in enumerate(fetched.files):
+                if k == 0 and aside is not None and Path(f).is_file():
+                    os.replace(f, aside)
                 Path(f).unlink(missing_ok=True)
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)

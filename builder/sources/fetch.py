@@ -36,6 +36,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -278,8 +279,50 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         SourceError subclasses: the download failed (removed, private, rate-limited, ...) or the
             file is not the video the release describes (each with its ``status``).
     """
-    options = options or FetchOptions()
-    cache_dir = Path(cache_dir)
+    want = _Want(local_dir, verify, options or FetchOptions(), (needed_from_s, needed_until_s), release_dir, progress,
+                 hold, notify, render_progress)
+    try:
+        return _acquire_once(source, Path(cache_dir), want, heal=True)
+    except _DamagedCacheEntry as damaged:
+        if notify is not None:
+            notify(f"the cached copy of source {source.id} changed since it was checked "
+                   f"({damaged.error.status}); moved aside to {damaged.aside}, fetching it again")
+        return _acquire_once(source, Path(cache_dir), want, heal=False)  # a second failure stops the source
+
+
+class _DamagedCacheEntry(Exception):
+    """A cache entry that passed its check before failed it now; it was moved aside to ``aside``."""
+
+    def __init__(self, error, aside: Path):
+        super().__init__(str(error))
+        self.error, self.aside = error, aside
+
+
+#: Providers whose file is a cache entry the builder owns (fetched or rendered again at will).
+CACHED = ("synthetic",) + DOWNLOADING
+
+
+@dataclass(frozen=True)
+class _Want:
+    """What :func:`acquire_source` was asked for (its arguments)."""
+
+    local_dir: object
+    verify: bool
+    options: FetchOptions
+    needed: tuple  # (first, last) source time a clip needs
+    release_dir: object
+    progress: Callable | None
+    hold: bool
+    notify: Callable | None
+    render_progress: Callable | None
+
+
+def _acquire_once(source, cache_dir: Path, want: _Want, *, heal: bool) -> FetchedSource:
+    """:func:`acquire_source`, one attempt; with ``heal``, a cache entry that changed since it
+    passed its check and now fails it is moved aside (:class:`_DamagedCacheEntry`)."""
+    local_dir, verify, options, release_dir = want.local_dir, want.verify, want.options, want.release_dir
+    progress, hold, notify, render_progress = want.progress, want.hold, want.notify, want.render_progress
+    needed_from_s, needed_until_s = want.needed
     path = find_in_source_dir(source, local_dir)
     if path is not None:
         provider = "source-dir"
@@ -317,11 +360,15 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             raise
     try:
         if verify:
+            changed = heal and provider in CACHED and _changed_since_checked(path, cache_dir)
             try:
                 if provider in SIZED:
                     check_size(source, path)
                 fetched.check = _checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
             except SourceError as exc:
+                aside = _move_aside(fetched, cache_dir) if changed else None
+                if aside is not None:
+                    raise _DamagedCacheEntry(exc, aside) from exc
                 gone = False
                 if provider in DOWNLOADING:  # a rerun downloads it again instead of failing on the same bytes
                     fetched.release()
@@ -389,6 +436,29 @@ def _guard_disk(fn, source, path: Path) -> None:
 def _marker(path: Path, cache_dir: Path) -> Path:
     key = hashlib.sha256(str(Path(path).resolve()).encode()).hexdigest()[:24]
     return Path(cache_dir) / "verified" / f"{key}.json"
+
+
+def _changed_since_checked(path: Path, cache_dir: Path) -> bool:
+    """Whether ``path`` passed a check before (a record in ``verified/``) and has another size
+    or mtime now: a damaged cache entry if it fails its check again."""
+    try:
+        saved = json.loads(_marker(path, cache_dir).read_text())["expected"]
+        st = Path(path).stat()
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return (saved.get("size"), saved.get("mtime_ns")) != (st.st_size, st.st_mtime_ns)
+
+
+def _move_aside(fetched: FetchedSource, cache_dir: Path) -> Path | None:
+    """Move a damaged cache entry to ``cache_dir/damaged/`` (None when another build holds it)."""
+    fetched.release()
+    aside = Path(cache_dir) / "damaged" / Path(fetched.path).name
+    aside.parent.mkdir(parents=True, exist_ok=True)
+    if fetched.provider == "synthetic":
+        with file_lock(fetched.path.with_name(fetched.path.name + ".lock")):
+            os.replace(fetched.path, aside)
+        return aside
+    return aside if discard_source(fetched, aside=aside) else None
 
 
 def _expectations(source, path: Path, needed_until_s, options: FetchOptions) -> dict:

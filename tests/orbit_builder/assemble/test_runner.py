@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ import pytest
 
 from orbit_builder.assemble.runner import build
 from orbit_builder.assemble.state import FolderLock
+from orbit_builder.assemble.verify import verify_folder
 from orbit_builder.render.clip_check import check_clip_video
 from orbit_dataset.dataset.layout import FRAME_NAME
 from orbit_dataset.dataset.render_keys import missing_clips
@@ -435,3 +437,23 @@ def test_a_worker_killed_by_a_signal_reads_as_crashed_and_the_next_run_rebuilds_
     assert main(["status", str(out)]) == 0
     # the advice fits the cause: a crash is re-run; --source-dir only for a source that could not be fetched
     assert "--source-dir" not in ADVICE[ClipStatus.CRASHED] and "--source-dir" in ADVICE[ClipStatus.MISSING_SOURCE]
+
+
+def test_a_truncated_cached_source_heals_itself_within_the_same_build(rel, cache, tmp_path):
+    """The synthetic render of street-a cut to half its size after a build: the next build of
+    another clip of it moves the damaged file aside, renders the source again, says so, builds."""
+    from orbit_builder.sources.cache import synthetic_cache_path
+
+    own = tmp_path / "cache"
+    shutil.copytree(cache, own)
+    out = tmp_path / "orbit"
+    assert build(rel, out, cache_dir=own, clip_ids=["a-plain"]).ok
+    cached = synthetic_cache_path(rel.sources["street-a"], own)
+    good = cached.read_bytes()
+    cached.write_bytes(good[: len(good) // 2])
+    report = build(rel, out, cache_dir=own, clip_ids=["a-crowd", "a-light"])
+    assert report.ok and sorted(r.clip_id for r in report.rendered) == ["a-crowd", "a-light"], report.summary()
+    assert len(report.notes) == 1 and "street-a" in report.notes[0]  # a line says so
+    assert cached.read_bytes() == good  # rendered again: the same bytes
+    assert (own / "damaged" / cached.name).stat().st_size == len(good) // 2  # the damaged copy, moved aside
+    assert all(v.ok for v in verify_folder(out))

@@ -553,3 +553,32 @@ def test_frames_for_built_clips_survive_an_unavailable_source_and_a_new_clip(wor
     assert [r.clip_id for r in report.missing] == ["north-1"]
     assert (out / "frames" / "net" / "north-0" / "000000.png").is_file()
     assert (out / "videos" / "net" / "north-0.mp4").is_file()
+
+
+def test_a_damaged_kept_download_is_fetched_again_once_and_a_second_failure_stops_it(world, tmp_path):
+    rel, data = world
+    keep = dataclasses.replace(FAST, keep_sources=True)
+    out, cache = tmp_path / "orbit", tmp_path / "cache"
+    with LoopbackServer() as srv:
+        srv.add("/north.mp4", data["north"])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        assert build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=keep).ok
+        kept = download_path(net.sources["north"], cache)
+        video = out / "videos" / "net" / "north-0.mp4"
+
+        def damage():
+            kept.write_bytes(data["north"][: len(data["north"]) // 2])
+            video.unlink()  # the clip must be rendered again: the source is needed
+
+        damage()
+        healed = build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=keep)
+        assert healed.ok and [r.clip_id for r in healed.rendered] == ["north-0"], healed.summary()
+        assert len(healed.notes) == 1 and len(srv.gets("/north.mp4")) == 2  # fetched once more, said so
+        assert kept.read_bytes() == data["north"]
+
+        damage()
+        srv.routes["/north.mp4"].body = data["north"][: len(data["north"]) // 2]  # the host's copy is bad too
+        stopped = build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=keep)
+    (res,) = stopped.results
+    assert res.status == ClipStatus.SOURCE_REFUSED and res.cause.source_status == "corrupt"
+    assert len(stopped.notes) == 1 and len(srv.gets("/north.mp4")) == 3  # one more attempt, not a loop
