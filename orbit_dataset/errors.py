@@ -229,6 +229,15 @@ class NotABuildError(OrbitFileNotFoundError):
     ``.orbit/manifest.json``), or does not hold the release or clip asked for."""
 
 
+class DamagedClipError(NotABuildError):
+    """Built clips whose videos changed since their build (another size or other bytes than the
+    build verified): ``clip_ids`` names them; ``orbit build`` renders them again."""
+
+    def __init__(self, message: str, *, clip_ids=()):
+        super().__init__(message)
+        self.clip_ids = tuple(clip_ids)
+
+
 class ReleaseError(OrbitError, ValueError):
     """A release (the metadata the package distributes instead of videos) is invalid.
 

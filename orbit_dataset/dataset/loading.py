@@ -26,9 +26,12 @@ from pathlib import Path
 from typing import Iterable
 
 from orbit_dataset.dataset.frames import with_frames
-from orbit_dataset.dataset.render_keys import missing_clips
+from orbit_dataset.dataset.layout import ClipState, Manifest, build_command, stored_release
+from orbit_dataset.dataset.render_keys import clip_problems
 from orbit_dataset.dataset.rows import tag_filters
-from orbit_dataset.errors import InvalidInputError, MissingDependencyError, NotABuildError
+from orbit_dataset.errors import DamagedClipError, InvalidInputError, MissingDependencyError, NotABuildError
+from orbit_dataset.messages import preview
+from orbit_dataset.release.io import load_release
 
 #: Entry-point group of the builder module (see :func:`builder`).
 BUILDER_ENTRY_POINT = "orbit_dataset.builder"
@@ -47,7 +50,9 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         split: split to return (``"test"``); None returns a ``DatasetDict`` of every split.
         root: the dataset folder (created by the build when missing).
         clip_ids: keep only these clips.
-        build: False only loads what is built (raises ``NotABuildError`` if a selected clip is missing).
+        build: False only loads what is built, without the builder (raises ``NotABuildError`` if a
+            selected clip is not built, ``DamagedClipError`` naming the clips whose videos changed
+            since their build); an ``hf://`` release is then the copy its build stored in ``root``.
         frame_range, stride, decode, threads: :class:`FrameDecoder` options.
         workers, format: passed to the build (``orbit_builder.assemble.build``); source_cache: its
             source cache (default ``root/.orbit/sources``).
@@ -65,17 +70,16 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
     import datasets  # lazy: heavy optional dependency
 
     root = Path(root)
-    engine = builder()
-    rel = engine.resolve_release(release)
+    engine = builder() if build else None  # build=False never needs the builder
+    rel = engine.resolve_release(release) if engine else built_release(root, release)
     selected = rel.select(challenges=challenges, clip_ids=clip_ids, split=split)
     if not selected:
         raise InvalidInputError(f"no clip of release {rel.name!r} matches challenges={challenges!r}, "
                                 f"clip_ids={clip_ids!r}, split={split!r}")
-    missing = missing_clips(root, rel, selected, format=format)
-    if missing:
-        if not build:
-            raise NotABuildError(f"{len(missing)} selected clip(s) of {rel.name!r} are not built in {root} "
-                                 f"(first: {missing[0]}); call load(..., build=True) or run `orbit build`")
+    problems = clip_problems(root, rel, selected, format=format)
+    if problems:
+        if engine is None:
+            raise _not_built(root, rel.name, problems)
         report = engine.build(rel, root, challenges=challenges, clip_ids=clip_ids, split=split,
                                workers=workers, format=format, progress=progress, wait=True,
                                cache_dir=source_cache)
@@ -85,6 +89,46 @@ def load(release: str = "mini", challenges: Iterable[str] | None = None, split: 
         load_kwargs["filters"] = filters
     ds = datasets.load_dataset(str(root.resolve()), rel.name, split=split, cache_dir=cache_dir, **load_kwargs)
     return with_frames(ds, root, frame_range=frame_range, stride=stride, decode=decode, threads=threads)
+
+
+def built_release(root: Path, release):
+    """The release to load from ``root`` without the builder: a release object as is, an
+    embedded name or a release folder loaded, an ``hf://`` reference the copy a build of ``root``
+    stored for it (nothing is fetched).
+
+    Raises:
+        NotABuildError: ``release`` is an ``hf://`` reference no build of ``root`` used.
+    """
+    if hasattr(release, "clips") and hasattr(release, "sources"):
+        return release
+    ref = str(release)
+    if not ref.startswith("hf://"):
+        return load_release(ref)
+    try:
+        configs = Manifest.load(root).configs
+    except NotABuildError:
+        configs = {}
+    for name, cfg in sorted(configs.items()):
+        origin = cfg.origin or {}
+        if ref in (origin.get("ref"), origin.get("pinned_url")):
+            return stored_release(root, name)
+    raise NotABuildError(f"no build of {root} used release {ref}; build it (`orbit build {ref} --out {root}`) or "
+                         "call load(..., build=True)")
+
+
+def _not_built(root: Path, config: str, problems: dict[str, str]) -> NotABuildError:
+    """The error for ``load(build=False)`` with clips to build: damaged ones named as such."""
+    damaged = sorted(c for c, why in problems.items() if why == ClipState.DAMAGED)
+    rest = sorted(c for c in problems if c not in damaged)
+    parts = []
+    if damaged:
+        parts.append(f"{len(damaged)} clip(s) changed since their build (damaged: {preview(damaged)}; their videos "
+                     "are not the files the build verified)")
+    if rest:
+        parts.append(f"{len(rest)} selected clip(s) are not built (first: {rest[0]})")
+    text = (f"{root}, release {config!r}: " + "; ".join(parts) +
+            f"; build them with `{build_command(root, config, sorted(problems))}` or call load(..., build=True)")
+    return DamagedClipError(text, clip_ids=damaged) if damaged else NotABuildError(text)
 
 
 def builder():

@@ -158,3 +158,19 @@ def test_status_while_the_first_build_renders(tmp_path):
     assert build(rel, out, cache_dir=work / "cache", clip_ids=["b-fluid"], workers=1, progress=progress).ok
     st = seen[0]
     assert st.building == str(os.getpid()) and st.built == [] and st.missing == {"b-fluid": "not_built"}
+
+
+def test_a_damaged_clip_is_named_damaged_not_missing(built, tmp_path):
+    import shutil
+
+    from orbit_builder.assemble.status import DAMAGED
+    from orbit_builder.assemble.verify import verify_folder
+
+    _, out = built
+    copy = tmp_path / "orbit"
+    shutil.copytree(out, copy)
+    video = copy / "videos" / "tiny" / "a-crowd.mp4"
+    video.write_bytes(video.read_bytes()[: video.stat().st_size // 2])
+    st = config_status(copy, "tiny")
+    assert st.missing == {"a-crowd": DAMAGED} and not st.complete
+    assert {v.clip_id: v.status for v in verify_folder(copy, decode=False)} == {"a-crowd": "damaged", "b-fluid": "ok"}

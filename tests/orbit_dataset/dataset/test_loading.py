@@ -194,3 +194,29 @@ def test_rotation_only_clip_satisfies_the_homography(tmp_path):
         p = _h(xi) @ H.T
         err = np.linalg.norm(p[:, :2] / p[:, 2:] - xj, axis=1)
         assert np.median(err) < 0.5, (i, j, np.median(err))
+
+
+def test_load_without_build_needs_no_builder_and_names_a_damaged_clip(loaded, tmp_path, monkeypatch):
+    import shutil
+
+    from orbit_dataset.dataset import loading
+    from orbit_dataset.errors import DamagedClipError
+
+    rel, work, root, _ = loaded
+
+    def no_builder():
+        raise AssertionError("load(build=False) looked the builder up")
+
+    monkeypatch.setattr(loading, "builder", no_builder)
+    copy = tmp_path / "orbit"
+    shutil.copytree(root, copy)
+    ds = _load(rel, copy, work, challenges=["crowd"], build=False, decode=False)
+    assert sorted(ds["clip_id"]) == ["a-crowd", "b-fluid"]
+    video = copy / "videos" / "tiny" / "a-crowd.mp4"
+    video.write_bytes(video.read_bytes()[: video.stat().st_size // 2])
+    with pytest.raises(DamagedClipError) as err:
+        _load(rel, copy, work, challenges=["crowd"], build=False, decode=False)
+    assert err.value.clip_ids == ("a-crowd",) and isinstance(err.value, NotABuildError)
+    with pytest.raises(NotABuildError) as err:  # a clip never built is not called damaged
+        _load(rel, copy, work, clip_ids=["a-plain"], build=False, decode=False)
+    assert not isinstance(err.value, DamagedClipError)
