@@ -3,11 +3,13 @@ dataset folder (state, rows, card), re-check built clips, and report what a fold
 """
 
 
-from orbit_builder.assemble.runner import BuildReport, build, open_release, resolve_release
+from orbit_builder.assemble.report import BuildReport, ClipResult
+from orbit_builder.assemble.runner import BuildConfig, build, open_release, resolve_release
 from orbit_builder.assemble.status import folder_status, format_status
+from orbit_builder.assemble.steps import BuildPlan
 from orbit_builder.assemble.verify import verify_folder
 
 __all__ = [
-    "BuildReport", "build", "folder_status", "format_status", "open_release", "resolve_release",
-    "verify_folder"
+    "BuildConfig", "BuildPlan", "BuildReport", "ClipResult", "build", "folder_status", "format_status",
+    "open_release", "resolve_release", "verify_folder"
 ]

@@ -101,7 +101,7 @@ class SourcePlan:
 
 
 @dataclass
-class BuildPlan:
+class CostPlan:
     """What a build of the selected clips will do, and the predicted wall time on ``workers`` slots."""
 
     release: str
@@ -204,7 +204,7 @@ def makespan(core_seconds, cores: int, workers: int, parallelism: float) -> floa
 
 
 def plan_build(release, clips=None, *, workers: int | None = None, cores: int | None = None,
-               costs: Costs | None = None, keyframe_interval_s: float = 2.0) -> BuildPlan:
+               costs: Costs | None = None, keyframe_interval_s: float = 2.0) -> CostPlan:
     """Plan a build of ``clips`` (default: all) of ``release``, nothing fetched or decoded."""
     costs = costs or load_costs()
     clips = list(release.clips if clips is None else clips)
@@ -217,4 +217,4 @@ def plan_build(release, clips=None, *, workers: int | None = None, cores: int | 
              for sid, cl in sorted(by_source.items())]
     workers = max(1, min(workers or cores, len(plans) or 1))
     wall = makespan([p.core_seconds for p in plans], cores, workers, costs.group_parallelism)
-    return BuildPlan(release.name, plans, workers, cores, wall, costs, keyframe_interval_s)
+    return CostPlan(release.name, plans, workers, cores, wall, costs, keyframe_interval_s)

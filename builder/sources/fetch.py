@@ -34,7 +34,6 @@ a source once.
 from __future__ import annotations
 
 import errno
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -50,12 +49,12 @@ from orbit_builder.sources.cache import (
     lock_path,
     synthetic_cache_path,
 )
-from orbit_builder.sources.check import SourceCheck, check_source
 from orbit_builder.sources.eac import refetch_hint
 from orbit_builder.sources.early import SIZED, EarlyCheck, check_size
 from orbit_builder.sources.http import download_http
 from orbit_builder.sources.hub import download_hub_file
 from orbit_builder.sources.options import ALL_KINDS, REMOTE_RELEASE_KINDS, FetchOptions
+from orbit_builder.sources.verified import changed_since_checked, checked, marker_path
 from orbit_builder.sources.ytdlp import download_ytdlp
 from orbit_dataset.errors import (
     DiskFullError,
@@ -64,7 +63,7 @@ from orbit_dataset.errors import (
     SourceError,
     UnsupportedSourceError,
 )
-from orbit_dataset.files import atomic_write_text, file_lock
+from orbit_dataset.files import file_lock
 from orbit_dataset.release.schema import url_kind
 from orbit_dataset.synthetic.video import render_video
 
@@ -360,11 +359,11 @@ def _acquire_once(source, cache_dir: Path, want: _Want, *, heal: bool) -> Fetche
             raise
     try:
         if verify:
-            changed = heal and provider in CACHED and _changed_since_checked(path, cache_dir)
+            changed = heal and provider in CACHED and changed_since_checked(path, cache_dir)
             try:
                 if provider in SIZED:
                     check_size(source, path)
-                fetched.check = _checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
+                fetched.check = checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
             except SourceError as exc:
                 aside = _move_aside(fetched, cache_dir) if changed else None
                 if aside is not None:
@@ -430,25 +429,6 @@ def _guard_disk(fn, source, path: Path) -> None:
         raise
 
 
-# --------------------------------------------------------------------------- verification, cached
-
-
-def _marker(path: Path, cache_dir: Path) -> Path:
-    key = hashlib.sha256(str(Path(path).resolve()).encode()).hexdigest()[:24]
-    return Path(cache_dir) / "verified" / f"{key}.json"
-
-
-def _changed_since_checked(path: Path, cache_dir: Path) -> bool:
-    """Whether ``path`` passed a check before (a record in ``verified/``) and has another size
-    or mtime now: a damaged cache entry if it fails its check again."""
-    try:
-        saved = json.loads(_marker(path, cache_dir).read_text())["expected"]
-        st = Path(path).stat()
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
-    return (saved.get("size"), saved.get("mtime_ns")) != (st.st_size, st.st_mtime_ns)
-
-
 def _move_aside(fetched: FetchedSource, cache_dir: Path) -> Path | None:
     """Move a damaged cache entry to ``cache_dir/damaged/`` (None when another build holds it)."""
     fetched.release()
@@ -461,35 +441,6 @@ def _move_aside(fetched: FetchedSource, cache_dir: Path) -> Path | None:
     return aside if discard_source(fetched, aside=aside) else None
 
 
-def _expectations(source, path: Path, needed_until_s, options: FetchOptions) -> dict:
-    st = path.stat()
-    return {"url": source.url, "sha256": source.sha256, "times": list(source.fingerprint_times),
-            "fingerprints": list(source.fingerprints), "width": source.width, "height": source.height,
-            "fps": source.fps, "duration_s": source.duration_s, "needed_until_s": needed_until_s,
-            "max_offset_frames": options.max_offset_frames, "size": st.st_size, "mtime_ns": st.st_mtime_ns}
-
-
-def _checked(source, path: Path, cache_dir: Path, needed, options: FetchOptions):
-    path = Path(path)
-    needed_from_s, needed_until_s = needed
-    expected = _expectations(source, path, list(needed), options)
-    marker = _marker(path, cache_dir)
-    try:
-        saved = json.loads(marker.read_text())
-        if saved["expected"] == expected:
-            check = SourceCheck.from_dict(saved["check"])
-            if Path(check.path).is_file():
-                return check
-    except (OSError, ValueError, KeyError, TypeError):
-        pass
-    work = Path(cache_dir) / "converted"
-    check = check_source(source, path, work_dir=work, needed_until_s=needed_until_s, needed_from_s=needed_from_s,
-                         max_offset_frames=options.max_offset_frames)
-
-    atomic_write_text(marker, json.dumps({"expected": expected, "check": check.to_dict()}))
-    return check
-
-
 def discard_unneeded_download(source, cache_dir) -> bool:
     """Delete a download of ``source`` left in the cache (kept by an earlier ``--keep-sources``
     build, or by a build whose clips were built since), with its yt-dlp record and its EAC
@@ -499,7 +450,7 @@ def discard_unneeded_download(source, cache_dir) -> bool:
         return False
     files = [path, path.with_suffix(".info.json")]
     try:
-        saved = json.loads(_marker(path, cache_dir).read_text())
+        saved = json.loads(marker_path(path, cache_dir).read_text())
         converted = Path(saved["check"]["path"])
         if converted != path and converted.parent == Path(cache_dir) / "converted":
             files.append(converted)
