@@ -72,6 +72,11 @@ def status_of_source(availability: str) -> ClipStatus:
     return ClipStatus.SOURCE_REFUSED
 
 
+#: How a stage reads in a sentence about a worker that died in it.
+_WHEN = {"worker": "before it reported any progress", "fetch": "while fetching its source",
+         "render": "while rendering", "verify": "while verifying its clips"}
+
+
 @dataclass(frozen=True)
 class Cause:
     """Why a clip or source did not succeed.
@@ -120,7 +125,8 @@ class Cause:
         if self.crashed:
             how = (f"was killed by {self.signal} (exit {self.exit_code})" if self.signal else
                    f"exited with status {self.exit_code} without a result")
-            text = f"the worker process rendering source {self.source_id} {how} during {self.stage}"
+            when = _WHEN.get(self.stage, f"in stage {self.stage}")
+            text = f"the worker process rendering source {self.source_id} {how} {when}"
             return f"{text}: {self.message}" if self.message else text
         head = f"source {self.source_id} [{self.source_status}]" if self.source_status else self.stage
         return f"{head}: {self.message}" if self.message else head

@@ -284,17 +284,18 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         return _acquire_once(source, Path(cache_dir), want, heal=True)
     except _DamagedCacheEntry as damaged:
         if notify is not None:
+            again = "rendering it again" if damaged.provider == "synthetic" else "fetching it again"
             notify(f"the cached copy of source {source.id} changed since it was checked "
-                   f"({damaged.error.status}); moved aside to {damaged.aside}, fetching it again")
+                   f"({damaged.error.status}); moved aside to {damaged.aside}, {again}")
         return _acquire_once(source, Path(cache_dir), want, heal=False)  # a second failure stops the source
 
 
 class _DamagedCacheEntry(Exception):
     """A cache entry that passed its check before failed it now; it was moved aside to ``aside``."""
 
-    def __init__(self, error, aside: Path):
+    def __init__(self, error, aside: Path, provider: str):
         super().__init__(str(error))
-        self.error, self.aside = error, aside
+        self.error, self.aside, self.provider = error, aside, provider
 
 
 #: Providers whose file is a cache entry the builder owns (fetched or rendered again at will).
@@ -367,7 +368,7 @@ def _acquire_once(source, cache_dir: Path, want: _Want, *, heal: bool) -> Fetche
             except SourceError as exc:
                 aside = _move_aside(fetched, cache_dir) if changed else None
                 if aside is not None:
-                    raise _DamagedCacheEntry(exc, aside) from exc
+                    raise _DamagedCacheEntry(exc, aside, provider) from exc
                 gone = False
                 if provider in DOWNLOADING:  # a rerun downloads it again instead of failing on the same bytes
                     fetched.release()
