@@ -8,6 +8,8 @@ name the offending value and say how to fix it.
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 
 class OrbitError(Exception):
     """Base class of every error raised by orbit-dataset."""
@@ -194,19 +196,41 @@ class WrongProjectionError(SourceMismatchError):
     status = "wrong-projection"
 
 
-#: Every availability status a build records for a source ("ok" plus each error's ``status``).
-SOURCE_STATUSES = ("ok", "error", "unsupported", "not-allowed", "unavailable", "removed", "private", "geo-blocked",
-                   "rate-limited", "unreachable", "timeout", "format-unavailable", "corrupt", "disk-full",
-                   "mismatch", "checksum-mismatch", "wrong-projection", "missing-local")
+class SourceAvailability(StrEnum):
+    """Every availability status a build records for a source: "ok", or why it could not be used
+    (each :class:`SourceError` subclass's ``status``). Compares equal to its string value."""
+
+    OK = "ok"
+    ERROR = "error"
+    UNSUPPORTED = "unsupported"
+    NOT_ALLOWED = "not-allowed"
+    UNAVAILABLE = "unavailable"
+    REMOVED = "removed"
+    PRIVATE = "private"
+    GEO_BLOCKED = "geo-blocked"
+    RATE_LIMITED = "rate-limited"
+    UNREACHABLE = "unreachable"
+    TIMEOUT = "timeout"
+    FORMAT_UNAVAILABLE = "format-unavailable"
+    CORRUPT = "corrupt"
+    DISK_FULL = "disk-full"
+    MISMATCH = "mismatch"
+    CHECKSUM_MISMATCH = "checksum-mismatch"
+    WRONG_PROJECTION = "wrong-projection"
+    MISSING_LOCAL = "missing-local"
 
 
-def source_status(exc: BaseException) -> str:
+#: The values of :class:`SourceAvailability`.
+SOURCE_STATUSES = tuple(s.value for s in SourceAvailability)
+
+
+def source_status(exc: BaseException) -> SourceAvailability:
     """The availability status of a fetch error (``"missing-local"`` for a local file that is absent)."""
     if isinstance(exc, SourceError):
-        return exc.status
+        return SourceAvailability(exc.status)
     if isinstance(exc, FileNotFoundError):
-        return "missing-local"
-    return "error"
+        return SourceAvailability.MISSING_LOCAL
+    return SourceAvailability.ERROR
 
 
 class ClipVerificationError(OrbitError, ValueError):

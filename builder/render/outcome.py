@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from orbit_builder.render.clip_check import ClipCheck
-from orbit_dataset.errors import DiskFullError, OrbitError, source_status
+from orbit_dataset.errors import DiskFullError, OrbitError, SourceAvailability, source_status
 
 
 class ClipStatus(StrEnum):
@@ -57,17 +57,18 @@ ADVICE = {
 }
 
 #: Source availability statuses of a source that could not be fetched (a file the user has can stand in).
-FETCH_FAILURES = ("removed", "private", "geo-blocked", "rate-limited", "unreachable", "unavailable",
-                  "format-unavailable", "unsupported", "not-allowed", "missing-local")
+_A = SourceAvailability
+FETCH_FAILURES = (_A.REMOVED, _A.PRIVATE, _A.GEO_BLOCKED, _A.RATE_LIMITED, _A.UNREACHABLE, _A.UNAVAILABLE,
+                  _A.FORMAT_UNAVAILABLE, _A.UNSUPPORTED, _A.NOT_ALLOWED, _A.MISSING_LOCAL)
 
 
-def status_of_source(availability: str) -> ClipStatus:
+def status_of_source(availability: SourceAvailability) -> ClipStatus:
     """The status of a clip whose source ended with availability status ``availability``."""
-    if availability == "timeout":
+    if availability == _A.TIMEOUT:
         return ClipStatus.TIMED_OUT
     if availability in FETCH_FAILURES:
         return ClipStatus.MISSING_SOURCE
-    if availability in ("disk-full", "error"):
+    if availability in (_A.DISK_FULL, _A.ERROR):
         return ClipStatus.FAILED
     return ClipStatus.SOURCE_REFUSED
 
@@ -88,7 +89,7 @@ class Cause:
         message: the exception's message (or the worker's last stderr line).
         exit_code: a dead worker's exit status (negative: killed by a signal).
         signal: the signal's name (``"SIGSEGV"``) when a signal killed it.
-        source_status: the source's availability status (:data:`orbit_dataset.errors.SOURCE_STATUSES`).
+        source_status: the source's availability (:class:`orbit_dataset.errors.SourceAvailability`).
         provider: the provider that fetched (or failed to fetch) the source.
         source_id: the source.
     """
@@ -101,6 +102,10 @@ class Cause:
     source_status: str | None = None
     provider: str | None = None
     source_id: str | None = None
+
+    def __post_init__(self):
+        if self.source_status is not None and not isinstance(self.source_status, SourceAvailability):
+            object.__setattr__(self, "source_status", SourceAvailability(self.source_status))  # e.g. from JSON
 
     @classmethod
     def of(cls, exc: BaseException, stage: str, **kw) -> "Cause":

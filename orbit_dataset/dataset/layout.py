@@ -28,7 +28,13 @@ from pathlib import Path
 from typing import Mapping
 
 from orbit_dataset.canonical import sha256_file
-from orbit_dataset.errors import InvalidInputError, NotABuildError, ReleaseLookupError
+from orbit_dataset.errors import (
+    SOURCE_STATUSES,
+    InvalidInputError,
+    NotABuildError,
+    ReleaseLookupError,
+    SourceAvailability,
+)
 from orbit_dataset.files import atomic_write_text
 from orbit_dataset.messages import preview
 from orbit_dataset.release.io import embedded_releases, load_release
@@ -110,17 +116,21 @@ class ClipRecord:
 @dataclass
 class SourceRecord:
     """A source's availability as the last build that fetched it found it: ``status`` ("ok" or
-    why not, :data:`orbit_dataset.errors.SOURCE_STATUSES`), the provider's ``error`` text, the
+    why not, :class:`orbit_dataset.errors.SourceAvailability`), the provider's ``error`` text, the
     provider, the URL, when it was checked and how many selected clips use it; ``extra``: what the
     source check found (projection, size, fps, time offset, warnings, the file, ...)."""
 
-    status: str
+    status: SourceAvailability | str
     error: str | None = None
     provider: str | None = None
     url: str | None = None
     checked: str | None = None
     clips_selected: int | None = None
     extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.status in SOURCE_STATUSES:  # an unknown one (a newer version's) is kept as written
+            self.status = SourceAvailability(self.status)
 
     @classmethod
     def from_json(cls, data: Mapping) -> "SourceRecord":
