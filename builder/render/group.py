@@ -31,7 +31,7 @@ from orbit_builder.render.outcome import (
 )
 from orbit_builder.render.pipeline import ClipJob, render_source
 from orbit_builder.sources.cache import discard_source
-from orbit_builder.sources.fetch import acquire_source, provider_for, source_dir_candidates
+from orbit_builder.sources.fetch import FetchRequest, acquire_source, provider_for, source_dir_candidates
 from orbit_builder.sources.options import FetchOptions
 from orbit_dataset.canonical import sha256_file
 from orbit_dataset.dataset.layout import FRAMES_DIR, STATE_DIR, VIDEO_DIR
@@ -105,12 +105,11 @@ class _GroupRun:
         emit(BuildEvent("fetch", source_id=sid))
         needed = (min(float(c.source_times[0]) for c in todo), max(float(c.source_times[-1]) for c in todo))
         try:
-            fetched = acquire_source(
-                self.source, Path(self.task.cache_dir), local_dir=self.task.local_dir, options=self.task.fetch,
-                needed_until_s=needed[1], needed_from_s=needed[0], release_dir=self.task.release_dir,
+            fetched = acquire_source(self.source, Path(self.task.cache_dir), FetchRequest(
+                local_dir=self.task.local_dir, options=self.task.fetch, needed_from_s=needed[0],
+                needed_until_s=needed[1], release_dir=self.task.release_dir, hold=True, notify=self._note,
                 progress=lambda done, total: emit(BuildEvent("download", source_id=sid, done=int(done), total=total)),
-                hold=True, notify=self._note,
-                render_progress=lambda d, n: emit(BuildEvent("synthesize", source_id=sid, done=int(d), total=int(n))))
+                render_progress=lambda d, n: emit(BuildEvent("synthesize", source_id=sid, done=int(d), total=int(n)))))
         except Exception as exc:  # noqa: BLE001 - one source's failure (even a downloader's bug) must not end the build
             status, cause = failure_of(exc, "fetch", sid)
             message = cause.message

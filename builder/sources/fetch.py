@@ -53,7 +53,7 @@ from orbit_builder.sources.eac import refetch_hint
 from orbit_builder.sources.early import SIZED, EarlyCheck, check_size
 from orbit_builder.sources.http import download_http
 from orbit_builder.sources.hub import download_hub_file
-from orbit_builder.sources.options import ALL_KINDS, REMOTE_RELEASE_KINDS, FetchOptions
+from orbit_builder.sources.options import ALL_KINDS, REMOTE_RELEASE_KINDS, FetchOptions, typed_options
 from orbit_builder.sources.verified import changed_since_checked, checked, marker_path
 from orbit_builder.sources.ytdlp import download_ytdlp
 from orbit_dataset.errors import (
@@ -247,30 +247,53 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
         raise UnsupportedSourceError(f"source {source.id!r}: no provider {provider!r}", source_id=source.id)
 
 
-def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
-                   needed_until_s: float | None = None, release_dir=None,
-                   progress: Callable[[int, int | None], None] | None = None, hold: bool = False,
-                   needed_from_s: float | None = None, notify: Callable[[str], None] | None = None,
-                   render_progress: Callable[[int, int], None] | None = None) -> FetchedSource:
-    """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
+@dataclass(frozen=True)
+class FetchRequest:
+    """What :func:`acquire_source` is asked to do for one source.
 
-    Args:
-        source: the release's source entry.
-        cache_dir: folder for rendered, downloaded and converted sources (created when missing).
+    Attributes:
         local_dir: ``--source-dir``: a folder of files the user already has, tried first
             (:func:`find_in_source_dir`).
         verify: check the file against the release (:func:`~orbit_builder.sources.check.check_source`).
         options: :class:`FetchOptions` (allowed URL kinds, downloader settings).
-        needed_until_s, needed_from_s: the last and first source times a clip needs (checked
+        needed_from_s, needed_until_s: the first and last source times a clip needs (checked
             to be in the file, after the time offset).
         release_dir: folder of the release, for ``file://`` paths relative to it.
-        progress: ``(bytes done, total or None)`` while downloading.
-        render_progress: ``(frames done, frames in all)`` while a ``synthetic://`` source renders.
-        notify: called with a line of text for things worth telling a user while it works
-            (a download retried after an error, and how long it waits).
         hold: return with a shared lease on a downloaded source held (use the result as a
             context manager, or call ``release()``), so that no other build deletes it
             before you are done rendering from it.
+        progress: ``(bytes done, total or None)`` while downloading.
+        notify: called with a line of text for things worth telling a user while it works
+            (a download retried after an error and how long it waits, a damaged cache entry).
+        render_progress: ``(frames done, frames in all)`` while a ``synthetic://`` source renders.
+    """
+
+    local_dir: str | Path | None = None
+    verify: bool = True
+    options: FetchOptions = field(default_factory=FetchOptions)
+    needed_from_s: float | None = None
+    needed_until_s: float | None = None
+    release_dir: str | Path | None = None
+    hold: bool = False
+    progress: Callable[[int, int | None], None] | None = None
+    notify: Callable[[str], None] | None = None
+    render_progress: Callable[[int, int], None] | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "options", typed_options(FetchOptions, self.options or {}, "options"))
+
+
+def acquire_source(source, cache_dir, request: FetchRequest | None = None, **fields) -> FetchedSource:
+    """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
+
+    A cache entry (a synthetic render, a download) that passed its check before but changed
+    since and fails it now is moved to ``cache_dir/damaged/`` and fetched or rendered once more
+    (``notify`` says so); a second failure raises.
+
+    Args:
+        source: the release's source entry.
+        cache_dir: folder for rendered, downloaded and converted sources (created when missing).
+        request: :class:`FetchRequest`; ``fields``: its fields by name instead (or on top of it).
 
     Raises:
         SchemeNotAllowedError / UnsupportedSourceError: a URL this build will not or cannot fetch.
@@ -278,16 +301,17 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         SourceError subclasses: the download failed (removed, private, rate-limited, ...) or the
             file is not the video the release describes (each with its ``status``).
     """
-    want = _Want(local_dir, verify, options or FetchOptions(), (needed_from_s, needed_until_s), release_dir, progress,
-                 hold, notify, render_progress)
+    if request is None or fields:
+        base = {f: getattr(request, f) for f in FetchRequest.__dataclass_fields__} if request else {}
+        request = typed_options(FetchRequest, {**base, **fields}, "acquire_source()")
     try:
-        return _acquire_once(source, Path(cache_dir), want, heal=True)
+        return _acquire_once(source, Path(cache_dir), request, heal=True)
     except _DamagedCacheEntry as damaged:
-        if notify is not None:
+        if request.notify is not None:
             again = "rendering it again" if damaged.provider == "synthetic" else "fetching it again"
-            notify(f"the cached copy of source {source.id} changed since it was checked "
-                   f"({damaged.error.status}); moved aside to {damaged.aside}, {again}")
-        return _acquire_once(source, Path(cache_dir), want, heal=False)  # a second failure stops the source
+            request.notify(f"the cached copy of source {source.id} changed since it was checked "
+                           f"({damaged.error.status}); moved aside to {damaged.aside}, {again}")
+        return _acquire_once(source, Path(cache_dir), request, heal=False)  # a second failure stops the source
 
 
 class _DamagedCacheEntry(Exception):
@@ -302,27 +326,12 @@ class _DamagedCacheEntry(Exception):
 CACHED = ("synthetic",) + DOWNLOADING
 
 
-@dataclass(frozen=True)
-class _Want:
-    """What :func:`acquire_source` was asked for (its arguments)."""
-
-    local_dir: object
-    verify: bool
-    options: FetchOptions
-    needed: tuple  # (first, last) source time a clip needs
-    release_dir: object
-    progress: Callable | None
-    hold: bool
-    notify: Callable | None
-    render_progress: Callable | None
-
-
-def _acquire_once(source, cache_dir: Path, want: _Want, *, heal: bool) -> FetchedSource:
+def _acquire_once(source, cache_dir: Path, want: FetchRequest, *, heal: bool) -> FetchedSource:
     """:func:`acquire_source`, one attempt; with ``heal``, a cache entry that changed since it
     passed its check and now fails it is moved aside (:class:`_DamagedCacheEntry`)."""
     local_dir, verify, options, release_dir = want.local_dir, want.verify, want.options, want.release_dir
     progress, hold, notify, render_progress = want.progress, want.hold, want.notify, want.render_progress
-    needed_from_s, needed_until_s = want.needed
+    needed_from_s, needed_until_s = want.needed_from_s, want.needed_until_s
     path = find_in_source_dir(source, local_dir)
     if path is not None:
         provider = "source-dir"
