@@ -119,8 +119,11 @@ def config_status(root, config: str, split: str | None = "test") -> ConfigStatus
             not_selected.append(clip.id)
             continue
         rec = records.get(clip.source_id)
+        failure = cfg.failures.get(clip.id)
         if reason == NOT_BUILT and rec and not rec.ok:
             reason = f"source {clip.source_id} {rec.status}"
+        elif reason == NOT_BUILT and failure is not None:  # what the last build that tried it found
+            reason = failure.status + (f" ({failure.signal})" if failure.signal else "")
         elif reason == VIDEO_MISSING:  # which of the two: gone, or changed since its build
             reason = VIDEO_GONE if cfg.clips[clip.id].state(root) == ClipState.MISSING else DAMAGED
         missing[clip.id] = reason

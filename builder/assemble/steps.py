@@ -18,7 +18,7 @@ import numpy as np
 
 from orbit_builder.render.group import video_rel
 from orbit_builder.render.outcome import GroupOutcome
-from orbit_dataset.dataset.layout import ClipRecord, ClipState, Manifest, SourceRecord, file_stat
+from orbit_dataset.dataset.layout import ClipRecord, ClipState, FailureRecord, Manifest, SourceRecord, file_stat
 from orbit_dataset.dataset.render_keys import RenderSettings, clip_key
 
 
@@ -114,7 +114,13 @@ def record_group(manifest: Manifest, release, settings: RenderSettings, group: G
         cfg.sources[group.source_id] = rec
     for o in group.outcomes:
         if not o.status.ok:
+            c = o.cause
+            cfg.failures[o.clip_id] = FailureRecord(
+                str(o.status), *(() if c is None else (c.stage, c.error_type, c.message, c.exit_code, c.signal,
+                                                       None if c.source_status is None else str(c.source_status))),
+                checked=checked)
             continue
+        cfg.failures.pop(o.clip_id, None)
         check = o.check
         cfg.clips[o.clip_id] = ClipRecord(
             key=clip_key(release, release.clip(o.clip_id), settings), video=video_rel(release.name, o.clip_id),

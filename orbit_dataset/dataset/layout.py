@@ -151,9 +151,34 @@ class SourceRecord:
 
 
 @dataclass
+class FailureRecord:
+    """Why the last build that tried a clip did not build it: its ``status`` (a build outcome:
+    ``crashed``, ``refused``, ``failed``, ``missing-source``, ...) and the cause's fields (the
+    stage, the exception's type and message, a dead worker's exit code and signal, the source's
+    availability). Dropped once the clip is built."""
+
+    status: str
+    stage: str | None = None
+    error_type: str | None = None
+    message: str | None = None
+    exit_code: int | None = None
+    signal: str | None = None
+    source_status: str | None = None
+    checked: str | None = None
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> "FailureRecord":
+        known, _ = _fields_of(cls, data)
+        return cls(**known)
+
+    def to_json(self) -> dict:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+
+@dataclass
 class ConfigRecord:
     """One release built into the folder: its verified ``clips``, each source's availability
-    record, the clips builds were asked for (``selected``; None in folders built before it was
+    record, why the last build did not build the clips it could not (``failures``), the clips builds were asked for (``selected``; None in folders built before it was
     recorded), where the release came from (``origin``), and what the writer wrote (fingerprints,
     ``data_dir``, card ``info`` and rows, ``splits``, the package version)."""
 
@@ -169,6 +194,7 @@ class ConfigRecord:
     card_rows: list | None = None
     splits: list[str] = field(default_factory=list)
     package_version: str | None = None
+    failures: dict[str, FailureRecord] = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
 
     @classmethod
@@ -176,13 +202,16 @@ class ConfigRecord:
         known, extra = _fields_of(cls, data)
         known["clips"] = {k: ClipRecord.from_json(v) for k, v in known.get("clips", {}).items()}
         known["sources"] = {k: SourceRecord.from_json(v) for k, v in known.get("sources", {}).items()}
+        known["failures"] = {k: FailureRecord.from_json(v) for k, v in known.get("failures", {}).items()}
         return cls(**known, extra=extra)
 
     def to_json(self) -> dict:
         out = {**self.extra, "clips": {k: v.to_json() for k, v in self.clips.items()},
                "sources": {k: v.to_json() for k, v in self.sources.items()}}
+        if self.failures:
+            out["failures"] = {k: v.to_json() for k, v in self.failures.items()}
         for f in dataclasses.fields(self):
-            if f.name not in ("clips", "sources", "extra") and getattr(self, f.name) is not None:
+            if f.name not in ("clips", "sources", "failures", "extra") and getattr(self, f.name) is not None:
                 out[f.name] = getattr(self, f.name)
         return out
 

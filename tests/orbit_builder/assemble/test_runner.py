@@ -431,6 +431,9 @@ def test_a_worker_killed_by_a_signal_reads_as_crashed_and_the_next_run_rebuilds_
     assert report.missing == [] and report.unavailable == {} and len(report.rendered) == 3
     assert "SIGSEGV" in crash.error and not crash.error.rstrip().endswith(":")
     assert report.counts() == {ClipStatus.CRASHED: 1}
+    from orbit_builder.assemble.status import config_status
+
+    assert config_status(out, "tiny").missing == {"b-fluid": "crashed (SIGSEGV)"}  # orbit status says so too
 
     again = build(rel, out, cache_dir=cache, workers=2)
     assert again.ok and [r.clip_id for r in again.rendered] == ["b-fluid"] and len(again.skipped) == 3
