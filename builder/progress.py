@@ -23,8 +23,9 @@ class BuildEvent:
     "fetch" (a source is being fetched or rendered), "download" (done = bytes so far, total = bytes
     or None), "synthesize" (a ``synthetic://`` source is rendered: done / total frames), "note" (a line worth telling: a retried download), "unavailable" (the source could not
     be used: status, message), "source" (its clips start: total = source frames to decode),
-    "frames" (done = frames decoded so far), "clip" (a clip finished: status rendered, failed,
-    frames or missing), "source_done", "write" (shards and card)."""
+    "frames" (done = frames decoded so far), "clip" (a clip finished: ``status`` is its
+    :class:`~orbit_builder.render.outcome.ClipStatus` value: rendered, frames, missing-source,
+    refused, crashed, ...), "source_done", "write" (shards and card)."""
 
     kind: str
     source_id: str | None = None
