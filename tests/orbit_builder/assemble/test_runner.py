@@ -460,3 +460,18 @@ def test_a_truncated_cached_source_heals_itself_within_the_same_build(rel, cache
     assert cached.read_bytes() == good  # rendered again: the same bytes
     assert (own / "damaged" / cached.name).stat().st_size == len(good) // 2  # the damaged copy, moved aside
     assert all(v.ok for v in verify_folder(out))
+
+
+def test_a_mistyped_build_option_is_refused_before_anything_is_written(rel, tmp_path):
+    from orbit_builder.assemble.runner import BuildConfig
+
+    out = tmp_path / "orbit"
+    with pytest.raises(InvalidInputError) as err:
+        build(rel, out, clip_idz=["a-plain"])
+    assert "clip_idz" in str(err.value)
+    with pytest.raises(InvalidInputError) as err:
+        build(rel, out, fetch={"http": {"retires": 1}})
+    assert "retires" in str(err.value)
+    with pytest.raises(InvalidInputError):
+        BuildConfig(engine="spark")
+    assert not out.exists()
