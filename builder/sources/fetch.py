@@ -33,10 +33,9 @@ a source once.
 
 from __future__ import annotations
 
-import dataclasses
 import errno
-import hashlib
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -51,12 +50,13 @@ from orbit_builder.sources.cache import (
     lock_path,
     synthetic_cache_path,
 )
-from orbit_builder.sources.check import SourceCheck, check_source
 from orbit_builder.sources.eac import refetch_hint
 from orbit_builder.sources.early import SIZED, EarlyCheck, check_size
-from orbit_builder.sources.http import HttpOptions, download_http
+from orbit_builder.sources.http import download_http
 from orbit_builder.sources.hub import download_hub_file
-from orbit_builder.sources.ytdlp import YtdlpOptions, download_ytdlp
+from orbit_builder.sources.options import ALL_KINDS, REMOTE_RELEASE_KINDS, FetchOptions, typed_options
+from orbit_builder.sources.verified import changed_since_checked, checked, marker_path
+from orbit_builder.sources.ytdlp import download_ytdlp
 from orbit_dataset.errors import (
     DiskFullError,
     OrbitFileNotFoundError,
@@ -64,58 +64,11 @@ from orbit_dataset.errors import (
     SourceError,
     UnsupportedSourceError,
 )
-from orbit_dataset.files import atomic_write_text, file_lock
+from orbit_dataset.files import file_lock
 from orbit_dataset.release.schema import url_kind
 from orbit_dataset.synthetic.video import render_video
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm", ".avi", ".m4v")
-#: Every URL kind (``orbit_dataset.release.schema.URL_KINDS``); ``allowed_kinds`` picks from these.
-ALL_KINDS = ("https", "youtube", "hf", "file", "synthetic")
-#: Kinds a release fetched from the Hub may use: a remote release may not name files on this machine.
-REMOTE_RELEASE_KINDS = ("https", "youtube", "hf", "synthetic")
-
-
-@dataclass(frozen=True)
-class FetchOptions:
-    """How sources are fetched (JSON-able: it travels to worker processes).
-
-    Attributes:
-        allowed_kinds: URL kinds a source may use (None: all of :data:`ALL_KINDS`); a source of
-            another kind fails with :class:`SchemeNotAllowedError`.
-        keep_sources: keep downloaded sources after their clips are built (default: delete them,
-            so a full build needs the disk of ``workers`` sources at a time, not of all 77).
-        cookies: a Netscape cookies.txt for yt-dlp (members-only or age-gated videos).
-        http: keyword arguments of :class:`orbit_builder.sources.http.HttpOptions`.
-        ytdlp: keyword arguments of :class:`orbit_builder.sources.ytdlp.YtdlpOptions`.
-        hub_endpoint: Hugging Face endpoint (default: ``HF_ENDPOINT`` or huggingface.co).
-        max_offset_frames: largest constant time offset (in frames) corrected between a
-            download and the release.
-        early_check: check the fingerprints of a direct (``https``) download's first seconds
-            while it arrives and stop a wrong one (:mod:`orbit_builder.sources.early`).
-    """
-
-    allowed_kinds: tuple[str, ...] | None = None
-    keep_sources: bool = False
-    cookies: str | None = None
-    http: dict = field(default_factory=dict)
-    ytdlp: dict = field(default_factory=dict)
-    hub_endpoint: str | None = None
-    max_offset_frames: int = 5
-    early_check: bool = True
-
-    def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["allowed_kinds"] = None if self.allowed_kinds is None else list(self.allowed_kinds)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> "FetchOptions":
-        d = dict(d or {})
-        if d.get("allowed_kinds") is not None:
-            d["allowed_kinds"] = tuple(d["allowed_kinds"])
-        return cls(**d)
-
-
 @dataclass
 class FetchedSource:
     """A local, verified copy of a source.
@@ -288,15 +241,12 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
     if provider == "http":
         on_retry = None if notify is None else (lambda why, s: notify(f"{why}; waiting {s:.0f} s"))
         early = EarlyCheck(source, max_offset_frames=options.max_offset_frames) if options.early_check else None
-        download_http(source.url, dest, sha256=source.sha256, options=HttpOptions(**options.http),
+        download_http(source.url, dest, sha256=source.sha256, options=options.http,
                       progress=progress, source_id=source.id, on_retry=on_retry,
                       expected_size=getattr(source, "size_bytes", None), early_check=early)
     elif provider == "yt-dlp":
-        yopts = dict(options.ytdlp)
-        if options.cookies:
-            yopts["cookies"] = options.cookies
         download_ytdlp(source.url, dest, width=int(source.width), height=int(source.height), fps=float(source.fps),
-                       options=YtdlpOptions(**yopts), progress=progress, source_id=source.id)
+                       options=options.ytdlp, progress=progress, source_id=source.id)
     elif provider == "hub":
         download_hub_file(source.url, dest, endpoint=options.hub_endpoint, progress=progress, source_id=source.id,
                           sha256=source.sha256)
@@ -304,30 +254,53 @@ def _download(source, provider: str, dest: Path, options: FetchOptions, progress
         raise UnsupportedSourceError(f"source {source.id!r}: no provider {provider!r}", source_id=source.id)
 
 
-def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, options: FetchOptions | None = None,
-                   needed_until_s: float | None = None, release_dir=None,
-                   progress: Callable[[int, int | None], None] | None = None, hold: bool = False,
-                   needed_from_s: float | None = None, notify: Callable[[str], None] | None = None,
-                   render_progress: Callable[[int, int], None] | None = None) -> FetchedSource:
-    """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
+@dataclass(frozen=True)
+class FetchRequest:
+    """What :func:`acquire_source` is asked to do for one source.
 
-    Args:
-        source: the release's source entry.
-        cache_dir: folder for rendered, downloaded and converted sources (created when missing).
+    Attributes:
         local_dir: ``--source-dir``: a folder of files the user already has, tried first
             (:func:`find_in_source_dir`).
         verify: check the file against the release (:func:`~orbit_builder.sources.check.check_source`).
         options: :class:`FetchOptions` (allowed URL kinds, downloader settings).
-        needed_until_s, needed_from_s: the last and first source times a clip needs (checked
+        needed_from_s, needed_until_s: the first and last source times a clip needs (checked
             to be in the file, after the time offset).
         release_dir: folder of the release, for ``file://`` paths relative to it.
-        progress: ``(bytes done, total or None)`` while downloading.
-        render_progress: ``(frames done, frames in all)`` while a ``synthetic://`` source renders.
-        notify: called with a line of text for things worth telling a user while it works
-            (a download retried after an error, and how long it waits).
         hold: return with a shared lease on a downloaded source held (use the result as a
             context manager, or call ``release()``), so that no other build deletes it
             before you are done rendering from it.
+        progress: ``(bytes done, total or None)`` while downloading.
+        notify: called with a line of text for things worth telling a user while it works
+            (a download retried after an error and how long it waits, a damaged cache entry).
+        render_progress: ``(frames done, frames in all)`` while a ``synthetic://`` source renders.
+    """
+
+    local_dir: str | Path | None = None
+    verify: bool = True
+    options: FetchOptions = field(default_factory=FetchOptions)
+    needed_from_s: float | None = None
+    needed_until_s: float | None = None
+    release_dir: str | Path | None = None
+    hold: bool = False
+    progress: Callable[[int, int | None], None] | None = None
+    notify: Callable[[str], None] | None = None
+    render_progress: Callable[[int, int], None] | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "options", typed_options(FetchOptions, self.options or {}, "options"))
+
+
+def acquire_source(source, cache_dir, request: FetchRequest | None = None, **fields) -> FetchedSource:
+    """Return a local, verified copy of ``source`` (a release ``Source``), fetching it if needed.
+
+    A cache entry (a synthetic render, a download) that passed its check before but changed
+    since and fails it now is moved to ``cache_dir/damaged/`` and fetched or rendered once more
+    (``notify`` says so); a second failure raises.
+
+    Args:
+        source: the release's source entry.
+        cache_dir: folder for rendered, downloaded and converted sources (created when missing).
+        request: :class:`FetchRequest`; ``fields``: its fields by name instead (or on top of it).
 
     Raises:
         SchemeNotAllowedError / UnsupportedSourceError: a URL this build will not or cannot fetch.
@@ -335,8 +308,37 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
         SourceError subclasses: the download failed (removed, private, rate-limited, ...) or the
             file is not the video the release describes (each with its ``status``).
     """
-    options = options or FetchOptions()
-    cache_dir = Path(cache_dir)
+    if request is None or fields:
+        base = {f: getattr(request, f) for f in FetchRequest.__dataclass_fields__} if request else {}
+        request = typed_options(FetchRequest, {**base, **fields}, "acquire_source()")
+    try:
+        return _acquire_once(source, Path(cache_dir), request, heal=True)
+    except _DamagedCacheEntry as damaged:
+        if request.notify is not None:
+            again = "rendering it again" if damaged.provider == "synthetic" else "fetching it again"
+            request.notify(f"the cached copy of source {source.id} changed since it was checked "
+                           f"({damaged.error.status}); moved aside to {damaged.aside}, {again}")
+        return _acquire_once(source, Path(cache_dir), request, heal=False)  # a second failure stops the source
+
+
+class _DamagedCacheEntry(Exception):
+    """A cache entry that passed its check before failed it now; it was moved aside to ``aside``."""
+
+    def __init__(self, error, aside: Path, provider: str):
+        super().__init__(str(error))
+        self.error, self.aside, self.provider = error, aside, provider
+
+
+#: Providers whose file is a cache entry the builder owns (fetched or rendered again at will).
+CACHED = ("synthetic",) + DOWNLOADING
+
+
+def _acquire_once(source, cache_dir: Path, want: FetchRequest, *, heal: bool) -> FetchedSource:
+    """:func:`acquire_source`, one attempt; with ``heal``, a cache entry that changed since it
+    passed its check and now fails it is moved aside (:class:`_DamagedCacheEntry`)."""
+    local_dir, verify, options, release_dir = want.local_dir, want.verify, want.options, want.release_dir
+    progress, hold, notify, render_progress = want.progress, want.hold, want.notify, want.render_progress
+    needed_from_s, needed_until_s = want.needed_from_s, want.needed_until_s
     path = find_in_source_dir(source, local_dir)
     if path is not None:
         provider = "source-dir"
@@ -374,11 +376,15 @@ def acquire_source(source, cache_dir, *, local_dir=None, verify: bool = True, op
             raise
     try:
         if verify:
+            changed = heal and provider in CACHED and changed_since_checked(path, cache_dir)
             try:
                 if provider in SIZED:
                     check_size(source, path)
-                fetched.check = _checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
+                fetched.check = checked(source, path, cache_dir, (needed_from_s, needed_until_s), options)
             except SourceError as exc:
+                aside = _move_aside(fetched, cache_dir) if changed else None
+                if aside is not None:
+                    raise _DamagedCacheEntry(exc, aside, provider) from exc
                 gone = False
                 if provider in DOWNLOADING:  # a rerun downloads it again instead of failing on the same bytes
                     fetched.release()
@@ -440,41 +446,16 @@ def _guard_disk(fn, source, path: Path) -> None:
         raise
 
 
-# --------------------------------------------------------------------------- verification, cached
-
-
-def _marker(path: Path, cache_dir: Path) -> Path:
-    key = hashlib.sha256(str(Path(path).resolve()).encode()).hexdigest()[:24]
-    return Path(cache_dir) / "verified" / f"{key}.json"
-
-
-def _expectations(source, path: Path, needed_until_s, options: FetchOptions) -> dict:
-    st = path.stat()
-    return {"url": source.url, "sha256": source.sha256, "times": list(source.fingerprint_times),
-            "fingerprints": list(source.fingerprints), "width": source.width, "height": source.height,
-            "fps": source.fps, "duration_s": source.duration_s, "needed_until_s": needed_until_s,
-            "max_offset_frames": options.max_offset_frames, "size": st.st_size, "mtime_ns": st.st_mtime_ns}
-
-
-def _checked(source, path: Path, cache_dir: Path, needed, options: FetchOptions):
-    path = Path(path)
-    needed_from_s, needed_until_s = needed
-    expected = _expectations(source, path, list(needed), options)
-    marker = _marker(path, cache_dir)
-    try:
-        saved = json.loads(marker.read_text())
-        if saved["expected"] == expected:
-            check = SourceCheck.from_dict(saved["check"])
-            if Path(check.path).is_file():
-                return check
-    except (OSError, ValueError, KeyError, TypeError):
-        pass
-    work = Path(cache_dir) / "converted"
-    check = check_source(source, path, work_dir=work, needed_until_s=needed_until_s, needed_from_s=needed_from_s,
-                         max_offset_frames=options.max_offset_frames)
-
-    atomic_write_text(marker, json.dumps({"expected": expected, "check": check.to_dict()}))
-    return check
+def _move_aside(fetched: FetchedSource, cache_dir: Path) -> Path | None:
+    """Move a damaged cache entry to ``cache_dir/damaged/`` (None when another build holds it)."""
+    fetched.release()
+    aside = Path(cache_dir) / "damaged" / Path(fetched.path).name
+    aside.parent.mkdir(parents=True, exist_ok=True)
+    if fetched.provider == "synthetic":
+        with file_lock(fetched.path.with_name(fetched.path.name + ".lock")):
+            os.replace(fetched.path, aside)
+        return aside
+    return aside if discard_source(fetched, aside=aside) else None
 
 
 def discard_unneeded_download(source, cache_dir) -> bool:
@@ -486,7 +467,7 @@ def discard_unneeded_download(source, cache_dir) -> bool:
         return False
     files = [path, path.with_suffix(".info.json")]
     try:
-        saved = json.loads(_marker(path, cache_dir).read_text())
+        saved = json.loads(marker_path(path, cache_dir).read_text())
         converted = Path(saved["check"]["path"])
         if converted != path and converted.parent == Path(cache_dir) / "converted":
             files.append(converted)

@@ -108,7 +108,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from orbit_builder.assemble.runner import build
-    from orbit_builder.sources.fetch import ALL_KINDS, FetchOptions
+    from orbit_builder.render.outcome import ADVICE
+    from orbit_builder.sources.options import ALL_KINDS, FetchOptions
     from orbit_dataset.dataset.layout import load_hint
 
     challenges = [t.strip() for t in args.challenges.split(",") if t.strip()] if args.challenges else None
@@ -130,9 +131,9 @@ def run(args) -> int:
         bad = [k for k in allowed if k not in ALL_KINDS]
         if bad:
             raise InvalidInputError(f"--allow: unknown URL kind(s) {', '.join(bad)}; use {','.join(ALL_KINDS)}")
-    fetch = FetchOptions(allowed_kinds=allowed, keep_sources=args.keep_sources, cookies=args.cookies,
+    fetch = FetchOptions(allowed_kinds=allowed, keep_sources=args.keep_sources,
                          max_offset_frames=args.max_offset_frames,
-                         http={"ca_bundle": args.ca_bundle} if args.ca_bundle else {})
+                         http={"ca_bundle": args.ca_bundle}, ytdlp={"cookies": args.cookies})
     report = build(args.release, args.out, challenges=challenges, clip_ids=args.clips, split=args.split,
                    workers=args.workers, format=args.format, cache_dir=args.cache_dir, local_dir=args.source_dir,
                    wait=args.wait, prune=args.prune, progress=None if args.quiet else True, fetch=fetch,
@@ -147,12 +148,8 @@ def run(args) -> int:
     if report.ok:
         print(f"load it: {hint}")
         return 0
-    missing, failed = len(report.missing), len(report.failed) - len(report.missing)
-    if missing:
-        print(f"orbit build: {missing} clip(s) missing: their source could not be used (`orbit status {args.out}` "
-              "says why; a file you have can be given with --source-dir)", file=sys.stderr)
-    if failed:
-        print(f"orbit build: {failed} clip(s) failed; re-run to retry them", file=sys.stderr)
+    for status, n in report.counts().items():  # the advice follows the status alone
+        print(f"orbit build: {n} clip(s) {status}: {ADVICE[status].format(dir=args.out)}", file=sys.stderr)
     if report.rows:
         print(f"the {report.rows} built clip(s) load with: {hint}")
     return 1

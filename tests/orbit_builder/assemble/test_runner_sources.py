@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -22,6 +23,8 @@ import pytest
 
 from orbit_builder.assemble.runner import build
 from orbit_builder.assemble.verify import verify_folder
+from orbit_builder.render.outcome import ClipStatus
+from orbit_builder.render.transport import WORKER_CODE
 from orbit_builder.sources.cache import download_path
 from orbit_builder.sources.fetch import FetchOptions, fetch_source
 from orbit_dataset.cli import main
@@ -84,7 +87,7 @@ def test_two_of_four_sources_unavailable(world, tmp_path, capsys):
         ranges = [h.get("Range") for h in srv.gets("/north.mp4")]
     notes = {e.source_id: e.message for e in events if e.kind == "note"}
     assert "500" in notes["east"] and "retry 1 of 2" in notes["east"]  # retries are told, not silent
-    assert sorted(e.clip_id for e in events if e.kind == "clip" and e.status == "missing") == ["south-0", "west-0"]
+    assert sorted(e.clip_id for e in events if e.kind == "clip" and e.status == ClipStatus.MISSING_SOURCE) == ["south-0", "west-0"]
     assert sorted(r.clip_id for r in report.rendered) == ["east-0", "north-0"]
     assert {k: v["status"] for k, v in report.unavailable.items()} == {"south": "removed", "west": "private"}
     assert "404" in report.unavailable["south"]["error"] and "403" in report.unavailable["west"]["error"]
@@ -412,7 +415,7 @@ def test_frames_for_built_clips_need_no_source_and_bad_inputs_fail_first(world, 
     with pytest.raises(OrbitFileNotFoundError, match="--source-dir"):
         build(net, out, local_dir=tmp_path / "nowhere", cache_dir=cache)
     with pytest.raises(OrbitFileNotFoundError, match="--cookies"):
-        build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, cookies=str(tmp_path / "none.txt")))
+        build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, ytdlp={"cookies": str(tmp_path / "none.txt")}))
     with pytest.raises(InvalidInputError, match="max_offset_frames"):
         build(net, out, cache_dir=cache, fetch=dataclasses.replace(FAST, max_offset_frames=-1))
 
@@ -434,7 +437,8 @@ def test_stale_partials_in_the_cache_are_cleaned(tmp_path):
     assert not stale.exists() and not stale2.exists() and live.exists() and part.exists()
 
 
-def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path, monkeypatch):
+def test_a_worker_that_raises_crashes_its_source_only_and_leaves_its_availability_alone(world, tmp_path,
+                                                                                         monkeypatch):
     import orbit_builder.assemble.runner as build_mod
     from orbit_dataset.errors import OrbitError
 
@@ -443,7 +447,7 @@ def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path,
 
     def dying(release_dir, task, emit):
         if task.source_id == "east":
-            raise OrbitError("the worker rendering source east failed (exit -9):\nKilled")
+            raise OrbitError("the pool thread broke")
         return real(release_dir, task, emit)
 
     monkeypatch.setattr(build_mod, "run_subprocess", dying)
@@ -454,7 +458,9 @@ def test_a_dead_worker_fails_its_source_and_the_others_are_kept(world, tmp_path,
         report = build(net, tmp_path / "orbit", clip_ids=["north-0", "east-0"], cache_dir=tmp_path / "cache",
                        fetch=FAST, workers=2)
     assert [r.clip_id for r in report.rendered] == ["north-0"] and [r.clip_id for r in report.failed] == ["east-0"]
-    assert report.sources["east"]["status"] == "error" and "exit -9" in report.sources["east"]["error"]
+    crashed = report.failed[0]
+    assert crashed.status == ClipStatus.CRASHED and crashed.cause.error_type == "OrbitError"
+    assert report.missing == [] and "east" not in report.unavailable  # nothing says the source is unusable
     assert report.rows == 1
 
 
@@ -462,7 +468,7 @@ def test_a_full_disk_deep_in_a_cause_chain_is_reported_as_disk_full():
     """E.g. the encoder writing a cubemap conversion: VideoError from an ENOSPC OSError."""
     import errno
 
-    from orbit_builder.render.group import as_orbit_error
+    from orbit_builder.render.outcome import as_orbit_error
     from orbit_dataset.errors import VideoError, source_status
 
     try:
@@ -509,7 +515,7 @@ def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(worl
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline and proc.poll() is None:
                 try:
-                    if "north-0" in Manifest.load(out).config("net")["clips"]:
+                    if "north-0" in Manifest.load(out).config("net").clips:
                         break
                 except Exception:  # noqa: BLE001 - not written yet
                     pass
@@ -525,8 +531,8 @@ def test_ctrl_c_with_worker_processes_stops_at_once_and_keeps_what_finished(worl
         gets = {n: len(srv.gets(f"/{n}.mp4")) for n in NAMES}
     assert rc == 130 and took < 10, (rc, took)
     assert sum(gets.values()) <= 3, gets  # north + the one slow source running beside it (+1 started late)
-    assert list(Manifest.load(out).config("net")["clips"]) == ["north-0"]
-    assert not subprocess.run(["pgrep", "-f", f"orbit_builder.render.group {folder}"], capture_output=True).stdout
+    assert list(Manifest.load(out).config("net").clips) == ["north-0"]
+    assert not subprocess.run(["pgrep", "-f", re.escape(f"{WORKER_CODE} {folder}")], capture_output=True).stdout
 
 
 def test_frames_for_built_clips_survive_an_unavailable_source_and_a_new_clip(world, tmp_path):
@@ -542,7 +548,37 @@ def test_frames_for_built_clips_survive_an_unavailable_source_and_a_new_clip(wor
         assert build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=FAST).ok
         del srv.routes["/north.mp4"]
         report = build(net, out, clip_ids=["north-0", "north-1"], cache_dir=cache, fetch=FAST, format="frames")
-    assert {r.clip_id: r.status for r in report.results} == {"north-0": "frames", "north-1": "failed"}
+    assert {r.clip_id: r.status for r in report.results} == {"north-0": ClipStatus.FRAMES,
+                                                               "north-1": ClipStatus.MISSING_SOURCE}
     assert [r.clip_id for r in report.missing] == ["north-1"]
     assert (out / "frames" / "net" / "north-0" / "000000.png").is_file()
     assert (out / "videos" / "net" / "north-0.mp4").is_file()
+
+
+def test_a_damaged_kept_download_is_fetched_again_once_and_a_second_failure_stops_it(world, tmp_path):
+    rel, data = world
+    keep = dataclasses.replace(FAST, keep_sources=True)
+    out, cache = tmp_path / "orbit", tmp_path / "cache"
+    with LoopbackServer() as srv:
+        srv.add("/north.mp4", data["north"])
+        net = served(rel, srv, {n: f"/{n}.mp4" for n in NAMES})
+        assert build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=keep).ok
+        kept = download_path(net.sources["north"], cache)
+        video = out / "videos" / "net" / "north-0.mp4"
+
+        def damage():
+            kept.write_bytes(data["north"][: len(data["north"]) // 2])
+            video.unlink()  # the clip must be rendered again: the source is needed
+
+        damage()
+        healed = build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=keep)
+        assert healed.ok and [r.clip_id for r in healed.rendered] == ["north-0"], healed.summary()
+        assert len(healed.notes) == 1 and len(srv.gets("/north.mp4")) == 2  # fetched once more, said so
+        assert kept.read_bytes() == data["north"]
+
+        damage()
+        srv.routes["/north.mp4"].body = data["north"][: len(data["north"]) // 2]  # the host's copy is bad too
+        stopped = build(net, out, clip_ids=["north-0"], cache_dir=cache, fetch=keep)
+    (res,) = stopped.results
+    assert res.status == ClipStatus.SOURCE_REFUSED and res.cause.source_status == "corrupt"
+    assert len(stopped.notes) == 1 and len(srv.gets("/north.mp4")) == 3  # one more attempt, not a loop
