@@ -22,6 +22,7 @@ import numpy as np
 from orbit_builder.sources.fetch import fetch_source
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.full_sphere import require_full_sphere
+from orbit_dataset.media.projection import ProjectionDecision
 from orbit_dataset.media.video import VideoReader
 from orbit_dataset.release.model import Source
 from orbit_dataset.synthetic import render_frame
@@ -37,16 +38,36 @@ def local_video(video: str, cache_dir: Path) -> Path | None:
     return Path(fetch_source(stub, cache_dir, verify=False))
 
 
-def iter_frames(video: str, path: Path | None, start: float, end: float | None,
-                projection: str | None = None) -> Iterator[tuple[float, np.ndarray]]:
-    """Yield (time s, (H, W, 3) uint8 RGB equirect at its stored size) for ``start <= time < end`` (end None =
-    to the end). ``projection``: None (decide from metadata or frames) or ``"equirectangular"`` (declared).
+def _check_range(start: float, end: float | None) -> None:
+    if start < 0 or (end is not None and end <= start):
+        raise InvalidInputError(f"--start/--end must satisfy 0 <= start < end; got start={start}, end={end}")
+
+
+def projection_decision(video: str, path: Path | None, start: float, end: float | None,
+                        projection: str | None = None) -> ProjectionDecision | None:
+    """The full-sphere decision on the file ``path`` over [start, end) (``projection``: None, decide from
+    metadata or frames, or ``"equirectangular"``, declared); None for ``synthetic://`` (rendered as the
+    whole sphere, nothing to test).
 
     Raises:
         NotFullSphereError: the file is not the whole sphere (VR180, stereo, a crop, a flat video).
     """
-    if start < 0 or (end is not None and end <= start):
-        raise InvalidInputError(f"--start/--end must satisfy 0 <= start < end; got start={start}, end={end}")
+    _check_range(start, end)
+    if path is None:
+        return None
+    return require_full_sphere(path, override=projection, start=start, end=end, what=str(video))
+
+
+def iter_frames(video: str, path: Path | None, start: float, end: float | None,
+                projection: str | None = None, *, checked: bool = False) -> Iterator[tuple[float, np.ndarray]]:
+    """Yield (time s, (H, W, 3) uint8 RGB equirect at its stored size) for ``start <= time < end`` (end None =
+    to the end). ``projection``: None (decide from metadata or frames) or ``"equirectangular"`` (declared);
+    ``checked``: :func:`projection_decision` already accepted the file (the test is not run again).
+
+    Raises:
+        NotFullSphereError: the file is not the whole sphere (VR180, stereo, a crop, a flat video).
+    """
+    _check_range(start, end)
     if path is None:
         spec = parse_synthetic_url(video)
         first = int(np.ceil(start * spec.fps - 1e-9))
@@ -54,7 +75,8 @@ def iter_frames(video: str, path: Path | None, start: float, end: float | None,
         for i in range(first, last):
             yield i / spec.fps, render_frame(spec, i)
         return
-    require_full_sphere(path, override=projection, start=start, end=end, what=str(video))
+    if not checked:
+        projection_decision(video, path, start, end, projection)
     with VideoReader(path) as reader:
         for frame in reader.frames(start=start, end=end):
             yield float(frame.time), np.asarray(frame.data)

@@ -19,7 +19,7 @@ import numpy as np
 
 from orbit_builder.annotate import crossval, gravity, refusals, report, rig, scale, segments
 from orbit_builder.annotate.faces import cut_faces, cut_masks, read_mask
-from orbit_builder.annotate.frames import iter_frames, local_video
+from orbit_builder.annotate.frames import iter_frames, local_video, projection_decision
 from orbit_builder.annotate.recipe import write_recipe
 from orbit_dataset.errors import InvalidInputError, SfmError
 from orbit_dataset.files import atomic_write_text
@@ -105,12 +105,15 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
     shutil.rmtree(work / "images", ignore_errors=True)
     shutil.rmtree(work / "crops", ignore_errors=True)
     shutil.rmtree(work / "masks", ignore_errors=True)
-    source = _Timed(iter_frames(video, path, start, end, projection))
+    t = time.perf_counter()
+    decision = projection_decision(video, path, start, end, projection)  # refused before any face is cut
+    test_s = time.perf_counter() - t  # decoding a few frames: counted with the source's frames
+    source = _Timed(iter_frames(video, path, start, end, projection, checked=True))
     cut = cut_faces(source, work / "images", work / "crops", face_size=face_size, crop_hfov_deg=crop_hfov_deg,
                     color=depth_fn is not None, progress=lambda k: say("cut faces", k, None))
-    timings["source_frames"] = source.seconds
+    timings["source_frames"] = source.seconds + test_s
     masked = cut_masks(mask_image, work / "masks", cut) if mask is not None else None
-    timings["cut_faces"] = time.perf_counter() - t_cut - source.seconds
+    timings["cut_faces"] = time.perf_counter() - t_cut - timings["source_frames"]
     checks = refusals.check_frames(video, cut.times, cut.brightness, cut.thumbs, stride)
 
     options = rig.sfm_options(mapper=mapper, workers=workers, face_size=face_size, seed=seed, upsample=upsample)
@@ -189,6 +192,7 @@ def annotate(video: str, out, *, start: float = 0.0, end: float | None = None, s
     timings["total_before_report"] = time.perf_counter() - t0
     rep = report.build_report(video=video, cut=cut, stride=stride, result=result, segs=segs, seg_info=seg_info,
                               checks=checks, options=options, timings=timings,
+                              projection=None if decision is None else decision.to_dict(),
                               args={"start": start, "end": end, "stride": stride, "face_size": face_size,
                                     "mapper": mapper, "workers": workers, "crop_hfov_deg": crop_hfov_deg,
                                     "scale": scale_factor, "camera_height": camera_height,

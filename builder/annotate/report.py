@@ -61,7 +61,10 @@ def registration_record(cut: CutFrames, segs) -> dict:
         for i, h in zip(s.frames, s.how)]} for s in segs]}
 
 
-def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, checks, options, timings, args) -> dict:
+def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, checks, options, timings, args,
+                 projection: dict | None = None) -> dict:
+    """report.json's content; ``projection`` is the full-sphere decision's ``to_dict()``
+    (:class:`orbit_dataset.media.projection.ProjectionDecision`; None for a ``synthetic://`` source)."""
     pycolmap = import_pycolmap()
     n = len(cut.names)
     keyframes = keyframe_names(cut, stride)
@@ -91,7 +94,7 @@ def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, check
     return _clean({
         "video": str(video), "range": {"start_s": float(cut.times[0]), "end_s": float(cut.times[-1]),
                                         "frames": n, "requested": {"start": args["start"], "end": args["end"]}},
-        "source_size": list(cut.source_size), "stride": stride, "n_keyframes": len(keyframes),
+        "source_size": list(cut.source_size), "projection": projection, "stride": stride, "n_keyframes": len(keyframes),
         "registered_fraction": estimated / n, "keyframe_registered_fraction": in_models / len(keyframes),
         "mean_reprojection_px": best["mean_reprojection_px"], "trajectory": "trajectory.tum",
         "segments": seg_entries, "scale": best["scale"], "gravity": best["gravity"],

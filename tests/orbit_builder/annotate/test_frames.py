@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from orbit_builder.annotate.faces import cut_faces
-from orbit_builder.annotate.frames import iter_frames
+from orbit_builder.annotate.frames import iter_frames, projection_decision
 from orbit_builder.annotate.pipeline import annotate
 from orbit_dataset.cli import main
-from orbit_dataset.errors import NotFullSphereError
+from orbit_dataset.errors import InvalidInputError, NotFullSphereError
+from orbit_dataset.media.full_sphere import video_projection
 from tests.support.paths import shared_file
 from tests.support.storage_media import encode, not_full_sphere, smooth_panorama, stored
 
@@ -43,3 +44,22 @@ def test_annotate_refuses_before_any_sfm(tmp_path, capsys):
     assert not (tmp_path / "out" / "sfm").exists() and not (tmp_path / "out" / "recipe.json").exists()
     assert main(["annotate", str(tb), "--out", str(tmp_path / "cli")]) == 1
     assert "top-bottom stereo" in capsys.readouterr().err
+
+
+def test_the_decision_annotate_records_is_the_full_sphere_rule(tmp_path):
+    # what report.json's "projection" holds: the rule's decision on the range annotated, as data
+    pano = smooth_panorama(512)
+    wide = encode(tmp_path / "wide.webm", [stored(pano, 640, 360)] * 4, "vp9")
+    got = projection_decision(str(wide), wide, 0.0, None)
+    assert got.full_sphere and got.method == "frames" and got.measures is not None
+    assert got.to_dict() == video_projection(wide).to_dict()
+    half = encode(tmp_path / "half.mp4", [not_full_sphere(pano)["vr180"]] * 4, "h264")
+    declared = projection_decision(str(half), half, 0.0, None, "equirectangular")
+    assert declared.to_dict()["method"] == "override" and declared.full_sphere
+    with pytest.raises(NotFullSphereError, match="left and right edges"):
+        projection_decision(str(half), half, 0.0, None)
+    # checked=True: the caller decided already, the frames are not tested again
+    assert len(list(iter_frames(str(half), half, 0.0, None, checked=True))) == 4
+    assert projection_decision("synthetic://x?seed=1", None, 0.0, 1.0) is None  # rendered whole sphere
+    with pytest.raises(InvalidInputError, match="start < end"):
+        projection_decision(str(wide), wide, 2.0, 1.0)

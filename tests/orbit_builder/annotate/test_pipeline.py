@@ -80,6 +80,7 @@ def test_report_is_truthful(annotated):
     tum = read_trajectory(out / "trajectory.tum")
     assert len(tum.timestamps) == len(frames[0]["frames"])
     assert rep["pycolmap_version"] == pycolmap.__version__
+    assert rep["projection"] is None  # a synthetic:// source is rendered whole, nothing to test
     assert rep["options"]["sfm"]["options"]["matcher"] == "sequential"
     assert rep["options"]["sfm"]["mapper_options"]["ba_refine_sensor_from_rig"] is False
     for name in ("summary.txt", "top_view.png", "reprojection.png", "scale.png"):

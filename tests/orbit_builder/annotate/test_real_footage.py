@@ -13,6 +13,7 @@ import pycolmap
 import pytest
 
 from orbit_builder.annotate.pipeline import annotate
+from orbit_dataset.media.full_sphere import video_projection
 from orbit_dataset.sfm import mean_reprojection_error
 from orbit_dataset.trajectories.files import read_trajectory
 from tests.support.paths import shared_file
@@ -44,4 +45,8 @@ def test_real_clip_annotates_and_reports_truthfully(tmp_path):
     assert n_est / rep["range"]["frames"] == pytest.approx(rep["registered_fraction"], rel=1e-12)
     assert len(read_trajectory(tmp_path / "out" / "trajectory.tum").timestamps) == seg["n_frames"]
     assert rep["scale"]["method"] == "none"
+    # the full-sphere decision on the range annotated, as the rule gives it (no metadata: the frame test)
+    assert rep["projection"] == json.loads(json.dumps(video_projection(video, end=2.0).to_dict()))
+    assert rep["projection"]["status"] == "full-sphere" and rep["projection"]["method"] in ("metadata", "frames")
+    assert json.loads((tmp_path / "out" / "report.json").read_text())["projection"] == rep["projection"]
     assert json.loads((tmp_path / "out" / "recipe.json").read_text())["sources"][0]["scale_method"] == "none"
