@@ -44,7 +44,10 @@ def write_recipe(out: Path, rep: dict, *, video: str, license: str, attribution:
         method = sc["method"] if sc.get("accepted") else "none"
         sources.append({"id": sid, "url": _url(video), "license": license, "attribution": attribution,
                         "trajectory": s["tum"], "trajectory_format": "tum",
-                        "scale_factor": float(sc.get("factor_applied", 1.0)), "scale_method": method})
+                        "scale_factor": float(sc.get("factor_applied", 1.0)), "scale_method": method,
+                        # --projection declared the video the whole sphere: authoring honours the same declaration
+                        **({"projection": "equirectangular"}
+                           if (rep.get("projection") or {}).get("method") == "override" else {})})
         clips.append({"id": f"{sid}-c00", "source_id": sid, "start_s": s["start_s"], "n_frames": s["n_frames"],
                       "failed_faces": s["failed_faces"]})
     recipe = {"name": base, "version": "1.0.0", "master_seed": MASTER_SEED,

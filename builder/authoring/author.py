@@ -53,6 +53,7 @@ from orbit_builder.authoring.fingerprints import (
     ProgressFactory,
     fingerprint_clips,
     fingerprint_source,
+    full_sphere_decision,
     render_settings,
     source_format,
     source_video,
@@ -62,6 +63,7 @@ from orbit_builder.authoring.plan import (
     SourceInput,
     plan_clip,
 )
+from orbit_dataset.conventions import EQUIRECTANGULAR
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.video import encoder_versions
 from orbit_dataset.release.expected import expected_bytes_record
@@ -126,16 +128,19 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
         scratch.mkdir(parents=True, exist_ok=True)
         cache = Path(cache_dir) if cache_dir is not None else scratch / "cache"
         release_sources, prints_of, expected_of = [], {}, {}
+        # every source is fetched and must be the whole sphere before anything is rendered
+        videos = {src.id: source_video(src, cache, local_dir) for src in sources}
+        decisions = {src.id: full_sphere_decision(src, videos[src.id]) for src in sources}
         stage = progress(total=len(sources), desc="sources", unit="source") if progress else None
         for src in sources:
             mine = [p for p in plans if p.request.source_id == src.id]
             if hasattr(stage, "set_description"):
                 stage.set_description(f"source {src.id}")
-            video = source_video(src, cache, local_dir)
+            video = videos[src.id]
             width, height, fps, duration = source_format(src, video)
             times, prints = fingerprint_source(src, video, fps)
             release_sources.append(Source(id=src.id, url=src.url, license=src.license, attribution=src.attribution,
-                                          projection=src.projection, width=width, height=height, fps=fps,
+                                          projection=EQUIRECTANGULAR, width=width, height=height, fps=fps,
                                           duration_s=duration, fingerprint_times=times, fingerprints=prints,
                                           sha256=src.sha256, size_bytes=source_size(src, video)))
             if mine:
@@ -158,6 +163,8 @@ def author_release(name: str, sources: Sequence[SourceInput], clips: Sequence[Cl
     record = {"tool": "orbit_builder.authoring.author", "master_seed": int(master_seed),
               "hfov_range_deg": list(hfov_range) if hfov_range else None,
               "fingerprint_render": render_settings(), **(provenance or {}),
+              **({"full_sphere": {k: d.to_dict() for k, d in decisions.items() if d is not None}}
+                 if any(d is not None for d in decisions.values()) else {}),
               "expected_bytes": expected_bytes_record(encoder_versions(), expected_of)}
     release = Release(name=name, version=version, schema_version=SCHEMA_VERSION, description=description,
                       citation=citation, tag_vocabulary=tuple(tag_vocabulary), sources=release_sources,

@@ -17,9 +17,12 @@ import numpy as np
 from orbit_builder.authoring.plan import PlannedClip, SourceInput, gt_rate
 from orbit_builder.render.pipeline import ClipJob, render_source
 from orbit_builder.sources.fetch import fetch_source
+from orbit_dataset.conventions import EQUIRECTANGULAR
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.media.fingerprint import frame_fingerprint, reference_fingerprint
 from orbit_dataset.media.frame_record import frame_record_path, read_frame_record
+from orbit_dataset.media.full_sphere import require_full_sphere
+from orbit_dataset.media.projection import ProjectionDecision
 from orbit_dataset.media.video import X264_PINNED, VideoReader, probe
 from orbit_dataset.release.model import Source
 from orbit_dataset.synthetic.spec import is_synthetic_url, parse_synthetic_url
@@ -44,9 +47,23 @@ def source_video(src: SourceInput, cache_dir: Path, local_dir) -> Path:
         return src.video
 
     stub = Source(id=src.id, url=src.url, license=src.license, attribution=src.attribution,
-                  projection=src.projection, width=0, height=0, fps=0.0, duration_s=0.0,
+                  projection=EQUIRECTANGULAR, width=0, height=0, fps=0.0, duration_s=0.0,
                   fingerprint_times=(), fingerprints=(), sha256=src.sha256)
     return Path(fetch_source(stub, cache_dir, local_dir=local_dir, verify=False))
+
+
+def full_sphere_decision(src: SourceInput, video: Path) -> ProjectionDecision | None:
+    """The full-sphere rule on a source's video over its GT's time range (``src.projection``, when
+    declared, is the override); None for ``synthetic://`` (rendered as the whole sphere).
+
+    Raises:
+        NotFullSphereError: the video is not the whole sphere (VR180, stereo, a crop, a flat video),
+            naming what was seen and the fix.
+    """
+    if is_synthetic_url(src.url):
+        return None
+    return require_full_sphere(video, override=src.projection, start=float(src.timestamps[0]),
+                               end=float(src.timestamps[-1]), what=f"source {src.id!r} ({video})")
 
 
 def source_format(src: SourceInput, video: Path) -> tuple[int, int, float, float]:

@@ -24,6 +24,7 @@ import numpy as np
 
 from orbit_dataset.conventions import CUBE_FACES
 from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.media.projection import OVERRIDES
 from orbit_dataset.rng import stream
 from orbit_dataset.synthetic import trajectory
 from orbit_dataset.synthetic.spec import parse_synthetic_url
@@ -47,7 +48,11 @@ class SourceInput:
         world_from_rig: (M, 4, 4) GT rig poses, metres (``scale_factor`` already applied).
         scale_factor: the SfM-to-metric factor that was applied (1.0 for synthetic sources).
         tags: challenge labels of the source (clips inherit them unless a request says otherwise).
-        projection: "equirectangular".
+        projection: None (the default): the video must be the whole sphere by the rule annotate applies
+            (:func:`orbit_dataset.media.full_sphere.require_full_sphere`: its spherical metadata, else a
+            test on a few frames of the GT's time range), checked before anything is rendered;
+            ``"equirectangular"``: declared so (the override, as ``orbit annotate --projection``), not
+            tested. The release records ``"equirectangular"`` either way.
         video: a local copy of the video; None = fetch it with
             :func:`orbit_builder.sources.fetch_source` (``synthetic://`` is rendered, cached).
         sha256: SHA-256 of the file users will download, when it is stable (else None).
@@ -62,7 +67,7 @@ class SourceInput:
     world_from_rig: np.ndarray
     scale_factor: float = 1.0
     tags: tuple[str, ...] = ()
-    projection: str = "equirectangular"
+    projection: str | None = None
     video: Path | None = None
     sha256: str | None = None
     n_fingerprints: int = DEFAULT_SOURCE_FINGERPRINTS
@@ -78,6 +83,9 @@ class SourceInput:
         object.__setattr__(self, "timestamps", t)
         object.__setattr__(self, "world_from_rig", w)
         object.__setattr__(self, "tags", tuple(self.tags))
+        if self.projection is not None and self.projection not in OVERRIDES:
+            raise InvalidInputError(f"source {self.id!r}: projection {self.projection!r} is not one of "
+                                    f"{list(OVERRIDES)}; leave it out to have the video tested, or convert the video")
         if self.video is not None:
             object.__setattr__(self, "video", Path(self.video))
 

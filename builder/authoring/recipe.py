@@ -76,7 +76,7 @@ class Recipe:
 SCALE_METHODS = ("none", "factor", "camera-height", "depth")
 #: Provenance keys the authoring tool writes itself: a recipe's "provenance" may not set them.
 RESERVED_PROVENANCE = ("tool", "master_seed", "hfov_range_deg", "fingerprint_render", "recipe", "source_scale",
-                       "unscaled_ground_truth", "derived_from", "force", "expected_bytes")
+                       "unscaled_ground_truth", "derived_from", "force", "expected_bytes", "full_sphere")
 
 
 _RECIPE_KEYS = {"name", "version", "description", "citation", "master_seed", "tag_vocabulary", "hfov_range",

@@ -147,8 +147,9 @@ def test_authoring_records_the_byte_size_of_the_source_file(media, tmp_path):
     n = N
     world = np.repeat(np.eye(4)[None], n, axis=0)
     world[:, 0, 3] = 0.01 * np.arange(n)
+    # declared: at 256 x 128 the Sponza render's top and bottom rows vary too much for the frame test's pole rule
     src = SourceInput(id="s0", url="https://example.invalid/s0.mp4", license="CC-BY-4.0", attribution="test",
-                      timestamps=np.arange(n) / FPS, world_from_rig=world, video=video)
+                      timestamps=np.arange(n) / FPS, world_from_rig=world, video=video, projection="equirectangular")
     rel = author_release("sized", [src], [ClipRequest(id="s0-c0", source_id="s0", start_s=1.0, n_frames=20,
                                                       frame_format="16:9-landscape")],
                          master_seed=1, out=tmp_path / "sized", cache_dir=tmp_path / "cache")
