@@ -4,6 +4,7 @@ saved COLMAP model (recomputed with pycolmap, not read back from the pipeline)."
 from __future__ import annotations
 
 import json
+import shutil
 
 import cv2
 import numpy as np
@@ -11,6 +12,7 @@ import pycolmap
 import pytest
 
 from orbit_builder.annotate.pipeline import annotate
+from orbit_builder.annotate.recipe import write_recipe
 from orbit_builder.authoring.recipe import load_recipe
 from orbit_dataset.cli import main
 from orbit_dataset.errors import SfmError
@@ -111,6 +113,20 @@ def test_recipe_is_read_by_release_authoring(annotated):
     assert loaded.scale_methods == {s0["id"]: "camera-height" for s0 in recipe["sources"]}
     assert loaded.provenance["pycolmap_version"] == pycolmap.__version__
     assert loaded.clips[0].failed_faces == tuple(annotated.report["failed_faces"])
+    assert "projection" not in src and s.projection is None  # a synthetic source: nothing declared
+
+
+def test_a_declared_projection_reaches_the_recipe(annotated, tmp_path):
+    # annotate --projection equirectangular (the report's decision is the override's): release authoring
+    # honours the same declaration instead of testing the frames again
+    declared = {**annotated.report, "projection": {"status": "full-sphere", "method": "override", "defects": [],
+                                                   "measures": None, "metadata": None, "conclusive": True}}
+    tested = {**annotated.report, "projection": {**declared["projection"], "method": "frames"}}
+    shutil.copytree(annotated.out / "segments", tmp_path / "segments")  # the recipe's trajectory files
+    for rep, expect in ((declared, "equirectangular"), (tested, None)):
+        path = write_recipe(tmp_path, rep, video=annotated.url, license="CC0-1.0", attribution="x", name="d")
+        assert json.loads(path.read_text())["sources"][0].get("projection") == expect
+        assert load_recipe(path).sources[0].projection == expect
 
 
 def _face_rotation_error(a, out, face_yaw):
