@@ -17,7 +17,7 @@ fixes K and makes it repeatable:
 The largest model (most registered images) is compared with the clip's ground truth by
 :func:`orbit_dataset.evaluation.relative_rotation.independent_evidence`. Over seeds 0-2 the
 evidence holds when one seed's largest model passes and its shifted-GT control fails
-(:func:`evidence_over_seeds`).
+(:func:`clip_evidence`, :attr:`ClipEvidence.passed`).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ class ClipEvidence:
     n_frames: int
     n_given: int
     stride: int
-    frame_range: tuple[int, int] | None
+    frame_range: tuple[int | None, int | None] | None
     runs: tuple[SeedRun, ...] = field(default=())
     prepare_s: float = 0.0  # decoding, PNG writing and SIFT extraction (shared by the seeds)
 
@@ -253,7 +253,7 @@ def clip_evidence(root, clip_id: str, *, config: str | None = None, frame_range=
             ev = runs[-1].evidence
             if stop_at_pass and ev is not None and ev.status == PASS:
                 break
-        fr = None if frame_range is None else tuple(int(v) for v in frame_range)
+        fr = None if frame_range is None else tuple(None if v is None else int(v) for v in frame_range)
         return ClipEvidence(clip_id, len(frames.world_from_camera), len(frames.indices), int(stride), fr,
                             tuple(runs), prepare_s)
     finally:
