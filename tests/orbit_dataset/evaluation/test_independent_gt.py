@@ -20,7 +20,9 @@ import pytest
 
 from orbit_builder.assemble.runner import build
 from orbit_dataset.evaluation.relative_rotation import ISSUE_THRESHOLDS, PASS
+from orbit_dataset.release.io import embedded_releases, load_release
 from tests.support.independent_gt import SEEDS, clip_evidence, write_frames
+from tests.support.paths import REAL360
 
 CLIP = "street-orbit"
 FRAMES, STRIDE = (0, 91), 5
@@ -69,3 +71,33 @@ def test_frames_are_the_clips_own_pixels_and_ground_truth(built, tmp_path):
     np.testing.assert_array_equal(frames.world_from_camera, np.asarray(row["world_from_camera"]).reshape(-1, 4, 4))
     assert (frames.width, frames.height) == (row["width"], row["height"])
     np.testing.assert_array_equal(frames.K, np.asarray(row["K"]))
+
+
+def widest_clip_per_source(release) -> list[str]:
+    """Issue 23 item 5 asks for at least one clip per source: the one with the widest view (plain COLMAP's
+    rotations are best on wide views; chosen by that rule before looking at any result)."""
+    by_source = {}
+    for c in release.clips:
+        if c.source_id not in by_source or c.hfov_deg > by_source[c.source_id].hfov_deg:
+            by_source[c.source_id] = c
+    return sorted(c.id for c in by_source.values())
+
+
+WILD = (widest_clip_per_source(load_release("wild")) if "wild" in embedded_releases() else [None])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("clip_id", WILD)
+def test_plain_pycolmap_confirms_the_real_ground_truth(clip_id, tmp_path):
+    """The same check on the real release, built from the shared files; runs once ``wild`` is embedded
+    (stride 2: every other frame; measured on a local preview of overpass-orbit, 17 s)."""
+    if clip_id is None:
+        pytest.skip("the wild release is not embedded yet (orbit_dataset/releases/wild)")
+    out = tmp_path / "orbit"
+    report = build("wild", out, clip_ids=[clip_id], local_dir=REAL360, workers=1)
+    assert report.ok, [(r.clip_id, r.status, r.error) for r in report.results]
+    ev = clip_evidence(out, clip_id, stride=2, seeds=SEEDS, work=tmp_path / "work")
+    assert ev.passed, [(r.seed, r.n_models, r.evidence and r.evidence.to_dict()) for r in ev.runs]
+    run = next(r for r in ev.runs if r.seed == ev.passing_seed)
+    ctl = run.evidence.control
+    assert ctl.median(10) >= ISSUE_THRESHOLDS.max_median_deg and ctl.median(30) >= ISSUE_THRESHOLDS.max_median_deg
