@@ -114,7 +114,7 @@ class _GroupRun:
             status, cause = failure_of(exc, "fetch", sid)
             message = cause.message
             if cause.source_status in FETCH_FAILURES:
-                message += f" (a file you have can stand in, in --source-dir as {_source_dir_names(self.source)})"
+                message += f" (a file you have can stand in, in --source-dir under {_source_dir_names(self.source)})"
             provider = _provider_or_none(self.source)
             cause = Cause(cause.stage, cause.error_type, message, source_status=cause.source_status,
                           provider=provider, source_id=sid)
@@ -225,8 +225,11 @@ def _reject(root: Path, config: str, video: Path) -> None:
 
 
 def _source_dir_names(source) -> str:
-    """How a file in --source-dir may be named for ``source``."""
+    """How a file in --source-dir may be named for ``source`` (any name when the release records its SHA-256:
+    it is then found by its content)."""
 
+    if getattr(source, "sha256", None):
+        return f"any name: it is found by its SHA-256 {source.sha256[:12]}..."
     names = source_dir_candidates(source)
     other = [n for n in names if not n.startswith(f"{source.id}.")]
     return f"{source.id}.mp4" + (f" or {other[0]}" if other else "")

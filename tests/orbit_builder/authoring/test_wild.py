@@ -47,7 +47,7 @@ def test_clips_start_only_from_faces_that_passed_cross_validation(release):
     assert {c.id for c in release.clips} == {c[0] for c in wild.CLIPS}
     for clip in release.clips:
         seg = wild.annotation(clip.source_id)["segments"][0]
-        assert clip.spec.base_face in wild.passing_faces(seg) if hasattr(clip.spec, "base_face") else True
+        assert clip.base_face in wild.passing_faces(seg)  # never a face whose crop failed
         assert set(clip.tags) == set(next(s.tags for s in wild.SOURCES if s.id == clip.source_id))
     assert release.provenance["unscaled_ground_truth"] == ["overpass"]  # no ground plane under the car
 
@@ -62,7 +62,7 @@ def built_from_files(tmp_path_factory):
 
 def _videos(folder):
     return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.glob("clips/**/*.mp4"))}
+            for p in sorted(folder.glob("videos/**/*.mp4"))}
 
 
 @pytest.mark.slow
@@ -97,10 +97,43 @@ def test_without_the_files_each_missing_url_is_named_with_the_fix(release, tmp_p
                      "--quiet"])
     text = capsys.readouterr()
     said = text.out + text.err
-    assert code != 0
-    for sid in release.sources:
-        assert f"/{sid}.mp4" in said or sid in said
-    assert "--source-dir" in said
+    assert code == 1
+    for src in sources.values():  # each missing URL, with the fix: the file found by its content under any name
+        line = next(x for x in said.splitlines() if src.url in x)
+        assert "--source-dir" in line and src.sha256[:12] in line
     manifest = json.loads((out / ".orbit" / "manifest.json").read_text()) if (out / ".orbit" / "manifest.json").exists() \
         else {}
     assert not any(v.get("status") == "built" for v in manifest.get("clips", {}).values())
+
+
+@pytest.mark.slow
+def test_round_trip_through_the_hub_builds_the_same_bytes(release, built_from_files, tmp_path, monkeypatch, capsys):
+    import os
+    import re
+    import subprocess
+    import sys
+
+    import huggingface_hub.constants as hf_constants
+
+    from tests.support.hub_server import WRITE_TOKEN, FakeHub
+    from tests.support.paths import REPO
+
+    for var in ("HF_HUB_OFFLINE", "HF_TOKEN", "HUGGING_FACE_HUB_TOKEN", "HF_ENDPOINT"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf-home"))
+    monkeypatch.setattr(hf_constants, "HF_TOKEN_PATH", str(tmp_path / "hf-home" / "token"))
+    monkeypatch.setattr(hf_constants, "HF_HUB_DISABLE_XET", True)
+    folder = write_release(release, tmp_path / "wild")
+    with FakeHub() as hub:
+        monkeypatch.setenv("HF_TOKEN", WRITE_TOKEN)
+        assert main(["release", "publish", str(folder), "--repo", "user/orbit-wild", "--endpoint", hub.endpoint]) == 0
+        url = re.search(r"orbit build (hf://user/orbit-wild@[0-9a-f]{40})\n", capsys.readouterr().out).group(1)
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("HF_", "HUGGING"))}
+        env.update(HF_ENDPOINT=hub.endpoint, HF_HOME=str(tmp_path / "other-home"), HF_HUB_DISABLE_XET="1",
+                   PYTHONPATH=str(REPO))
+        out = tmp_path / "orbit"
+        proc = subprocess.run([sys.executable, "-m", "orbit_dataset", "build", url, "--out", str(out), "--clips", *CLIPS,
+                               "--source-dir", str(REAL360), "--cache-dir", str(tmp_path / "cache"), "--quiet"],
+                              env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert _videos(out) == _videos(built_from_files)
