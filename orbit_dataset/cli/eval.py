@@ -33,6 +33,7 @@ examples:
   orbit eval preds/colmap preds/megasam --release mini
   orbit eval preds/colmap --data ./orbit            # the release built into ./orbit
   orbit eval mine=runs/2024-06-01 --release ./my_release --data ./orbit --out report/ --plots
+  orbit eval preds/colmap --data ./orbit --out report --html   # then open report/index.html
   orbit eval preds/* --ate-threshold 0.2 --rpe-r-threshold none
   orbit eval preds/colmap --min-estimated-frames 10   # also fail clips tracked on < 10 frames
 """
@@ -56,6 +57,10 @@ def register(subparsers) -> None:
     p.add_argument("--plots", action="store_true",
                    help="also write PNGs: ATE-threshold sweep, RPE-R per rotation pattern, top view per clip "
                         "(needs matplotlib)")
+    p.add_argument("--html", action="store_true",
+                   help="also write index.html into --out: the tables, the figures, and one row per clip with "
+                        "frame thumbnails (from --data), its top view and each method's scores; sortable and "
+                        "filterable by tag, self-contained (implies --plots; needs matplotlib)")
     p.add_argument("--plot-clips", metavar="IDS", default=None,
                    help="comma-separated clip ids to draw top views of (default: every evaluated clip)")
     p.add_argument("--ate-threshold", type=options.threshold, default=0.4, metavar="M",
@@ -101,6 +106,7 @@ def _release_for(name, data):
 
 
 def run(args) -> int:
+    from orbit_dataset.evaluation.html import write_html
     from orbit_dataset.evaluation.plots import require_matplotlib, write_plots
     from orbit_dataset.evaluation.report import check_out_dir, evaluate_predictions, write_report
     from orbit_dataset.evaluation.scoring import FailureThresholds
@@ -112,9 +118,10 @@ def run(args) -> int:
                                                                                  else None))
     if args.out != "-":
         check_out_dir(args.out)  # before the evaluation, not after it
-    if args.plots:
+    if args.plots or args.html:
         if args.out == "-":
-            raise InvalidInputError("--plots needs a folder to write to; give --out DIR")
+            raise InvalidInputError(f"{'--html' if args.html else '--plots'} needs a folder to write to; "
+                                    "give --out DIR")
 
         require_matplotlib()  # fail before the evaluation, not after it
     release = _release_for(args.release, data)
@@ -123,7 +130,7 @@ def run(args) -> int:
                                       split=None if args.split == "all" else args.split,
                                       thresholds=FailureThresholds(ate=args.ate_threshold, rpe_r=args.rpe_r_threshold,
                                                                    min_estimated=args.min_estimated_frames),
-                                      max_diff=args.max_diff, keep_trajectories=args.plots)
+                                      max_diff=args.max_diff, keep_trajectories=args.plots or args.html)
     except NotABuildError as exc:
         if args.data is not None:
             raise
@@ -134,9 +141,12 @@ def run(args) -> int:
         print(f"warning: {line}", file=sys.stderr)
     if args.out != "-":
         written = write_report(report, args.out)
-        if args.plots:
+        if args.html:
+            written += write_html(report, args.out, data_dir=data)
+        elif args.plots:
             clips = None if args.plot_clips is None else [c for c in args.plot_clips.split(",") if c]
             written += write_plots(report, os.path.join(args.out, "plots"), clips=clips)
         print(f"\nwrote {len(written)} files to {args.out}/ (report.json, CSV tables"
-              f"{', plots' if args.plots else ''})")
+              f"{', plots' if args.plots or args.html else ''}"
+              f"{', index.html' if args.html else ''})")
     return 0

@@ -10,6 +10,7 @@ import pytest
 
 import orbit_dataset.cli as cli
 from orbit_dataset.cli import eval as eval_cmd
+from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.evaluation.report import CSV_NAMES, JSON_NAME, read_report
 from orbit_dataset.evaluation.scoring import clip_set_signature
 from orbit_dataset.release.io import write_release
@@ -181,3 +182,21 @@ def test_frame_index_timestamps_are_warned_about(setup, tmp_path, capsys):
     code, out, err = run([str(wrong), "--release", str(folder), "--all-clips", "--out", "-"], capsys)
     assert code == 0 and "6 clips with under half of the frames matched" in out
     assert "warning: frames: 6 clips (c0: 1 of 30," in err and "another unit" in err and "i / fps" in err
+
+
+def test_html_writes_index_beside_report_json(setup, tmp_path, capsys):
+    from orbit_dataset.evaluation.html import INDEX_NAME
+
+    folder, preds, data = setup
+    out_dir = tmp_path / "report"
+    code, out, _ = run([str(preds["good"]), "--release", str(folder), "--data", str(data), "--out", str(out_dir),
+                        "--html"], capsys)
+    assert code == 0 and "index.html" in out
+    page = (out_dir / INDEX_NAME).read_text()
+    report = json.loads((out_dir / JSON_NAME).read_text())
+    assert repr(report["table1"][0]["ate_median"]) in page  # the full value, in data-value
+    assert (out_dir / "plots" / "ate_sweep.png").is_file()
+    assert sorted(p.name for p in (out_dir / "plots" / "trajectories").iterdir()) == sorted(
+        f"{c}.png" for c in report["clips"]["evaluated_ids"])
+    with pytest.raises(InvalidInputError, match="--html needs a folder"):
+        run([str(preds["good"]), "--release", str(folder), "--out", "-", "--html"], capsys)
