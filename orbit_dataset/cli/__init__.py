@@ -17,7 +17,8 @@ from orbit_dataset import __version__
 from orbit_dataset.errors import OrbitError
 
 #: Subcommand modules, in the order ``orbit --help`` lists them.
-SUBCOMMANDS = ["build", "status", "verify", "export", "eval", "release", "view", "rotations", "metrics", "baseline", "annotate"]
+SUBCOMMANDS = ["build", "status", "verify", "export", "eval", "release", "view", "show", "rotations", "metrics", "baseline",
+               "annotate"]
 
 EPILOG = """\
 Conventions: poses are world_from_camera (OpenCV axes: x right, y down, z forward),

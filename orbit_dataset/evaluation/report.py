@@ -291,12 +291,40 @@ def _read_prediction(path: Path, fps: float) -> Trajectory:
     return read_trajectory(path, fmt, fps=fps, **options)
 
 
-def _aligned(gt: Trajectory, est: Trajectory, max_diff: float) -> np.ndarray | None:
+def read_prediction(path, fps: float) -> Trajectory:
+    """A prediction file read as ``orbit eval`` reads it (NaN/inf poses dropped; KITTI and
+    ``.npy`` rotation blocks projected onto SO(3))."""
+    return _read_prediction(Path(path), fps)
+
+
+def clip_tolerance(clip, max_diff: float | None = None) -> float:
+    """The time tolerance (s) ``orbit eval`` matches ``clip``'s frames with: ``max_diff``, else
+    ``min(0.01, 0.49 / fps)``."""
+    return max_diff if max_diff is not None else min(DEFAULT_MAX_DIFF, 0.49 / clip.fps)
+
+
+def scored_ground_truth(clip, stride: int = 1) -> Trajectory:
+    """The ground truth ``orbit eval`` scores a method given every ``stride``-th frame on: frames
+    ``0, stride, 2 stride, ...`` of ``clip`` (``Clip.timestamps``, ``Clip.world_from_camera()``)."""
+    gt = Trajectory(clip.timestamps, clip.world_from_camera(), clip.id)
+    return gt.subset(np.arange(0, len(gt), stride)) if stride > 1 else gt
+
+
+def aligned_estimate(gt: Trajectory, est: Trajectory, max_diff: float):
+    """``(FrameMatch, Similarity)``: ``est`` put on ``gt``'s frames with the fill rule and its
+    Sim(3) alignment to ``gt``, exactly as the scores are computed (the top views and ``orbit
+    show`` draw ``similarity.apply_poses(match.trajectory.poses)``); None when no timestamp
+    matches a frame."""
     try:
-        filled = match_to_frames(est, gt.timestamps, max_diff=max_diff).trajectory
+        match = match_to_frames(est, gt.timestamps, max_diff=max_diff)
     except OrbitError:
         return None
-    return fit_alignment(gt, filled, "sim3").apply_points(filled.positions)
+    return match, fit_alignment(gt, match.trajectory, "sim3")
+
+
+def _aligned(gt: Trajectory, est: Trajectory, max_diff: float) -> np.ndarray | None:
+    found = aligned_estimate(gt, est, max_diff)
+    return None if found is None else found[1].apply_points(found[0].trajectory.positions)
 
 
 def evaluate_predictions(release, predictions, *, data_dir=None, split: str | None = "test",
@@ -342,15 +370,15 @@ def evaluate_predictions(release, predictions, *, data_dir=None, split: str | No
                                 f"local render in {data_dir}; build them first: `orbit build {release.name} --out "
                                 f"{data_dir}`, or leave out --data")
     found = {name: find_predictions(path) for name, path in methods}
-    gts = {c.id: Trajectory(c.timestamps, c.world_from_camera(), c.id) for c in clips}
+    gts = {c.id: scored_ground_truth(c) for c in clips}
     evaluated = {c.id for c in clips}
     results, inputs, trajectories = [], [], {}
     for name, path in methods:
         preds, no_pred, unreadable, stride = found[name], [], {}, given_stride(path)
         for clip in clips:
-            gt, tol = gts[clip.id], max_diff if max_diff is not None else min(DEFAULT_MAX_DIFF, 0.49 / clip.fps)
-            if stride > 1:  # scored on the frames the method was given
-                gt = gt.subset(np.arange(0, len(gt), stride))
+            # scored on the frames the method was given
+            gt = gts[clip.id] if stride == 1 else scored_ground_truth(clip, stride)
+            tol = clip_tolerance(clip, max_diff)
             base = dict(clip_id=clip.id, method=name, has_estimate=False, n_frames=len(gt), n_filled=len(gt))
             file = preds.get(clip.id)
             if file is None:
@@ -482,6 +510,7 @@ def write_report(report: EvalReport, out_dir) -> list[Path]:
 
 __all__ = [
     "CSV_NAMES", "ClipTrajectories", "EvalReport", "FEW_MATCHED_FRACTION", "JSON_NAME", "MethodInput",
-    "NO_PREDICTION", "UNREADABLE", "check_out_dir", "csv_tables", "evaluate_predictions", "given_stride",
+    "NO_PREDICTION", "UNREADABLE", "aligned_estimate", "check_out_dir", "clip_tolerance", "read_prediction",
+    "scored_ground_truth", "csv_tables", "evaluate_predictions", "given_stride",
     "parse_method", "read_report", "write_json", "write_report"
 ]
