@@ -1,4 +1,4 @@
-"""Stage 8 of :mod:`orbit_builder.annotate`: ``report.json``, ``summary.txt`` and the plots.
+"""Stage 8 of :mod:`orbit_builder.annotate`: ``report.json``, ``summary.txt``, the plots and ``report.html``.
 
 Every number can be recomputed from the saved files: ``mean_reprojection_px`` of a segment is
 :func:`orbit_dataset.sfm.mean_reprojection_error` of its model folder; ``registered_fraction`` is
@@ -6,6 +6,9 @@ Every number can be recomputed from the saved files: ``mean_reprojection_px`` of
 the range; ``keyframe_registered_fraction`` is the model's registered frames / keyframes.
 Plots (matplotlib, optional): ``top_view.png`` (x-z of every segment), ``reprojection.png``
 (per-keyframe mean reprojection error), ``scale.png`` (per-frame scale estimates with mu +- sigma).
+``report.html`` (:func:`write_html`): the summary, segments and cross-validation tables (exact values in
+``data-value``), the plots, and thumbnails of the faces and crops of three frames with the feature mask
+drawn over them in red (in ``report-images/``).
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ import numpy as np
 
 from orbit_builder.annotate.faces import CutFrames
 from orbit_builder.annotate.rig import keyframe_names
+from orbit_dataset.evaluation.html import esc, img, number_cell, page, table, tag_filter, text_cell
 from orbit_dataset.files import atomic_write_bytes, atomic_write_text
+from orbit_dataset.media.images import read_image, write_image
 from orbit_dataset.sfm.specs import import_pycolmap
 
 
@@ -155,6 +160,106 @@ def write_report(out: Path, rep: dict, cut: CutFrames, segs) -> None:
     atomic_write_text(out / "report.json", dumps(rep))
     atomic_write_text(out / "summary.txt", summary_text(rep))
     write_plots(out, rep, segs)
+    write_html(out, json.loads(dumps(rep)), cut)
+
+
+# --------------------------------------------------------------------------- report.html
+
+HTML_NAME, HTML_DIR = "report.html", "report-images"
+#: Frames of the face thumbnails (first, middle, last of the range) and their side (px).
+THUMB_FRAMES, THUMB_PX = 3, 128
+
+
+def face_thumbnail(image: np.ndarray, mask: np.ndarray | None, size: int = THUMB_PX) -> np.ndarray:
+    """A face image (H, W) grey or (H, W, 3) RGB as an RGB thumbnail of ``size`` px, the feature mask's
+    black pixels (no feature taken) tinted red over it."""
+    import cv2  # lazy: as the faces
+
+    rgb = np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image
+    rgb = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32)
+    if mask is not None:
+        off = cv2.resize(mask, (size, size), interpolation=cv2.INTER_NEAREST) < 128
+        rgb[off] = 0.45 * rgb[off] + 0.55 * np.array([255.0, 0.0, 0.0])
+    return np.round(rgb).astype(np.uint8)
+
+
+def _face_images(out: Path, cut: CutFrames) -> list:
+    """(frame name, face name, relative path) of the thumbnails written to ``report-images/``."""
+    # frames with every view (crops are cut on keyframes only)
+    names = [n for n in cut.names if all((Path(cut.crop_dir) / c.name / n).is_file() for c in cut.crops)] or cut.names
+    picks = sorted({names[i] for i in np.linspace(0, len(names) - 1, THUMB_FRAMES).round().astype(int)})
+    written = []
+    for name in picks:
+        for kind, view, folder, masks in [("face", f, cut.image_dir, cut.face_masks) for f in cut.faces] + \
+                                         [("crop", c, cut.crop_dir, cut.crop_masks) for c in cut.crops]:
+            path = Path(folder) / view.name / name
+            if not path.is_file():
+                continue
+            mask = read_image(masks[view.name], grey=True) if masks.get(view.name) else None
+            rel = f"{HTML_DIR}/{Path(name).stem}_{kind}_{view.name}.jpg"
+            write_image(out / rel, face_thumbnail(read_image(path), mask), jpeg_quality=85)
+            written.append((name, f"{kind} {view.name}", rel))
+    return written
+
+
+def render_html(rep: dict, faces: list, plots: list) -> str:
+    """report.html of an annotation report ``rep`` (the dict report.json holds): the summary, the
+    segments and cross-validation tables (each number with its exact value in ``data-value`` and its
+    place in report.json in ``data-json``), the plots and the face thumbnails with the masks drawn."""
+    seg_cols = ["n_frames", "n_keyframes_in_model", "n_registered", "n_interpolated", "estimated_fraction",
+                "num_points3D", "mean_reprojection_px"]
+    seg_rows = [f'<tr data-segment="{s["index"]}">{text_cell("%02d" % s["index"], cls="name")}'
+                + "".join(number_cell(s[k], ["segments", i, k]) for k in seg_cols) + "</tr>"
+                for i, s in enumerate(rep["segments"])]
+    cv_rows = []
+    for i, s in enumerate(rep["segments"]):
+        for face, e in (s.get("cross_validation") or {}).items():
+            cells = [number_cell(e.get(k), ["segments", i, "cross_validation", face, k])
+                     for k in ("ate", "rpe_r", "rpe_t", "tau", "n_frames")]
+            lim = e.get("thresholds") or {}
+            cells.append(number_cell(lim.get("ate"), ["segments", i, "cross_validation", face, "thresholds", "ate"])
+                         if "ate" in lim else text_cell("-", cls="none"))
+            verdict = "passed" if e.get("passed") else "FAILED" + (f" ({e['error']})" if e.get("error") else "")
+            cv_rows.append(f'<tr data-face="{esc(face)}" data-tags="{"passed" if e.get("passed") else "failed"}">'
+                           f'{text_cell(face, cls="name")}{text_cell("%02d" % s["index"])}{"".join(cells)}'
+                           f'{text_cell(verdict, cls="text " + ("ok" if e.get("passed") else "failed"))}</tr>')
+    head = [number_cell(rep[k], [k]) for k in ("registered_fraction", "keyframe_registered_fraction",
+                                                 "mean_reprojection_px", "n_keyframes", "stride")]
+    parts = [f"<h1>orbit annotate: {esc(Path(str(rep['video'])).name)}</h1>",
+             f'<p class="meta">{esc(rep["video"])}; range {rep["range"]["start_s"]:.3f}-{rep["range"]["end_s"]:.3f} s, '
+             f'{rep["range"]["frames"]} frames; scale {esc(rep["scale"].get("method"))}, gravity '
+             f'{esc(rep["gravity"].get("method"))}; exact values in <a href="report.json">report.json</a></p>',
+             "<h2>Summary</h2>", table("summary", ["registered fraction", "keyframes in models", "mean reprojection "
+                                                   "(px)", "keyframes", "stride"],
+                                       [f"<tr>{''.join(head)}</tr>"]),
+             f"<pre>{esc(summary_text(rep))}</pre>",
+             "<h2>Segments</h2>", table("segments", ["segment", "frames", "keyframes in model", "registered",
+                                                     "interpolated", "estimated fraction", "points",
+                                                     "reprojection (px)"], seg_rows),
+             "<h2>Cross-validation crops</h2>",
+             tag_filter("crops", ["passed", "failed"], "verdict") if cv_rows else "",
+             table("crops", ["crop", "segment", "ATE", "RPE-r", "RPE*-t", "tau", "frames", "ATE limit", "verdict"],
+                   cv_rows, filterable=True) if cv_rows else "<p>not run</p>"]
+    titles = {"top_view.png": "Trajectory, top view", "reprojection.png": "Reprojection error per keyframe",
+              "scale.png": "Per-frame scale"}
+    for name in plots:
+        parts.append(f'<h2>{esc(titles.get(name, name))}</h2><p><img class="figure" src="{esc(name)}" '
+                     f'alt="{esc(name)}"></p>')
+    if faces:
+        parts.append('<h2>Faces and crops</h2><p class="meta">red: the feature mask (no feature is taken there)</p>'
+                     '<div class="cards">')
+        for name, view, rel in faces:
+            parts.append(f'<div class="card" style="width:140px">{img(rel, f"{view} {name}", "")}'
+                         f'{esc(view)} {esc(name)}</div>')
+        parts.append("</div>")
+    return page(f"orbit annotate: {Path(str(rep['video'])).name}", "\n".join(parts))
+
+
+def write_html(out: Path, rep: dict, cut: CutFrames) -> Path:
+    """Write ``report.html`` (and the face thumbnails in ``report-images/``) into ``out``."""
+    faces = _face_images(out, cut)
+    plots = [n for n in ("top_view.png", "reprojection.png", "scale.png") if (out / n).is_file()]
+    return atomic_write_text(out / HTML_NAME, render_html(rep, faces, plots))
 
 
 def write_plots(out: Path, rep: dict, segs) -> None:
