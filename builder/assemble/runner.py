@@ -38,6 +38,7 @@ from typing import Iterable
 
 import numpy as np
 
+from orbit_builder.assemble.gallery import write_gallery
 from orbit_builder.assemble.ray_engine import run_groups_on_ray
 from orbit_builder.assemble.state import FolderLock, clean_partials
 from orbit_builder.assemble.writer import store_release, write_dataset
@@ -389,6 +390,7 @@ def build(release, out: str | os.PathLike = "orbit", *, challenges: Iterable[str
                     _remove_clip_files(root, entries.pop(cid))
             emit(BuildEvent("write"))
             report.render_fingerprint, report.rows = write_dataset(root, release, manifest, settings)
+            write_gallery(root)  # gallery/index.html: a view of the folder, not part of the verified clip bytes
     finally:
         getattr(emit, "close", lambda: None)()  # progress bars end before anything else is printed
     report.seconds = time.perf_counter() - t0

@@ -31,6 +31,10 @@ img.figure { max-width: 640px; width: 100%; border: 1px solid #ddd; }
 .cards { display: flex; flex-wrap: wrap; gap: 12px; }
 .card { border: 1px solid #d0d0d0; border-radius: 4px; padding: 8px; width: 340px; font-size: 0.85em; }
 .card img { max-width: 100%; display: block; margin-bottom: 4px; }
+.card table { margin: 4px 0 0 0; } .card th { cursor: default; text-align: left; }
+table.grid > tbody { display: flex; flex-wrap: wrap; gap: 12px; } table.grid > tbody > tr { display: block; }
+table.grid > tbody > tr > td { border: none; padding: 0; }
+[hidden] { display: none !important; }
 """
 
 JS = """
