@@ -35,6 +35,7 @@ examples:
   orbit show ./orbit street-0001 --pred preds/colmap --pred mine=runs/june -o street.rrd && rerun street.rrd
   orbit show ./orbit street-0001 --every 5
   orbit show gt/walk -o walk-review.rrd
+  orbit show ./orbit street-0001 --serve            # then open http://127.0.0.1:9090/?url=... in a browser
 """
 
 
@@ -54,7 +55,27 @@ def register(subparsers) -> None:
     p.add_argument("--max-frustums", type=int, default=500, metavar="N", help="frustums drawn at most (default 500)")
     p.add_argument("--max-diff", type=float, default=None, metavar="SECONDS",
                    help="time tolerance between a prediction and a frame, as for `orbit eval`")
+    p.add_argument("--serve", action="store_true",
+                   help="then serve it in rerun's web viewer on this machine only (127.0.0.1) until Ctrl-C")
+    p.add_argument("--port", type=int, default=9090, help="the web viewer's HTTP port with --serve (default 9090; "
+                                                          "the recording is served on PORT+1)")
     p.set_defaults(func=run)
+
+
+def _serve(path, port: int) -> None:
+    import subprocess
+
+    from orbit_dataset.viewer.recording import web_viewer_command, web_viewer_url
+
+    proc = subprocess.Popen(web_viewer_command(path, port, port + 1), stdout=subprocess.DEVNULL)
+    print(f"serving {path} on loopback: open {web_viewer_url(port, port + 1)} (Ctrl-C stops)", flush=True)
+    try:
+        proc.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        proc.terminate()
+        proc.wait()
 
 
 def run(args) -> int:
@@ -91,5 +112,8 @@ def run(args) -> int:
             ate = "-" if t.metrics.ate is None else f"{t.metrics.ate:.4f} m"
             print(f"  {t.name}: {t.verdict()}, ATE {ate}, {t.metrics.n_estimated} of {t.metrics.n_frames} frames "
                   "estimated" + (f" [{t.status}: {t.cause}]" if t.cause else ""))
-    print(f"open it with: rerun {os.fspath(path)}")
+    if args.serve:
+        _serve(path, args.port)
+    else:
+        print(f"open it with: rerun {os.fspath(path)}   (or: orbit show ... --serve, for a browser)")
     return 0

@@ -23,7 +23,9 @@ Rerun stores poses as float32.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
+from urllib.parse import quote
 
 import cv2
 import numpy as np
@@ -34,7 +36,7 @@ from orbit_dataset.viewer.scene import ClipScene, error_colours
 APP_ID = "orbit_show"
 #: Texture width (px) of a frustum's frame.
 TEXTURE_WIDTH = 192
-GT_COLOUR = (230, 230, 230)
+GT_COLOUR = (255, 170, 0)  # orange: visible on a light and a dark background
 UNREGISTERED_COLOUR = (128, 128, 128)
 
 
@@ -61,12 +63,40 @@ def _extent(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) > 1 else 1.0
 
 
-def open_recording(path, recording_id: str):
-    """A rerun ``RecordingStream`` saving to ``path`` (its folder is made)."""
+def layout(kind: str):
+    """The default blueprint (the viewer's layout) of a ``"clip"`` or ``"annotation"`` recording: the
+    3D world large; beside it the camera image and the error curves (clips), and the summary."""
+    import rerun.blueprint as rrb  # lazy: optional viewer dependency
+
+    side = [rrb.TextDocumentView(origin="summary", name="summary")]
+    if kind == "clip":
+        side = [rrb.Spatial2DView(origin="world/camera", name="camera"),
+                rrb.TimeSeriesView(origin="errors", name="per-frame error (m)")] + side
+    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(origin="world", name="3D"), rrb.Vertical(*side),
+                                        column_shares=[3, 2]),
+                         rrb.TimePanel(timeline="frame", state="collapsed" if kind != "clip" else "expanded"),
+                         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+def web_viewer_command(path, web_port: int = 9090, grpc_port: int = 9876) -> list[str]:
+    """The command that serves ``path`` in rerun's web viewer on loopback only (``127.0.0.1``): HTTP on
+    ``web_port``, the recording over gRPC on ``grpc_port``; open :func:`web_viewer_url`."""
+    return [sys.executable, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
+            "--port", str(grpc_port), "--hide-welcome-screen", str(path)]
+
+
+def web_viewer_url(web_port: int = 9090, grpc_port: int = 9876) -> str:
+    """The page of :func:`web_viewer_command`'s viewer, connected to its recording."""
+    return f"http://127.0.0.1:{web_port}/?url={quote(f'rerun+http://127.0.0.1:{grpc_port}/relay', safe='')}"
+
+
+def open_recording(path, recording_id: str, kind: str = "clip"):
+    """A rerun ``RecordingStream`` saving to ``path`` (its folder is made) with :func:`layout`."""
     rr = require_rerun()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-    rec.save(str(path))
+    rec.set_log_time_enabled(False)  # the recording's timelines are its frames and clip times only
+    rec.save(str(path), default_blueprint=layout(kind))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_DOWN, static=True)
     return rr, rec
 
@@ -202,7 +232,7 @@ def write_annotation_recording(scene, path) -> Path:
     model, labelled with the verdict), ``summary`` (Markdown)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.partial")
-    rr, rec = open_recording(tmp, f"annotation/{scene.folder.name}")
+    rr, rec = open_recording(tmp, f"annotation/{scene.folder.name}", "annotation")
     all_c = np.concatenate([s.world_from_rig[:, :3, 3] for s in scene.segments])
     size = _extent(all_c)
     for seg in scene.segments:
@@ -241,5 +271,6 @@ def write_annotation_recording(scene, path) -> Path:
     return close_recording(rec, path, tmp)
 
 
-__all__ = ["APP_ID", "HOW_COLOURS", "TEXTURE_WIDTH", "close_recording", "jpeg", "open_recording", "require_rerun",
-           "write_annotation_recording", "write_clip_recording"]
+__all__ = ["APP_ID", "HOW_COLOURS", "TEXTURE_WIDTH", "close_recording", "jpeg", "layout", "open_recording",
+           "require_rerun", "web_viewer_command", "web_viewer_url", "write_annotation_recording",
+           "write_clip_recording"]

@@ -46,10 +46,16 @@ def require_browser() -> None:
         raise BrowserMissingError("selenium is not installed; pip install -e '.[test]'") from None
 
 
-class Browser:
-    """One headless Chromium window of ``width`` x ``height`` CSS pixels, with a fresh profile."""
+#: Instead of ``--disable-gpu``: WebGL 2 on the CPU (SwiftShader), for pages that draw with WebGL
+#: (rerun's web viewer).
+WEBGL_FLAGS = ("--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist")
 
-    def __init__(self, width: int = 1280, height: int = 900):
+
+class Browser:
+    """One headless Chromium window of ``width`` x ``height`` CSS pixels, with a fresh profile
+    (``webgl``: software WebGL instead of no GPU)."""
+
+    def __init__(self, width: int = 1280, height: int = 900, webgl: bool = False):
         require_browser()
         from selenium import webdriver
         from selenium.webdriver.chrome.service import Service
@@ -57,7 +63,8 @@ class Browser:
         self._profile = tempfile.mkdtemp(prefix="orbit-chromium-")
         opts = webdriver.ChromeOptions()
         opts.binary_location = CHROMIUM
-        for flag in FLAGS + (f"--user-data-dir={self._profile}", f"--window-size={width},{height}"):
+        flags = tuple(f for f in FLAGS if f != "--disable-gpu") + WEBGL_FLAGS if webgl else FLAGS
+        for flag in flags + (f"--user-data-dir={self._profile}", f"--window-size={width},{height}"):
             opts.add_argument(flag)
         opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
         try:
@@ -65,7 +72,9 @@ class Browser:
         except Exception:
             shutil.rmtree(self._profile, ignore_errors=True)
             raise
-        self.driver.set_page_load_timeout(60)
+        # a slow, shared machine: WebDriver calls (a screenshot of a WebGL page) may take minutes
+        self.driver.command_executor._client_config.timeout = 300
+        self.driver.set_page_load_timeout(120)
 
     def close(self) -> None:
         try:
@@ -150,10 +159,26 @@ class Browser:
         return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
+    def wait_for_drawing(self, timeout: float = 90.0, min_std: float = 5.0, region=None) -> np.ndarray:
+        """Screenshots until one (or its ``region``, ``(y0, y1, x0, x1)``) has a pixel std above
+        ``min_std`` (a canvas that has drawn); returns it, or raises ``TimeoutError``."""
+        import time
+
+        end = time.monotonic() + timeout
+        while True:
+            shot = self.screenshot()
+            part = shot if region is None else shot[region[0]:region[1], region[2]:region[3]]
+            if part.std() > min_std:
+                return shot
+            if time.monotonic() > end:
+                raise TimeoutError(f"nothing drawn within {timeout} s (pixel std {part.std():.2f})")
+            time.sleep(1.0)
+
+
 @contextlib.contextmanager
-def browser(width: int = 1280, height: int = 900):
+def browser(width: int = 1280, height: int = 900, webgl: bool = False):
     """``with browser() as b: b.open(page)``."""
-    b = Browser(width, height)
+    b = Browser(width, height, webgl)
     try:
         yield b
     finally:
