@@ -8,8 +8,8 @@ rerun-sdk is optional (``pip install 'orbit-dataset[viewer]'``) and imported on 
 * ``world``: view coordinates RIGHT_HAND_Y_DOWN (OpenCV axes, ``-y`` up);
 * ``world/ground_truth/path``: the GT camera centres of every frame (a line strip);
 * ``world/ground_truth/frustums/fNNNNNN``: a frustum every k frames (``ClipScene.frustums``):
-  ``Transform3D`` = the GT ``world_from_camera`` of frame NNNNNN, ``Pinhole`` = K, and the
-  frame itself (JPEG) as its texture;
+  ``Transform3D`` = the GT ``world_from_camera`` of frame NNNNNN; its child ``image``: ``Pinhole``
+  = K and the frame itself (JPEG), drawn in the frustum;
 * ``world/camera``: the GT camera on the timeline (a ``Transform3D`` for **every** frame, its
   image at the frustum frames);
 * ``world/predictions/NAME/path`` (labelled with the verdict), ``.../error`` (centres coloured
@@ -156,12 +156,21 @@ def write_clip_recording(scene: ClipScene, path) -> Path:
     if scene.frames is not None and len(scene.frustums):
         images = scene.frames(scene.frustums)
         textures = {int(i): jpeg(im) for i, im in zip(scene.frustums, images)}
+    tex_pinhole = pinhole
+    if textures:  # the textures are smaller than the clip: the same camera at their pixel size
+        tw, th = cv2.imdecode(np.frombuffer(next(iter(textures.values())), np.uint8), cv2.IMREAD_COLOR).shape[1::-1]
+        s = tw / scene.width
+        K_tex = np.array(scene.K, dtype=np.float64)
+        K_tex[:2, :2] *= s
+        K_tex[:2, 2] = s * (K_tex[:2, 2] + 0.5) - 0.5  # pixel centres at integers (conventions)
+        tex_pinhole = rr.Pinhole(image_from_camera=K_tex, resolution=[tw, th], image_plane_distance=plane)
     for i in scene.frustums:
         i = int(i)
         entity = f"world/ground_truth/frustums/f{i:06d}"
-        rec.log(entity, rr.Transform3D(translation=gt[i, :3, 3], mat3x3=gt[i, :3, :3]), pinhole, static=True)
+        rec.log(entity, rr.Transform3D(translation=gt[i, :3, 3], mat3x3=gt[i, :3, :3]), static=True)
+        rec.log(f"{entity}/image", tex_pinhole if i in textures else pinhole, static=True)
         if i in textures:
-            rec.log(entity, rr.EncodedImage(contents=textures[i], media_type="image/jpeg"), static=True)
+            rec.log(f"{entity}/image", rr.EncodedImage(contents=textures[i], media_type="image/jpeg"), static=True)
             rec.set_time("frame", sequence=i)
             rec.set_time("time", duration=i / scene.fps)
             rec.log("world/camera", rr.EncodedImage(contents=textures[i], media_type="image/jpeg"))

@@ -152,7 +152,15 @@ class Browser:
             w = self.js("return Math.max(document.documentElement.scrollWidth, window.innerWidth);")
             h = self.js("return document.documentElement.scrollHeight;")
             self.driver.set_window_size(int(w), int(min(h, 8000)) + 100)
-        png = self.driver.get_screenshot_as_png()
+        from selenium.common.exceptions import TimeoutException
+
+        for attempt in range(5):  # a page busy drawing (WebGL on the CPU) may miss chromedriver's 10 s
+            try:
+                png = self.driver.get_screenshot_as_png()
+                break
+            except TimeoutException:
+                if attempt == 4:
+                    raise
         if path is not None:
             Path(path).write_bytes(png)
         bgr = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)

@@ -33,7 +33,7 @@ def test_show_a_clip_with_predictions(built, tmp_path, capsys):
     assert "good: ok" in text and "d: failed (ate>0.4)" in text and "broken: failed (unreadable_prediction)" in text
     found = chunks(out)
     assert "/world/predictions/good/camera" in found and "/world/predictions/d/camera" in found
-    assert len([e for e in found if e.startswith("/world/ground_truth/frustums/")]) == 6
+    assert len([e for e in found if e.startswith("/world/ground_truth/frustums/") and e.endswith("/image")]) == 6
 
 
 def test_show_an_annotation(annotated, tmp_path, capsys):

@@ -55,11 +55,21 @@ def test_every_frame_holds_its_ground_truth_pose(recorded):
 def test_frustums_every_k_frames_carry_the_clips_frames(recorded):
     scene, found, _, _ = recorded
     want = [f"/world/ground_truth/frustums/f{i:06d}" for i in range(0, 30, 3)]
-    assert sorted(e for e in found if e.startswith("/world/ground_truth/frustums/")) == want
+    assert sorted(e for e in found if e.startswith("/world/ground_truth/frustums/")) == sorted(
+        want + [f"{e}/image" for e in want])
     for i, entity in zip(range(0, 30, 3), want):
         _, pose = poses(found, entity)
         close_f32(pose[0], scene.world_from_camera[i])
-        _, blobs = column(found, entity, "EncodedImage:blob")
+        _, blobs = column(found, f"{entity}/image", "EncodedImage:blob")
+        # the texture's camera: the clip's K at the texture's size (the stand-in videos are 96 px wide)
+        _, k_tex = column(found, f"{entity}/image", "Pinhole:image_from_camera")
+        _, res = column(found, f"{entity}/image", "Pinhole:resolution")
+        s = 96 / scene.width
+        want = np.array(scene.K, dtype=float)
+        want[:2, :2] *= s
+        want[:2, 2] = s * (want[:2, 2] + 0.5) - 0.5
+        close_f32(np.asarray(k_tex[0][0]).reshape(3, 3).T, want)
+        assert list(res[0][0]) == [96, 64]
         img = cv2.cvtColor(cv2.imdecode(np.frombuffer(bytes(blobs[0][0]), np.uint8), cv2.IMREAD_COLOR),
                            cv2.COLOR_BGR2RGB)
         assert img.shape == (64, 96, 3) and TEXTURE_WIDTH >= 96  # small frames are not enlarged
@@ -131,7 +141,28 @@ def test_a_10000_frame_clip_is_written_within_30_seconds_with_at_most_500_frustu
     elapsed = time.perf_counter() - start
     assert elapsed <= 30, elapsed
     found = chunks(path)
-    assert len([e for e in found if e.startswith("/world/ground_truth/frustums/")]) == 500
+    assert len([e for e in found if e.startswith("/world/ground_truth/frustums/") and not e.endswith("/image")]) == 500
     frames, got = poses(found, "/world/camera")
     assert frames == list(range(n))  # every pose kept: only the drawing is decimated
     close_f32(got, gt)
+
+
+def test_a_downscaled_texture_keeps_the_cameras_field_of_view(tmp_path):
+    n = 4
+    gt = np.tile(np.eye(4), (n, 1, 1))
+    gt[:, 0, 3] = np.arange(n)
+    K = np.array([[300.0, 0, 319.5], [0, 300.0, 179.5], [0, 0, 1]])
+    frames = lambda idx: np.zeros((len(idx), 360, 640, 3), np.uint8) + 128  # noqa: E731
+    scene = ClipScene("big", "t", 30.0, np.arange(n) / 30, gt, K, 640, 360, frames=frames, frustums=np.arange(n))
+    found = chunks(write_clip_recording(scene, tmp_path / "big.rrd"))
+    _, k = column(found, "/world/ground_truth/frustums/f000000/image", "Pinhole:image_from_camera")
+    _, res = column(found, "/world/ground_truth/frustums/f000000/image", "Pinhole:resolution")
+    k = np.asarray(k[0][0]).reshape(3, 3).T
+    w, h = res[0][0]
+    assert (w, h) == (TEXTURE_WIDTH, 108)
+    # the same rays: the texture's corner pixel centres map to the frame's (pixel centres at integers)
+    for u, v in [(0, 0), (w - 1, h - 1), ((w - 1) / 2, (h - 1) / 2)]:
+        ray = np.linalg.solve(k, [u, v, 1.0])
+        x, y, _ = K @ ray
+        assert x == pytest.approx((u + 0.5) * 640 / w - 0.5, abs=1e-3)
+        assert y == pytest.approx((v + 0.5) * 360 / h - 0.5, abs=1e-3)
