@@ -40,7 +40,7 @@ from orbit_dataset.viewer.recording import (  # noqa: E402
 )
 from orbit_dataset.viewer.scene import clip_scene  # noqa: E402
 from tests.support.annotate_fixture import run_annotate  # noqa: E402
-from tests.support.browser import browser  # noqa: E402
+from tests.support.browser import browser, wait_for_port  # noqa: E402
 from tests.support.eval_fixtures import write_predictions  # noqa: E402
 from tests.support.tiny_release import tiny  # noqa: E402
 
@@ -66,6 +66,8 @@ def viewer_shot(rrd: Path, out: Path, settle_s: float = 45.0) -> None:
     web, grpc = free_port(), free_port()
     proc = subprocess.Popen(web_viewer_command(rrd, web, grpc), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
+        wait_for_port(web)
+        wait_for_port(grpc)
         with browser(1280, 800, webgl=True) as b:
             b.driver.get(web_viewer_url(web, grpc))
             b.wait_for_drawing(timeout=240)

@@ -191,7 +191,8 @@ def write_clip_recording(scene: ClipScene, path) -> Path:
         if missing.any():
             rec.log(f"{base}/unregistered", rr.Points3D(c[missing], colors=[UNREGISTERED_COLOUR],
                                                         radii=0.008 * _extent(centres),
-                                                        labels=[f"frame {int(f)}: no pose" for f in t.frames[missing]]),
+                                                        labels=[f"frame {int(f)}: no pose" for f in t.frames[missing]],
+                                                        show_labels=False),
                     static=True)
         _poses(rr, rec, f"{base}/camera", t.frames, scene.fps, t.poses)
         rec.log(f"{base}/camera", rr.Pinhole(image_from_camera=scene.K, resolution=[scene.width, scene.height],
@@ -251,7 +252,8 @@ def write_annotation_recording(scene, path) -> Path:
         rec.log(f"{base}/frames", rr.Points3D(c, colors=[HOW_COLOURS.get(h, (128, 128, 128)) for h in seg.how],
                                               radii=0.01 * size,
                                               labels=[f"{n or i}: {h}" for i, (n, h) in enumerate(zip(seg.names,
-                                                                                                     seg.how))]),
+                                                                                                     seg.how))],
+                                              show_labels=False),
                 static=True)
         _poses(rr, rec, f"{base}/rig", np.arange(len(c)), 1.0, seg.world_from_rig)
         rec.log(f"{base}/rig", rr.TransformAxes3D(axis_length=0.1 * size), static=True)

@@ -198,3 +198,19 @@ def json_at(data, path):
     for k in path:
         data = data[k]
     return data
+
+
+def wait_for_port(port: int, timeout: float = 60.0, host: str = "127.0.0.1") -> None:
+    """Wait until a server accepts connections on ``host:port`` (raises ``TimeoutError``)."""
+    import socket
+    import time
+
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            with socket.create_connection((host, port), timeout=1):
+                return
+        except OSError:
+            if time.monotonic() > end:
+                raise TimeoutError(f"nothing listens on {host}:{port} after {timeout} s") from None
+            time.sleep(0.2)

@@ -13,7 +13,7 @@ import pytest
 
 from orbit_dataset.viewer.recording import GT_COLOUR, web_viewer_command, web_viewer_url, write_clip_recording
 from orbit_dataset.viewer.scene import ClipScene, frustum_indices
-from tests.support.browser import browser
+from tests.support.browser import browser, wait_for_port
 
 pytestmark = pytest.mark.slow  # the viewer's WebAssembly on a software rasterizer
 
@@ -38,6 +38,8 @@ def test_the_web_viewer_draws_the_recording(tmp_path):
     assert "127.0.0.1" in cmd and cmd[cmd.index("--bind") + 1] == "127.0.0.1"  # loopback only
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
+        wait_for_port(web, 120)
+        wait_for_port(grpc, 120)
         with browser(1280, 800, webgl=True) as b:
             b.driver.get(web_viewer_url(web, grpc))
             b.wait_for_drawing(timeout=240)
