@@ -19,8 +19,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
 from orbit_dataset.dataset.layout import Manifest, stored_releases_dir
 from orbit_dataset.errors import OrbitError
 from orbit_dataset.evaluation.html import clip_frames, esc, frame_strip, page, strip_indices, tag_filter
