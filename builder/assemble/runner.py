@@ -39,6 +39,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from orbit_builder.assemble.gallery import write_gallery
 from orbit_builder.assemble.ray_engine import run_groups_on_ray
 from orbit_builder.assemble.report import BuildReport, ClipResult
 from orbit_builder.assemble.state import FolderLock, clean_partials
@@ -297,6 +298,7 @@ def _build_locked(release, selected, root: Path, cfg: BuildConfig, emit, report:
             _remove_clip_files(root, records.pop(cid))
     emit(BuildEvent("write"))
     report.render_fingerprint, report.rows = write_dataset(root, release, manifest, cfg.settings)
+    write_gallery(root)  # gallery/index.html: a view of the folder, not part of the verified clip bytes
 
 
 def _now() -> str:
