@@ -31,13 +31,13 @@ GALLERY_DIR, INDEX_NAME, IMAGE_DIR, STATE_NAME = "gallery", "index.html", "image
 PREVIEW_FRAMES, POSTER_HEIGHT, STRIP_HEIGHT = 5, 180, 48
 
 
-def _images(root: Path, name: str, clip, entry: dict, state: dict) -> dict:
+def _images(root: Path, name: str, clip, entry, state: dict) -> dict:
     """``{"poster", "strip"}`` paths relative to ``gallery/`` for one clip, decoding only when its
     video changed; ``{"error": ...}`` when its frames cannot be decoded."""
     key = f"{name}/{clip.id}"
     rel = {"poster": f"{IMAGE_DIR}/{name}/{clip.id}_poster.jpg", "strip": f"{IMAGE_DIR}/{name}/{clip.id}_strip.jpg"}
     gallery = root / GALLERY_DIR
-    if state.get(key) == entry.get("video_sha256") and all((gallery / p).is_file() for p in rel.values()):
+    if state.get(key) == entry.video_sha256 and all((gallery / p).is_file() for p in rel.values()):
         return rel
     idx = strip_indices(clip.n_frames, PREVIEW_FRAMES)
     mid = clip.n_frames // 2
@@ -51,7 +51,7 @@ def _images(root: Path, name: str, clip, entry: dict, state: dict) -> dict:
     write_image(gallery / rel["poster"], frame_strip(poster[None], POSTER_HEIGHT), jpeg_quality=85)
     write_image(gallery / rel["strip"], frame_strip(frames[[order.index(i) for i in idx]], STRIP_HEIGHT),
                 jpeg_quality=80)
-    state[key] = entry.get("video_sha256")
+    state[key] = entry.video_sha256
     return rel
 
 
@@ -83,17 +83,17 @@ def write_gallery(root) -> Path:
     except (OSError, ValueError):
         state = {}
     cards, tags, count = [], set(), 0
-    for name, cfg in sorted(manifest.data.get("configs", {}).items()):
+    for name, cfg in sorted(manifest.configs.items()):
         folder = stored_releases_dir(root) / name
-        if not cfg.get("clips") or not folder.is_dir():
+        if not cfg.clips or not folder.is_dir():
             continue
         release = load_release(folder)
         ids = {c.id for c in release.clips}
-        for cid in sorted(c for c in cfg["clips"] if c in ids):
+        for cid in sorted(c for c in cfg.clips if c in ids):
             clip = release.clip(cid)
             tags.update(clip.tags)
             cards.append(_card(name, clip, release.sources[clip.source_id],
-                               _images(root, name, clip, cfg["clips"][cid], state)))
+                               _images(root, name, clip, cfg.clips[cid], state)))
             count += 1
     body = (f"<h1>Clip gallery: {esc(root.resolve().name)}</h1>"
             f'<p class="meta">{count} clips built by <code>orbit build</code>; the middle frame and {PREVIEW_FRAMES} '

@@ -122,10 +122,11 @@ def clip_frames(data_dir, config: str, clip_id: str, indices, fps: float) -> np.
         NotABuildError / FrameNotFoundError / VideoError: not built, or not decodable.
     """
 
-    entry = Manifest.load(Path(data_dir), must_exist=True).data["configs"].get(config, {}).get("clips", {})
-    if clip_id not in entry or not entry[clip_id].get("video"):
+    cfg = Manifest.load(Path(data_dir), must_exist=True).configs.get(config)
+    record = None if cfg is None else cfg.clips.get(clip_id)
+    if record is None or not record.video:
         raise InvalidInputError(f"clip {clip_id!r} of {config!r} is not built in {data_dir}")
-    return decode_frames(Path(data_dir) / entry[clip_id]["video"], np.asarray(indices) / float(fps), fps)
+    return decode_frames(Path(data_dir) / record.video, np.asarray(indices) / float(fps), fps)
 
 
 def write_strips(report, data_dir, out_dir) -> dict:

@@ -173,7 +173,7 @@ def track_prediction(clip, name: str, pred_dir, *, max_diff: float | None = None
 
 def built_config(data_dir, config: str | None = None) -> str:
     """The release name built in ``data_dir`` (``config``, or the only one there)."""
-    configs = sorted(Manifest.load(Path(data_dir), must_exist=True).data.get("configs", {}))
+    configs = sorted(Manifest.load(Path(data_dir), must_exist=True).configs)
     if config is not None:
         if config not in configs:
             raise InvalidInputError(f"{data_dir} holds no build of release {config!r}; it has {configs}")

@@ -4,6 +4,8 @@ index, encoded with PyAV, so thumbnails decoded from them are real and differ fr
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 
 import numpy as np
@@ -34,11 +36,12 @@ def real_videos(release, root) -> Path:
     their size and mtime in the manifest, so the clips stay verified)."""
     root = Path(root)
     manifest = Manifest.load(root)
-    entries = manifest.config(release.name)["clips"]
+    entries = manifest.config(release.name).clips
     by_id = {c.id: c for c in release.clips}
     for k, (cid, entry) in enumerate(sorted(entries.items())):
         clip = by_id[cid]
-        video = write_clip_video(root / entry["video"], clip.n_frames, clip.fps, hue=k)
-        entry["video_size"], entry["video_mtime_ns"] = file_stat(video)
+        video = write_clip_video(root / entry.video, clip.n_frames, clip.fps, hue=k)
+        size, mtime = file_stat(video)
+        entries[cid] = dataclasses.replace(entry, video_size=size, video_mtime_ns=mtime)
     manifest.save()
     return root
