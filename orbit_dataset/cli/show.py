@@ -63,18 +63,22 @@ def register(subparsers) -> None:
 
 
 def _serve(path, port: int) -> None:
+    import os
+    import signal
     import subprocess
 
     from orbit_dataset.viewer.recording import web_viewer_command, web_viewer_url
 
-    proc = subprocess.Popen(web_viewer_command(path, port, port + 1), stdout=subprocess.DEVNULL)
+    # its own process group: `python -m rerun` runs the viewer binary as a child, stopped with it
+    proc = subprocess.Popen(web_viewer_command(path, port, port + 1), stdout=subprocess.DEVNULL,
+                            start_new_session=True)
     print(f"serving {path} on loopback: open {web_viewer_url(port, port + 1)} (Ctrl-C stops)", flush=True)
     try:
         proc.wait()
     except KeyboardInterrupt:
         pass
     finally:
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGTERM)
         proc.wait()
 
 

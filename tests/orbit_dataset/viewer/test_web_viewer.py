@@ -4,6 +4,8 @@ its canvas draws the scene in headless Chromium with software WebGL (tests/suppo
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import subprocess
 import time
@@ -36,7 +38,8 @@ def test_the_web_viewer_draws_the_recording(tmp_path):
     web, grpc = free_port(), free_port()
     cmd = web_viewer_command(path, web, grpc)
     assert "127.0.0.1" in cmd and cmd[cmd.index("--bind") + 1] == "127.0.0.1"  # loopback only
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # its own process group: `python -m rerun` starts the viewer binary as a child, which must go too
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         wait_for_port(web, 120)
         wait_for_port(grpc, 120)
@@ -53,5 +56,5 @@ def test_the_web_viewer_draws_the_recording(tmp_path):
                 orange = int(np.sum((np.abs(view - GT_COLOUR) < 40).all(axis=-1)))
             assert orange >= 30, f"{orange} pixels of the ground-truth colour in the 3D view"
     finally:
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(timeout=20)
