@@ -124,6 +124,29 @@ CLIPS = (
     ("alcatraz-roll", "alcatraz", 900, 300, "roll", "medium", "4:3-portrait"),
 )
 
+#: Each clip's challenge tags, set by looking at its rendered frames (docs/wild.md shows them), and why.
+CLIP_TAGS = {
+    "overpass-orbit": (("speed", "ego", "texture"),
+                       "speed: freeway speed, overpass pillars cross the view within a second; ego: the car's "
+                       "bonnet and windscreen frame enter the bottom of the view; texture: when the view turns up, "
+                       "half of it is burnt-out white sky"),
+    "overpass-cinematic": (("speed", "ego"),
+                           "speed: freeway speed; ego: the car's wing, windscreen frame and a passenger fill the "
+                           "lower half of the view, moving with the camera"),
+    "alcatraz-original": (("light", "crowd"),
+                          "light: the cell-house interior is dim and low in contrast (brown, blurred cell bars); "
+                          "crowd: tour-group members walk into the view in the second half"),
+    "alcatraz-scan": (("crowd", "ego"),
+                      "crowd: a visitor walks beside the camera, within a metre, through most of the clip; ego: "
+                      "the holder's hand sweeps into the bottom of the view"),
+    "alcatraz-waypoints": (("crowd", "ego"),
+                           "crowd: visitors ahead and a man filling half the view next to the camera; ego: the "
+                           "holder's hand and thumb cover the bottom of the view at the end"),
+    "alcatraz-roll": (("light",),
+                      "light: a dim, low-contrast view of the cell walls and upper tiers (one person passes at the "
+                      "end, not a crowd; no hand in view)"),
+}
+
 DESCRIPTION = (
     "ORBIT wild: clips of two real 360° videos with a moving camera (a car on a freeway, a hand-held walk "
     "among a tour group), with ground truth from rig SfM on the whole 360° video (orbit annotate), "
@@ -184,7 +207,7 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
             count = min(n, len(traj.timestamps) - first)
             base = stream(MASTER_SEED, f"wild/base-face/{cid}").choice(faces) if len(faces) > 1 else faces[0]
             clips.append(ClipRequest(id=cid, source_id=sid, start_s=start, n_frames=count, mode=mode, noise=noise,
-                                     frame_format=fmt, base_face=base,
+                                     frame_format=fmt, base_face=base, tags=CLIP_TAGS[cid][0],
                                      failed_faces=tuple(f for f in CROSS_VALIDATED_FACES if f not in faces)))
     provenance = {"recipe": "orbit_builder.authoring.wild",
                   "annotations": {s.id: {"command": ANNOTATE_COMMANDS[s.id],
@@ -192,6 +215,7 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
                                          "tags": list(s.tags), "tags_why": s.tags_why, "mask": s.mask,
                                          "mask_sha256": _sha256(HERE / s.mask)}
                                   for s in SOURCES},
+                  "clip_tags": {cid: {"tags": list(t), "why": why} for cid, (t, why) in CLIP_TAGS.items()},
                   "excluded_sources": excluded,
                   "clip_base_faces": "a passing face (cross-validated), drawn from the master seed; see "
                                      "orbit_builder.authoring.wild"}
