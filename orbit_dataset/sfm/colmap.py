@@ -27,6 +27,7 @@ import os
 import shutil
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +35,6 @@ import numpy as np
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
 from orbit_dataset.sfm.specs import (
     CAMERA_MODELS,
-    IMAGE_SUFFIXES,
     CameraSpec,
     K_from_colmap_camera,
     Progress,
@@ -49,56 +49,17 @@ from orbit_dataset.sfm.specs import (
     quiet_pycolmap,
     rigid_from_matrix,
 )
-from orbit_dataset.sfm.windows import WindowSpec, frame_order_images, map_windows
+from orbit_dataset.sfm.layout import CameraLayout, LayoutCamera, MapperPlan, camera_layout, list_images
+from orbit_dataset.sfm.windows import WindowSpec, map_windows
 
-__all__ = ["CAMERA_MODELS", "CameraSpec", "RigSpec", "SfmError", "SfmModel", "SfmOptions", "SfmResult",
-           "K_from_colmap_camera", "mean_reprojection_error", "reconstruct"]
+__all__ = ["CAMERA_MODELS", "CameraLayout", "CameraSpec", "LayoutCamera", "MapperPlan", "RigSpec", "SfmError", "SfmModel", "SfmOptions", "SfmResult",
+           "K_from_colmap_camera", "camera_layout", "list_images", "mean_reprojection_error", "reconstruct"]
 
-def list_images(folder: Path) -> list[str]:
-    """Sorted file names of the images directly in ``folder``."""
-    if not folder.is_dir():
-        raise OrbitFileNotFoundError(f"image folder {folder} does not exist")
-    return sorted(p.name for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
-
-
-def camera_layout(image_dir: Path, cameras, rig: RigSpec | None, frames: Sequence[str] | None):
-    """[(camera key, CameraSpec, image-name prefix, [relative image names])] for every camera.
-
-    ``cameras=None`` (reusing a model's cameras) gives None specs.
-    """
-    if cameras is None:
-        cameras = [None] * (1 if rig is None else len(rig.cameras))
-    if rig is None:
-        if isinstance(cameras, CameraSpec):
-            cameras = [cameras]
-        if len(cameras) != 1 or not isinstance(cameras[0], (CameraSpec, type(None))):
-            raise InvalidInputError("without a rig, give exactly one CameraSpec")
-        names = list(frames) if frames is not None else list_images(image_dir)
-        missing = [n for n in names if not (image_dir / n).is_file()]
-        if missing:
-            raise OrbitFileNotFoundError(f"{len(missing)} image(s) missing in {image_dir}, e.g. {missing[0]!r}")
-        return [("camera", cameras[0], "", names)]
-    if isinstance(cameras, CameraSpec):
-        cameras = [cameras] * len(rig.cameras)
-    if len(cameras) != len(rig.cameras) or not all(isinstance(c, (CameraSpec, type(None))) for c in cameras):
-        raise InvalidInputError(f"give one CameraSpec (shared) or one per rig camera ({len(rig.cameras)}); "
-                                f"got {len(cameras)}")
-    names = list(frames) if frames is not None else list_images(image_dir / rig.names[0])
-    layout = []
-    for (folder, _), cam in zip(rig.cameras, cameras):
-        missing = [n for n in names if not (image_dir / folder / n).is_file()]
-        if missing:
-            raise OrbitFileNotFoundError(f"rig camera {folder!r} lacks {len(missing)} frame(s) in "
-                                         f"{image_dir / folder}, e.g. {missing[0]!r} (same file name = same frame)")
-        layout.append((folder, cam, folder + "/", [f"{folder}/{n}" for n in names]))
-    return layout
-
-
-def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, progress: Progress | None,
+def extract(database_path: Path, image_dir: Path, layout: CameraLayout, options: SfmOptions, progress: Progress | None,
             existing_camera_ids: dict | None = None, masks: dict | None = None) -> dict:
     """Extract SIFT features of every camera's images into the database; returns camera key -> camera id.
 
-    ``layout`` is :func:`camera_layout`'s list. Each camera's images are read in one call
+    ``layout``: :func:`camera_layout`'s (:class:`CameraLayout`). Each camera's images are read in one call
     (``CameraMode.SINGLE``), so each camera gets its own COLMAP camera (or ``existing_camera_ids[key]``
     is reused, and its CameraSpec may be None), whose parameters are then set from its
     :class:`CameraSpec` (principal point + 0.5, ``has_prior_focal_length`` when K is known).
@@ -113,7 +74,8 @@ def extract(database_path: Path, image_dir: Path, layout, options: SfmOptions, p
     if options.sift_peak_threshold is not None:
         ext.sift.peak_threshold = float(options.sift_peak_threshold)
     camera_ids = {}
-    for k, (key, cam, _prefix, names) in enumerate(layout):
+    for k, entry in enumerate(layout):
+        key, cam, names = entry.key, entry.spec, list(entry.names)
         _report(progress, "extract", k, len(layout))
         reader = pycolmap.ImageReaderOptions()
         if cam is not None:
@@ -248,7 +210,7 @@ def incremental_options(options: SfmOptions, fixed_ids: list, all_fixed: bool, r
     return o
 
 
-def global_options(options: SfmOptions, any_fixed: bool, all_fixed: bool, rig: bool):
+def global_options(options: SfmOptions, all_fixed: bool, any_fixed: bool, rig: bool):
     pycolmap = import_pycolmap()
     if any_fixed and not all_fixed:
         raise InvalidInputError("the global mapper refines all or no intrinsics: make every CameraSpec fixed "
@@ -337,7 +299,7 @@ def mean_reprojection_error(model_dir: str | os.PathLike) -> float:
     return reprojection_errors(rec)[0]
 
 
-def read_model(rec, index: int, path: Path, layout, rig: RigSpec | None, camera_ids: dict | None = None) -> SfmModel:
+def read_model(rec, index: int, path: Path, layout: CameraLayout, rig: RigSpec | None, camera_ids: dict | None = None) -> SfmModel:
     """:class:`SfmModel` of a pycolmap Reconstruction (poses converted to world_from_X)."""
     world_from_camera = {}
     for image_id in rec.reg_image_ids():
@@ -359,11 +321,12 @@ def read_model(rec, index: int, path: Path, layout, rig: RigSpec | None, camera_
         world_from_rig = dict(sorted(world_from_rig.items()))
     mean_err, per_image = reprojection_errors(rec)
     intrinsics = {}
-    for key, _cam, prefix, _names in layout:
+    for entry in layout:
+        key = entry.key
         cid = None if camera_ids is None else camera_ids.get(key)
         if cid is None:
             cid = next((rec.images[i].camera_id for i in rec.reg_image_ids()
-                        if rec.images[i].name.startswith(prefix)), None)
+                        if rec.images[i].name.startswith(entry.prefix)), None)
         if cid is not None and rec.exists_camera(cid):
             c = rec.cameras[cid]
             intrinsics[key] = {"K": K_from_colmap_camera(c).tolist(), "model": c.model.name,
@@ -411,12 +374,11 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
     if rig is not None and not isinstance(rig, RigSpec):
         raise InvalidInputError(f"rig must be a RigSpec or None; got {type(rig).__name__}")
     layout = camera_layout(image_dir, cameras, rig, frames)
-    n_images = sum(len(names) for *_, names in layout)
+    n_images = len(layout.image_names)
     if n_images < 2:
         raise InvalidInputError(f"SfM needs at least 2 images; found {n_images} in {image_dir}")
-    fixed = [c.fixed for _, c, _, _ in layout]
     if options.mapper == "global":
-        global_options(options, any(fixed), all(fixed), rig is not None)  # validates before any work
+        global_options(options, layout.all_fixed, layout.any_fixed, rig is not None)  # validates before any work
         if windows is not None:
             raise InvalidInputError("windowed mapping needs the incremental mapper (mapper='incremental'); "
                                     "GLOMAP maps every frame at once")
@@ -427,8 +389,6 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
     shutil.rmtree(work_dir / "models", ignore_errors=True)
     shutil.rmtree(work_dir / "mapper", ignore_errors=True)
     timings = {}
-    used = {"options": options.to_dict(), "cameras": {k: c.to_dict() for k, c, _, _ in layout},
-            "rig": None if rig is None else rig.to_dict()}
     with quiet_pycolmap(options.verbose):
         pycolmap.set_random_seed(options.seed)
         t = time.perf_counter()
@@ -447,19 +407,14 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
         t = time.perf_counter()
         mapper_dir = work_dir / "mapper"
         mapper_dir.mkdir()
-        fixed_ids = [camera_ids[k] for k, c, _, _ in layout if c.fixed]
-        n_frames = len(layout[0][3])
-        if windows is not None and n_frames > windows.size:
-            o = lambda: incremental_options(options, fixed_ids, all(fixed), rig is not None)  # noqa: E731
-            used["mapper_options"] = _jsonable(o().todict())
-            recs, records = map_windows(database_path, image_dir, mapper_dir, frame_order_images(layout), n_frames,
-                                        windows, o, min_frames=max(2, int(o().min_model_size) // len(layout)),
-                                        progress=progress)
-            used["windows"] = {"spec": windows.to_dict(), "windows": records}
-        else:
-            recs = _map(database_path, image_dir, mapper_dir, options, fixed_ids, all(fixed), any(fixed),
-                        rig is not None, n_images, progress, used)
+        plan = MapperPlan(database_path, image_dir, mapper_dir, options, layout, camera_ids, rig is not None)
+        mapped = map_plan(plan, windows, progress)
         timings["map"] = time.perf_counter() - t
+    used = {"options": options.to_dict(), "cameras": {c.key: c.spec.to_dict() for c in layout},
+            "rig": None if rig is None else rig.to_dict(), "mapper_options": mapped.mapper_options}
+    if mapped.windows is not None:
+        used["windows"] = mapped.windows
+    recs = mapped.reconstructions
     t = time.perf_counter()
     recs = [r for r in recs if r.num_reg_images() > 0]
     recs.sort(key=lambda r: (-r.num_reg_images(), -r.num_points3D()))
@@ -473,21 +428,38 @@ def reconstruct(image_dir: str | os.PathLike, cameras, *, rig: RigSpec | None = 
     _report(progress, "write", len(recs), len(recs))
     shutil.rmtree(mapper_dir, ignore_errors=True)
     timings["write"] = time.perf_counter() - t
-    names = [n for *_, ns in layout for n in ns]
-    return SfmResult(models=models, database_path=database_path, image_dir=image_dir, image_names=names,
+    return SfmResult(models=models, database_path=database_path, image_dir=image_dir, image_names=layout.image_names,
                      options=used, timings=timings)
 
 
-def _map(database_path, image_dir, mapper_dir, options, fixed_ids, all_fixed, any_fixed, rig, n_images,
-         progress, used) -> list:
+@dataclass(frozen=True)
+class Mapped:
+    """What a mapping run made: the pycolmap Reconstructions (unsorted, possibly empty), the mapper
+    options it ran with (JSON-able; None when nothing matched), and the windowed run's record."""
+
+    reconstructions: list
+    mapper_options: dict | None
+    windows: dict | None = None
+
+
+def map_plan(plan: MapperPlan, windows: WindowSpec | None = None, progress: Progress | None = None) -> Mapped:
+    """Run the mapper of ``plan.options`` on the plan's database: windowed when ``windows`` is given
+    and there are more frames than one window holds (incremental only), else one run over every
+    image (incremental or global)."""
     pycolmap = import_pycolmap()
-    with pycolmap.Database.open(str(database_path)) as db:
+    options, n_images = plan.options, plan.n_images
+    if windows is not None and plan.layout.n_frames > windows.size:
+        def make_options():
+            return incremental_options(options, plan.fixed_camera_ids, plan.layout.all_fixed, plan.rig)
+
+        recs, records = map_windows(plan, windows, make_options, progress=progress)
+        return Mapped(recs, _jsonable(make_options().todict()), {"spec": windows.to_dict(), "windows": records})
+    with pycolmap.Database.open(str(plan.database_path)) as db:
         if db.num_verified_image_pairs() == 0:
-            used["mapper_options"] = None
-            return []  # nothing matched: no model (textureless or unrelated images)
+            return Mapped([], None)  # nothing matched: no model (textureless or unrelated images)
+    paths = (str(plan.database_path), str(plan.image_dir), str(plan.mapper_dir))
     if options.mapper == "incremental":
-        o = incremental_options(options, fixed_ids, all_fixed, rig)
-        used["mapper_options"] = _jsonable(o.todict())
+        o = incremental_options(options, plan.fixed_camera_ids, plan.layout.all_fixed, plan.rig)
         count = [0]
 
         def next_image():
@@ -495,12 +467,11 @@ def _map(database_path, image_dir, mapper_dir, options, fixed_ids, all_fixed, an
             _report(progress, "map", count[0], n_images)
 
         _report(progress, "map", 0, n_images)
-        recs = pycolmap.incremental_mapping(str(database_path), str(image_dir), str(mapper_dir), options=o,
+        recs = pycolmap.incremental_mapping(*paths, options=o,
                                             next_image_callback=next_image if progress is not None else None)
     else:
-        o = global_options(options, any_fixed, all_fixed, rig)
-        used["mapper_options"] = _jsonable(o.todict())
+        o = global_options(options, plan.layout.all_fixed, plan.layout.any_fixed, plan.rig)
         _report(progress, "map", 0, None)
-        recs = pycolmap.global_mapping(str(database_path), str(image_dir), str(mapper_dir), options=o)
+        recs = pycolmap.global_mapping(*paths, options=o)
     _report(progress, "map", n_images, n_images)
-    return list(recs.values())
+    return Mapped(list(recs.values()), _jsonable(o.todict()))

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
-from orbit_dataset.sfm.colmap import camera_layout, extract, matching_options, two_view_options
+from orbit_dataset.sfm.colmap import extract, matching_options, two_view_options
+from orbit_dataset.sfm.layout import camera_layout
 from orbit_dataset.sfm.specs import (
     Progress,
     RigSpec,
@@ -138,15 +139,15 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
         pycolmap.set_random_seed(options.seed)
         with pycolmap.Database.open(str(database_path)) as db:
             known = {im.name for im in db.read_all_images()}
-        todo = [(k, c, p, [n for n in names if n not in known]) for k, c, p, names in layout]
-        todo = [entry for entry in todo if entry[3]]
-        if todo:
+        todo = layout.without(known)
+        if len(todo):
             extract(database_path, image_dir, todo, options, progress, existing_camera_ids=camera_ids, masks=masks)
-        model_by_prefix = {p: sorted(im.name for im in reg_images if im.name.startswith(p)) for _, _, p, _ in layout}
+        model_by_prefix = {c.prefix: sorted(im.name for im in reg_images if im.name.startswith(c.prefix))
+                           for c in layout}
         pairs = []
-        for _key, _c, prefix, names in layout:
-            for name in names:
-                pairs += [(name, nb) for nb in nearest_names(model_by_prefix[prefix], name, num_neighbors)]
+        for cam in layout:
+            for name in cam.names:
+                pairs += [(name, nb) for nb in nearest_names(model_by_prefix[cam.prefix], name, num_neighbors)]
         _report(progress, "match", 0, 1)
         pairs_path = database_path.parent / "register_pairs.txt"
         pairs_path.write_text("".join(f"{a} {b}\n" for a, b in pairs))
@@ -210,7 +211,7 @@ def _correspondences(db, rec, new_id: int, nb_image) -> dict:
 
 def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max_error_px, min_num_inliers):
     p2d, p3d, cam_idx = [], [], []
-    for c, (_key, _cam, prefix, _names) in enumerate(layout):
+    for c, prefix in enumerate(cam.prefix for cam in layout):
         name = prefix + frame
         merged = {}
         for d in corr.get(name, []):
@@ -230,14 +231,14 @@ def pose_from_correspondences(rec, frame: str, layout, camera_ids: dict, p2d, p3
 
     Args:
         rec: the ``pycolmap.Reconstruction`` (its cameras and, with a rig, its ``cam_from_rig``).
-        frame: the frame's file name; layout: :func:`~orbit_dataset.sfm.colmap.camera_layout` of the rig.
+        frame: the frame's file name; layout: the :class:`~orbit_dataset.sfm.layout.CameraLayout` of the rig.
         camera_ids: :func:`model_camera_ids`.
         p2d: (N, 2) keypoints in COLMAP's pixel convention (pixel centres at +0.5);
         p3d: (N, 3) model points; cam_idx: (N,) index into ``layout`` of each keypoint's camera.
         rig: the :class:`RigSpec` (None: one camera; the generalized absolute pose with a rig).
     """
     pycolmap = import_pycolmap()
-    image_of = [prefix + frame for _key, _cam, prefix, _names in layout]
+    image_of = [cam.prefix + frame for cam in layout]
     n = len(p2d)
     empty = RegisteredFrame(frame, None, {}, 0, n)
     if n < max(min_num_inliers, 6):
@@ -246,7 +247,7 @@ def pose_from_correspondences(rec, frame: str, layout, camera_ids: dict, p2d, p3
     refine = pycolmap.AbsolutePoseRefinementOptions()
     refine.refine_focal_length = False
     refine.refine_extra_params = False
-    cameras = [rec.cameras[camera_ids[key]] for key, *_ in layout]
+    cameras = [rec.cameras[camera_ids[cam.key]] for cam in layout]
     if rig is None:
         est = pycolmap.AbsolutePoseEstimationOptions()
         est.ransac.max_error = max_error_px
@@ -258,8 +259,8 @@ def pose_from_correspondences(rec, frame: str, layout, camera_ids: dict, p2d, p3
         T = np.linalg.inv(matrix_from_rigid(ans["cam_from_world"]))
         return RegisteredFrame(frame, None, {image_of[0]: T}, int(ans["num_inliers"]), n)
     cams_from_ref = []
-    for key, *_ in layout:
-        cid = camera_ids[key]
+    for cam in layout:
+        cid = camera_ids[cam.key]
         rig_model = next(r for r in rec.rigs.values()
                          if r.has_sensor(pycolmap.sensor_t(pycolmap.SensorType.CAMERA, cid)))
         sensor = pycolmap.sensor_t(pycolmap.SensorType.CAMERA, cid)

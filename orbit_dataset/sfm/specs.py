@@ -17,6 +17,7 @@ import numpy as np
 
 from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError, MissingDependencyError, SfmError
+from orbit_dataset.geometry.rotations import rigid_defect
 
 #: File endings taken as images when no explicit frame list is given.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -109,12 +110,11 @@ def K_from_colmap_camera(camera) -> np.ndarray:
 def check_pose(T, what: str) -> np.ndarray:
     """A (4, 4) float64 rigid transform, or :class:`InvalidInputError` naming ``what``."""
     T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+    if T.shape != (4, 4):
         raise InvalidInputError(f"{what} must be a finite 4x4 matrix; got shape {T.shape}")
-    R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 \
-            or not np.allclose(T[3], [0, 0, 0, 1]):
-        raise InvalidInputError(f"{what} must be [R | t; 0 0 0 1] with R a proper rotation")
+    defect = rigid_defect(T)
+    if defect is not None:
+        raise InvalidInputError(f"{what} must be [R | t; 0 0 0 1] with R a proper rotation: it {defect.describe()}")
     return T
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
-from orbit_dataset.sfm.colmap import camera_layout
+from orbit_dataset.sfm.layout import camera_layout
 from orbit_dataset.sfm.register import model_camera_ids, nearest_names, pose_from_correspondences
 from orbit_dataset.sfm.specs import Progress, RigSpec, _report, import_pycolmap
 
@@ -78,11 +78,11 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
     camera_ids = model_camera_ids(rec, rig, model_dir)
     layout = camera_layout(image_dir, None, rig, frame_names)
     by_name = {rec.images[i].name: rec.images[i] for i in rec.reg_image_ids()}
-    model_names = {prefix: sorted(n for n in by_name if n.startswith(prefix)) for _k, _c, prefix, _n in layout}
+    model_names = {c.prefix: sorted(n for n in by_name if n.startswith(c.prefix)) for c in layout}
     observed: dict = {}  # model image name -> ((M, 2) float32 OpenCV px, (M,) point ids)
     images = _ImageCache(image_dir, size=4 * len(layout) * (num_neighbors + 1))
     keep = {}
-    for key, _cam, prefix, _names in layout:
+    for key, prefix in ((c.key, c.prefix) for c in layout):
         if masks and masks.get(key) is not None:
             if not Path(masks[key]).is_file():
                 raise OrbitFileNotFoundError(f"mask {masks[key]} of camera {key!r} does not exist")
@@ -95,7 +95,7 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
     for k, frame in enumerate(frame_names):
         _report(progress, "register", k, len(frame_names))
         p2d, p3d, cam_idx = [], [], []
-        for c, (_key, _cam, prefix, _names) in enumerate(layout):
+        for c, prefix in enumerate(cam.prefix for cam in layout):
             target = images.get(prefix + frame)
             seen = set()
             for nb in nearest_names(model_names[prefix], prefix + frame, num_neighbors):

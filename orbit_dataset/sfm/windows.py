@@ -28,7 +28,7 @@ Poses are COLMAP's rig frames (the reference sensor), in the conventions of
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -36,6 +36,7 @@ import numpy as np
 
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.geometry.similarity import similarity_from_poses
+from orbit_dataset.sfm.layout import MapperPlan
 from orbit_dataset.sfm.specs import Progress, _report, import_pycolmap, matrix_from_rigid, rigid_from_matrix
 
 
@@ -170,24 +171,27 @@ def _posed_reconstruction(database_path: Path, poses: dict[int, np.ndarray]):
     return rec
 
 
-def map_windows(database_path: Path, image_dir: Path, mapper_dir: Path, window_images: Callable[[int, int], list],
-                n_frames: int, spec: WindowSpec, make_options: Callable, *, min_frames: int = 2,
+def map_windows(plan: MapperPlan, spec: WindowSpec, make_options: Callable,
                 progress: Progress | None = None) -> tuple[list, list[dict]]:
-    """Map ``n_frames`` frames in windows and stitch them (module docstring).
+    """Map the plan's frames in windows and stitch them (module docstring).
 
     Args:
-        database_path: the COLMAP database with every frame's features and matches.
-        image_dir: the images' root folder (for COLMAP's colour extraction only).
-        mapper_dir: scratch folder (a subfolder per window and per chain).
-        window_images: ``(start, end) -> image names`` of frames ``start .. end - 1`` (every rig camera).
-        make_options: ``() -> pycolmap.IncrementalPipelineOptions``, the caller's mapper options.
-        min_frames: chains with fewer frames make no model.
+        plan: the :class:`~orbit_dataset.sfm.layout.MapperPlan`: the COLMAP database with every
+            frame's features and matches, the images' root folder (for COLMAP's colour extraction
+            only), the scratch folder (a subfolder per window and per chain) and the camera layout
+            (names in frame order per camera).
+        make_options: ``() -> pycolmap.IncrementalPipelineOptions``, the caller's mapper options;
+            chains with fewer frames than its ``min_model_size`` images (in frames, at least 2)
+            make no model.
         progress: ``progress("map", window, n_windows)``.
 
     Returns:
-        (pycolmap Reconstructions, one per chain with >= ``min_frames`` frames; the window records:
-        range, registered frames, how each was joined and the fitted residuals).
+        (pycolmap Reconstructions, one per chain kept; the window records: range, registered
+        frames, how each was joined and the fitted residuals).
     """
+    database_path, image_dir, mapper_dir = plan.database_path, plan.image_dir, plan.mapper_dir
+    n_frames, window_images = plan.layout.n_frames, plan.layout.images_of_frames
+    min_frames = max(2, int(make_options().min_model_size) // max(1, len(plan.layout)))
     pycolmap = import_pycolmap()
     ranges = spec.ranges(n_frames)
     largest, seconds = [], []
@@ -221,12 +225,3 @@ def map_windows(database_path: Path, image_dir: Path, mapper_dir: Path, window_i
         out.append(pycolmap.triangulate_points(rec, str(database_path), str(image_dir), str(tri_dir), options=o))
         records.append({"chain": c, "frames": len(poses), "triangulation_seconds": time.perf_counter() - t})
     return out, records
-
-
-def frame_order_images(layout: Sequence) -> Callable[[int, int], list]:
-    """``(start, end) -> image names`` of those frames for every camera of a
-    :func:`orbit_dataset.sfm.colmap.camera_layout` (names in frame order per camera)."""
-    def images(lo: int, hi: int) -> list:
-        return [n for *_, names in layout for n in names[lo:hi]]
-
-    return images
