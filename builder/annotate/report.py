@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from orbit_builder.annotate.faces import CutFrames
-from orbit_builder.annotate.rig import keyframe_names
+from orbit_builder.annotate.results import AnnotationRun, SegmentResult
 from orbit_dataset.files import atomic_write_bytes, atomic_write_text
 from orbit_dataset.sfm.specs import import_pycolmap
 
@@ -61,44 +61,54 @@ def registration_record(cut: CutFrames, segs) -> dict:
         for i, h in zip(s.frames, s.how)]} for s in segs]}
 
 
-def build_report(*, video, cut: CutFrames, stride, result, segs, seg_info, checks, options, timings, args) -> dict:
+def colmap_versions() -> dict:
+    """``pycolmap_version`` and ``colmap_version`` of the pycolmap in use."""
     pycolmap = import_pycolmap()
+    return {"pycolmap_version": pycolmap.__version__, "colmap_version": getattr(pycolmap, "COLMAP_version", None)}
+
+
+def segment_entry(r: SegmentResult, cut: CutFrames) -> dict:
+    """A segment of ``report.json`` (``segments[i]``)."""
+    s = r.segment
+    return {
+        "index": s.index, "tum": r.tum, "model_dir": str(Path("sfm") / "models" / s.model.path.name),
+        "start_s": r.start_s, "end_s": r.end_s, "n_frames": r.n_frames,
+        "n_keyframes_in_model": len(s.model.world_from_rig), "n_registered": sum(h == "registered" for h in s.how),
+        "registration": {"tracked": sum(h == "registered" for h in s.how) - len(s.sift_registered),
+                         "sift_matched": len(s.sift_registered),
+                         "sift_matched_frames": [cut.names[i] for i in s.sift_registered]},
+        "n_interpolated": len(s.interpolated_frames), "estimated_fraction": s.estimated_fraction,
+        "interpolated_frames": [{"index": i, "name": cut.names[i], "time_s": float(cut.times[i])}
+                                for i in s.interpolated_frames],
+        "num_points3D": s.model.num_points3D, "mean_reprojection_px": s.model.mean_reprojection_error,
+        "per_frame_reprojection_px": per_frame_reprojection(s.model),
+        "gravity": _gravity(r.gravity), "scale": r.scale,
+        "aligned_from_model": r.aligned_from_model, "baseline_ratio": r.baseline_ratio,
+        "cross_validation": r.cross_validation.faces,
+        "failed_faces": r.failed_faces,
+    }
+
+
+def build_report(run: AnnotationRun) -> dict:
+    """``report.json`` of an annotation, from its typed stage results."""
+    cut, result, cfg = run.cut, run.sfm.result, run.config
     n = len(cut.names)
-    keyframes = keyframe_names(cut, stride)
-    estimated = sum(sum(h != "interpolated" for h in s.how) for s in segs)
-    seg_entries = []
-    for s, info in zip(segs, seg_info):
-        seg_entries.append({
-            "index": s.index, "tum": f"segments/{s.index:02d}.tum", "model_dir": str(Path("sfm") / "models" /
-                                                                                        s.model.path.name),
-            "start_s": float(s.times[0]), "end_s": float(s.times[-1]), "n_frames": len(s.frames),
-            "n_keyframes_in_model": len(s.model.world_from_rig), "n_registered": sum(h == "registered" for h in s.how),
-            "registration": {"tracked": sum(h == "registered" for h in s.how) - len(s.sift_registered),
-                             "sift_matched": len(s.sift_registered),
-                             "sift_matched_frames": [cut.names[i] for i in s.sift_registered]},
-            "n_interpolated": len(s.interpolated_frames), "estimated_fraction": s.estimated_fraction,
-            "interpolated_frames": [{"index": i, "name": cut.names[i], "time_s": float(cut.times[i])}
-                                    for i in s.interpolated_frames],
-            "num_points3D": s.model.num_points3D, "mean_reprojection_px": s.model.mean_reprojection_error,
-            "per_frame_reprojection_px": per_frame_reprojection(s.model),
-            "gravity": _gravity(info["gravity"]), "scale": info["scale"],
-            "aligned_from_model": info["aligned_from_model"], "baseline_ratio": info["baseline_ratio"],
-            "cross_validation": info["cross_validation"],
-            "failed_faces": [k for k, e in info["cross_validation"].items() if not e.get("passed")],
-        })
+    keyframes = run.keyframes
+    seg_entries = [segment_entry(r, cut) for r in run.segments]
     best = seg_entries[0]
     in_models = len(set().union(*(m.world_from_rig for m in result.models)))  # a frame may be in two models
+    timings = run.timings
     return _clean({
-        "video": str(video), "range": {"start_s": float(cut.times[0]), "end_s": float(cut.times[-1]),
-                                        "frames": n, "requested": {"start": args["start"], "end": args["end"]}},
-        "source_size": list(cut.source_size), "stride": stride, "n_keyframes": len(keyframes),
-        "registered_fraction": estimated / n, "keyframe_registered_fraction": in_models / len(keyframes),
+        "video": str(run.video), "range": {"start_s": float(cut.times[0]), "end_s": float(cut.times[-1]),
+                                            "frames": n, "requested": {"start": cfg.start, "end": cfg.end}},
+        "source_size": list(cut.source_size), "stride": cfg.stride, "n_keyframes": len(keyframes),
+        "registered_fraction": run.registered_fraction, "keyframe_registered_fraction": in_models / len(keyframes),
         "mean_reprojection_px": best["mean_reprojection_px"], "trajectory": "trajectory.tum",
         "segments": seg_entries, "scale": best["scale"], "gravity": best["gravity"],
         "cross_validation": best["cross_validation"], "failed_faces": best["failed_faces"],
-        "interpolated_frames": best["interpolated_frames"], "refusal_checks": checks,
-        "pycolmap_version": pycolmap.__version__, "colmap_version": getattr(pycolmap, "COLMAP_version", None),
-        "options": {"arguments": args, "sfm": result.options, "faces": {
+        "interpolated_frames": best["interpolated_frames"], "refusal_checks": run.refusal_checks,
+        **colmap_versions(),
+        "options": {"arguments": run.arguments(), "sfm": result.options, "faces": {
             "names": [f.name for f in cut.faces], "hfov_deg": cut.faces[0].hfov_deg, "size": cut.face_size},
             "crops": {"names": [c.name for c in cut.crops], "yaw_deg": [c.yaw_deg for c in cut.crops],
                       "hfov_deg": cut.crops[0].hfov_deg, "size": cut.crop_size}},

@@ -10,10 +10,12 @@ COLMAP's own initialisation replaces the paper's ORB-SLAM2 bootstrap (docs/annot
 
 from __future__ import annotations
 
-from dataclasses import replace
+import shutil
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from orbit_builder.annotate import sfm_settings
+from orbit_builder.annotate.config import AnnotateConfig
 from orbit_builder.annotate.faces import CutFrames
 from orbit_dataset.sfm import CameraSpec, RigSpec, SfmOptions, SfmResult, reconstruct
 
@@ -84,3 +86,88 @@ def run_rig_sfm(cut: CutFrames, work_dir: Path, *, stride: int, options: SfmOpti
     return reconstruct(cut.image_dir, cameras, rig=rig, work_dir=work_dir, options=options,
                        frames=keyframe_names(cut, stride), progress=progress,
                        windows=sfm_settings.RIG_WINDOWS if options.mapper == "incremental" else None)
+
+
+@dataclass(frozen=True)
+class UpsampleRetry:
+    """Why and how the rig SfM was redone on 2x-upsampled faces (see :func:`run_rig_sfm_auto`).
+
+    Attributes:
+        reason: why (the first try's keyframe coverage against :data:`AUTO_UPSAMPLE_MIN_COVERAGE`).
+        first_coverage, first_models, first_seconds: the first try's keyframe coverage, number of
+            models and stage seconds.
+        coverage: the upsampled run's keyframe coverage.
+        kept: ``"upsampled"`` or ``"first try"`` (the run that covers more; ties go to upsampled).
+    """
+
+    reason: str
+    first_coverage: float
+    first_models: int
+    first_seconds: dict
+    coverage: float
+    kept: str
+
+    def to_dict(self) -> dict:
+        """The report's ``options.arguments.upsample_retry``."""
+        return {"reason": self.reason, "first_try": {"keyframe_coverage": self.first_coverage,
+                                                     "models": self.first_models, "seconds": self.first_seconds},
+                "keyframe_coverage": self.coverage, "kept": self.kept}
+
+
+@dataclass(frozen=True)
+class RigSfm:
+    """The rig SfM of a run: its :class:`SfmResult` (models in the work folder), the
+    :class:`SfmOptions` it ran with, and the upsample retry when there was one (the stage
+    timings then add up both runs)."""
+
+    result: SfmResult
+    options: SfmOptions
+    retry: UpsampleRetry | None = None
+
+    @property
+    def timings(self) -> dict:
+        """Seconds of the annotation's SfM stages ``features``, ``matching``, ``mapping``."""
+        t = self.result.timings
+        return {"features": t.get("extract", 0.0) + t.get("rig", 0.0), "matching": t.get("match", 0.0),
+                "mapping": t.get("map", 0.0) + t.get("write", 0.0)}
+
+
+def options_for(config: AnnotateConfig, upsample: bool | None) -> SfmOptions:
+    """:func:`sfm_options` of ``config`` with ``upsample``."""
+    return sfm_options(mapper=config.mapper, workers=config.workers, face_size=config.face_size, seed=config.seed,
+                       upsample=upsample)
+
+
+def run_rig_sfm_auto(cut: CutFrames, work_dir: Path, rig: RigSpec, config: AnnotateConfig,
+                     progress=None) -> RigSfm:
+    """:func:`run_rig_sfm` with ``config``'s options into ``work_dir``; with ``config.upsample``
+    None (auto), a fast first try (SIFT at the faces' resolution) whose largest model holds fewer
+    than :data:`AUTO_UPSAMPLE_MIN_COVERAGE` of the keyframes is redone on upsampled faces in the
+    sibling folder ``<work_dir>-upsampled``; the run that covers more ends in ``work_dir`` (paths
+    relocated) and the other folder is removed."""
+    work_dir = Path(work_dir)
+    options = options_for(config, config.upsample)
+    first = run_rig_sfm(cut, work_dir, stride=config.stride, options=options, rig=rig, progress=progress)
+    coverage = keyframe_coverage(cut, config.stride, first)
+    if config.upsample is not None or options.sift_first_octave != 0 or coverage >= AUTO_UPSAMPLE_MIN_COVERAGE:
+        return RigSfm(first, options)
+    # the fast path left most of the video out: redo it upsampled
+    up_options = options_for(config, True)
+    up_dir = work_dir.with_name(work_dir.name + "-upsampled")
+    shutil.rmtree(up_dir, ignore_errors=True)
+    second = run_rig_sfm(cut, up_dir, stride=config.stride, options=up_options, rig=rig, progress=progress)
+    up_coverage = keyframe_coverage(cut, config.stride, second)
+    retry = UpsampleRetry(reason=f"the largest model held {coverage:.0%} of the keyframes (< "
+                                 f"{AUTO_UPSAMPLE_MIN_COVERAGE:.0%}) with SIFT at the faces' resolution",
+                          first_coverage=coverage, first_models=len(first.models),
+                          first_seconds={k: float(v) for k, v in first.timings.items()},
+                          coverage=up_coverage, kept="upsampled" if up_coverage >= coverage else "first try")
+    if retry.kept == "upsampled":  # the better of the two becomes work_dir; the other is removed
+        shutil.rmtree(work_dir)
+        up_dir.rename(work_dir)
+        kept, kept_options = relocated(second, up_dir, work_dir), up_options
+    else:
+        shutil.rmtree(up_dir)
+        kept, kept_options = first, options
+    timings = {k: first.timings.get(k, 0.0) + second.timings.get(k, 0.0) for k in set(first.timings) | set(second.timings)}
+    return RigSfm(replace(kept, timings=timings), kept_options, retry)

@@ -39,21 +39,22 @@ def register(subparsers) -> None:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("video", help="360° equirectangular video: a file, a URL, or synthetic://...")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created; its files are replaced)")
-    p.add_argument("--start", type=float, default=0.0, metavar="S", help="first source time, seconds (default 0)")
+    # defaults: None here, AnnotateConfig's (the one place they are declared) when the config is built
+    p.add_argument("--start", type=float, default=None, metavar="S", help="first source time, seconds (default 0)")
     p.add_argument("--end", type=float, default=None, metavar="S", help="end source time, seconds (default: the end)")
-    p.add_argument("--stride", type=int, default=3, metavar="K", help="SfM keyframe every K frames (default 3)")
-    p.add_argument("--face-size", type=int, default=512, metavar="PX", help="cube face side in pixels (default 512)")
-    p.add_argument("--mapper", choices=("incremental", "global"), default="incremental",
+    p.add_argument("--stride", type=int, default=None, metavar="K", help="SfM keyframe every K frames (default 3)")
+    p.add_argument("--face-size", type=int, default=None, metavar="PX", help="cube face side in pixels (default 512)")
+    p.add_argument("--mapper", choices=("incremental", "global"), default=None,
                    help="COLMAP incremental (default) or GLOMAP global mapping")
-    p.add_argument("--workers", type=int, default=-1, metavar="N", help="threads (default -1: all cores)")
-    p.add_argument("--license", default="unknown", help="the video's licence, for the recipe (SPDX id or text)")
-    p.add_argument("--attribution", default="unknown", help="the credit line the video's author asks for")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--scale", type=float, default=None, metavar="F", help="multiply the SfM trajectory by F")
-    g.add_argument("--camera-height", type=float, default=None, metavar="M",
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="threads (default -1: all cores)")
+    p.add_argument("--license", default=None, help="the video's licence, for the recipe (SPDX id or text)")
+    p.add_argument("--attribution", default=None,
+                   help="the credit line the video's author asks for (default: unknown)")
+    p.add_argument("--scale", type=float, default=None, metavar="F", help="multiply the SfM trajectory by F")
+    p.add_argument("--camera-height", type=float, default=None, metavar="M",
                    help="metric height of the camera above the ground plane (scale from per-frame estimates, "
-                        "accepted when sigma < mu)")
-    p.add_argument("--crop-hfov", type=float, default=90.0, metavar="DEG",
+                        "accepted when sigma < mu; not with --scale)")
+    p.add_argument("--crop-hfov", type=float, default=None, metavar="DEG",
                    help="HFOV of the cross-validation crops (default 90)")
     p.add_argument("--no-cross-validation", action="store_true", help="skip the cross-validation SfM")
     p.add_argument("--name", default=None, help="recipe name (default: from the file name)")
@@ -74,20 +75,27 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def config_from_args(args):
+    """The :class:`~orbit_builder.annotate.config.AnnotateConfig` of the parsed flags (validated there)."""
+    from orbit_builder.annotate.config import AnnotateConfig
+
+    given = {"start": args.start, "end": args.end, "stride": args.stride, "face_size": args.face_size,
+             "mapper": args.mapper, "workers": args.workers, "license": args.license, "attribution": args.attribution,
+             "scale_factor": args.scale, "camera_height": args.camera_height, "crop_hfov_deg": args.crop_hfov,
+             "cross_validation": not args.no_cross_validation, "name": args.name, "keep_images": args.keep_images,
+             "upsample": args.upsample, "mask": args.mask, "projection": args.projection}
+    return AnnotateConfig.from_options(None, {k: v for k, v in given.items() if v is not None})
+
+
 def run(args) -> int:
     from orbit_builder.annotate.pipeline import annotate
     from orbit_builder.annotate.progress_adapter import StageProgress
     from orbit_builder.progress import stage_bars
 
+    config = config_from_args(args)  # a bad option is refused here, before any progress bar
     progress = StageProgress(stage_bars("orbit annotate"))
     try:
-        result = annotate(args.video, args.out, start=args.start, end=args.end, stride=args.stride,
-                          face_size=args.face_size, mapper=args.mapper, workers=args.workers, license=args.license,
-                          attribution=args.attribution, scale_factor=args.scale, camera_height=args.camera_height,
-                          crop_hfov_deg=args.crop_hfov, cross_validation=not args.no_cross_validation,
-                          name=args.name, keep_images=args.keep_images, upsample=args.upsample, mask=args.mask,
-                          projection=args.projection,
-                          progress=progress)
+        result = annotate(args.video, args.out, config, progress=progress)
     finally:
         progress.close()
     from orbit_builder.annotate.report import summary_text

@@ -112,6 +112,64 @@ def test_recipe_is_read_by_release_authoring(annotated):
     assert loaded.clips[0].failed_faces == tuple(annotated.report["failed_faces"])
 
 
+def _recipe_the_old_way(rep: dict, video: str, license: str, attribution: str) -> dict:
+    """The recipe as ``write_recipe`` used to derive it, by reading ``report.json`` back (the reference
+    for the recipe now written from the typed stage results)."""
+    base = "synthetic"
+    sources, clips = [], []
+    for s in rep["segments"]:
+        sid = f"{base}-s{s['index']:02d}"
+        sc = s["scale"]
+        sources.append({"id": sid, "url": video, "license": license, "attribution": attribution,
+                        "trajectory": s["tum"], "trajectory_format": "tum",
+                        "scale_factor": float(sc.get("factor_applied", 1.0)),
+                        "scale_method": sc["method"] if sc.get("accepted") else "none"})
+        clips.append({"id": f"{sid}-c00", "source_id": sid, "start_s": s["start_s"], "n_frames": s["n_frames"],
+                      "failed_faces": s["failed_faces"]})
+    return {"name": base, "version": "1.0.0", "master_seed": 2025,
+            "description": f"Clips of {video} with rig-SfM ground truth from orbit annotate (see provenance).",
+            "sources": sources, "clips": clips,
+            "provenance": {"annotation_tool": "orbit annotate", "pycolmap_version": rep["pycolmap_version"],
+                           "colmap_version": rep["colmap_version"], "options": rep["options"]["arguments"],
+                           "sfm_options": rep["options"]["sfm"]["options"],
+                           "report": {"registered_fraction": rep["registered_fraction"],
+                                      "mean_reprojection_px": rep["mean_reprojection_px"],
+                                      "segments": [[s["start_s"], s["end_s"]] for s in rep["segments"]],
+                                      "scale": {k: rep["scale"].get(k) for k in
+                                                ("method", "value", "mu", "sigma", "accepted")},
+                                      "gravity": rep["gravity"]["method"], "failed_faces": rep["failed_faces"]}}}
+
+
+#: Keys of report.json that other code reads (the wild recipe, benchmarks, the viewer, these tests): they
+#: stay, whatever is added.
+REPORT_KEYS = {"video", "range", "source_size", "stride", "n_keyframes", "registered_fraction",
+               "keyframe_registered_fraction", "mean_reprojection_px", "trajectory", "segments", "scale", "gravity",
+               "cross_validation", "failed_faces", "interpolated_frames", "refusal_checks", "pycolmap_version",
+               "colmap_version", "options", "timings_s", "seconds_per_frame", "conventions"}
+SEGMENT_KEYS = {"index", "tum", "model_dir", "start_s", "end_s", "n_frames", "n_keyframes_in_model", "n_registered",
+                "registration", "n_interpolated", "estimated_fraction", "interpolated_frames", "num_points3D",
+                "mean_reprojection_px", "per_frame_reprojection_px", "gravity", "scale", "aligned_from_model",
+                "baseline_ratio", "cross_validation", "failed_faces"}
+ARGUMENT_KEYS = {"start", "end", "stride", "face_size", "mapper", "workers", "crop_hfov_deg", "scale", "camera_height",
+                 "depth_hook", "flip_face", "seed", "upsample", "sift_first_octave", "upsample_retry", "mask",
+                 "masked_fraction", "register_neighbors", "crossval_feature_fraction"}
+
+
+def test_report_and_recipe_are_written_from_the_same_typed_results(annotated):
+    """The recipe written from the typed stage results is exactly the one the report alone gives (as
+    the old path derived it); the report keeps every key it had, its arguments record the run's config."""
+    rep = annotated.report
+    assert _recipe_the_old_way(rep, annotated.url, "CC0-1.0", "orbit synthetic") == annotated.recipe
+    assert REPORT_KEYS <= set(rep) and all(SEGMENT_KEYS <= set(s) for s in rep["segments"])
+    args = rep["options"]["arguments"]
+    assert ARGUMENT_KEYS <= set(args)
+    assert (args["stride"], args["face_size"], args["workers"]) == (annotated.stride, annotated.face_size, 2)
+    assert args["camera_height"] == pytest.approx(annotated.camera_height) and args["scale"] is None
+    assert args["upsample_retry"] is None and args["depth_hook"] is False
+    assert set(rep["timings_s"]) >= {"fetch", "source_frames", "cut_faces", "features", "matching", "mapping",
+                                     "registration", "gravity_scale", "cross_validation", "total_before_report"}
+
+
 def _face_rotation_error(a, out, face_yaw):
     """Median rotation error (deg) of a face's cameras (world_from_rig @ declared face) vs the exact GT
     camera of that face (GT rig @ true face rotation), after the Sim(3) rotation of the rig centres."""
