@@ -16,6 +16,11 @@ Conventions (:mod:`orbit_dataset.conventions`):
   When the first camera of a :class:`RigSpec` is not at the rig origin, everything is expressed
   relative to it internally and converted back, so ``world_from_rig`` is always the caller's rig.
 
+Structure: :func:`reconstruct` lays the images out per camera (:class:`~orbit_dataset.sfm.layout.CameraLayout`),
+extracts and matches, then maps one :class:`~orbit_dataset.sfm.layout.MapperPlan` (:func:`map_plan`,
+returning :class:`Mapped`: the reconstructions and the mapper options they were made with);
+the intrinsics flags are ``(all_fixed, any_fixed)`` in that order everywhere.
+
 pycolmap is an optional heavy dependency, imported inside the functions that need it.
 Library code never prints; progress goes through ``progress(stage, done, total)``. pycolmap's own
 C++ log (glog, stderr) is silenced during a call unless ``SfmOptions.verbose``.
@@ -33,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
+from orbit_dataset.sfm.layout import CameraLayout, LayoutCamera, MapperPlan, camera_layout, list_images
 from orbit_dataset.sfm.specs import (
     CAMERA_MODELS,
     CameraSpec,
@@ -49,11 +55,11 @@ from orbit_dataset.sfm.specs import (
     quiet_pycolmap,
     rigid_from_matrix,
 )
-from orbit_dataset.sfm.layout import CameraLayout, LayoutCamera, MapperPlan, camera_layout, list_images
 from orbit_dataset.sfm.windows import WindowSpec, map_windows
 
-__all__ = ["CAMERA_MODELS", "CameraLayout", "CameraSpec", "LayoutCamera", "MapperPlan", "RigSpec", "SfmError", "SfmModel", "SfmOptions", "SfmResult",
-           "K_from_colmap_camera", "camera_layout", "list_images", "mean_reprojection_error", "reconstruct"]
+__all__ = ["CAMERA_MODELS", "CameraLayout", "CameraSpec", "LayoutCamera", "MapperPlan", "Mapped", "RigSpec",
+           "SfmError", "SfmModel", "SfmOptions", "SfmResult", "K_from_colmap_camera", "camera_layout", "list_images",
+           "map_plan", "mean_reprojection_error", "reconstruct"]
 
 def extract(database_path: Path, image_dir: Path, layout: CameraLayout, options: SfmOptions, progress: Progress | None,
             existing_camera_ids: dict | None = None, masks: dict | None = None) -> dict:

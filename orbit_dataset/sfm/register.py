@@ -17,7 +17,7 @@ import numpy as np
 
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
 from orbit_dataset.sfm.colmap import extract, matching_options, two_view_options
-from orbit_dataset.sfm.layout import camera_layout
+from orbit_dataset.sfm.layout import CameraLayout, camera_layout
 from orbit_dataset.sfm.specs import (
     Progress,
     RigSpec,
@@ -161,11 +161,12 @@ def register_frames(model_dir: str | os.PathLike, database_path: str | os.PathLi
             for name, nb in pairs:
                 corr.setdefault(name, []).append(_correspondences(db, rec, ids[name], rec.find_image_with_name(nb)))
             keypoints = {name: db.read_keypoints(ids[name])[:, :2].astype(np.float64) for name in corr}
+        model = ModelCameras(rec, layout, camera_ids, rig)
+        solver = PoseSolver(options.seed, max_error_px, min_num_inliers)
         out = {}
         for k, frame in enumerate(frame_names):
             _report(progress, "register", k, len(frame_names))
-            out[frame] = _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max_error_px,
-                                   min_num_inliers)
+            out[frame] = _estimate(model, frame, corr, keypoints, solver)
         _report(progress, "register", len(frame_names), len(frame_names))
     return out
 
@@ -209,9 +210,10 @@ def _correspondences(db, rec, new_id: int, nb_image) -> dict:
     return out
 
 
-def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max_error_px, min_num_inliers):
+def _estimate(model: ModelCameras, frame: str, corr: dict, keypoints: dict, solver: PoseSolver) -> RegisteredFrame:
+    rec = model.rec
     p2d, p3d, cam_idx = [], [], []
-    for c, prefix in enumerate(cam.prefix for cam in layout):
+    for c, prefix in enumerate(cam.prefix for cam in model.layout):
         name = prefix + frame
         merged = {}
         for d in corr.get(name, []):
@@ -221,23 +223,50 @@ def _estimate(rec, frame, layout, camera_ids, corr, keypoints, rig, options, max
             p2d.append(keypoints[name][i_new])
             p3d.append(rec.points3D[pid].xyz)
             cam_idx.append(c)
-    return pose_from_correspondences(rec, frame, layout, camera_ids, p2d, p3d, cam_idx, rig, seed=options.seed,
-                                     max_error_px=max_error_px, min_num_inliers=min_num_inliers)
+    return pose_from_correspondences(model, frame, p2d, p3d, cam_idx, solver)
 
 
-def pose_from_correspondences(rec, frame: str, layout, camera_ids: dict, p2d, p3d, cam_idx, rig: RigSpec | None, *,
-                              seed: int = 0, max_error_px: float = 4.0, min_num_inliers: int = 30) -> RegisteredFrame:
+@dataclass(frozen=True)
+class ModelCameras:
+    """A model's cameras as frames are posed against it.
+
+    Attributes:
+        rec: the ``pycolmap.Reconstruction`` (its cameras and, with a rig, its ``cam_from_rig``).
+        layout: the :class:`~orbit_dataset.sfm.layout.CameraLayout` of the frames to pose.
+        camera_ids: :func:`model_camera_ids`.
+        rig: the :class:`RigSpec` (None: one camera; the generalized absolute pose with a rig).
+    """
+
+    rec: object
+    layout: CameraLayout
+    camera_ids: dict
+    rig: RigSpec | None
+
+
+@dataclass(frozen=True)
+class PoseSolver:
+    """LO-RANSAC settings of :func:`pose_from_correspondences`: the seed, the inlier threshold (px)
+    and the fewest inliers a pose is accepted with."""
+
+    seed: int = 0
+    max_error_px: float = 4.0
+    min_num_inliers: int = 30
+
+
+def pose_from_correspondences(model: ModelCameras, frame: str, p2d, p3d, cam_idx,
+                              solver: PoseSolver = PoseSolver()) -> RegisteredFrame:
     """LO-RANSAC + refinement of one frame's pose from pooled 2D-3D correspondences (intrinsics fixed).
 
     Args:
-        rec: the ``pycolmap.Reconstruction`` (its cameras and, with a rig, its ``cam_from_rig``).
-        frame: the frame's file name; layout: the :class:`~orbit_dataset.sfm.layout.CameraLayout` of the rig.
-        camera_ids: :func:`model_camera_ids`.
+        model: the model's cameras (:class:`ModelCameras`).
+        frame: the frame's file name.
         p2d: (N, 2) keypoints in COLMAP's pixel convention (pixel centres at +0.5);
-        p3d: (N, 3) model points; cam_idx: (N,) index into ``layout`` of each keypoint's camera.
-        rig: the :class:`RigSpec` (None: one camera; the generalized absolute pose with a rig).
+        p3d: (N, 3) model points; cam_idx: (N,) index into ``model.layout`` of each keypoint's camera.
+        solver: :class:`PoseSolver`.
     """
     pycolmap = import_pycolmap()
+    rec, layout, camera_ids, rig = model.rec, model.layout, model.camera_ids, model.rig
+    seed, max_error_px, min_num_inliers = solver.seed, solver.max_error_px, solver.min_num_inliers
     image_of = [cam.prefix + frame for cam in layout]
     n = len(p2d)
     empty = RegisteredFrame(frame, None, {}, 0, n)

@@ -27,7 +27,13 @@ import numpy as np
 from orbit_dataset.conventions import COLMAP_PIXEL_OFFSET
 from orbit_dataset.errors import InvalidInputError, OrbitFileNotFoundError
 from orbit_dataset.sfm.layout import camera_layout
-from orbit_dataset.sfm.register import model_camera_ids, nearest_names, pose_from_correspondences
+from orbit_dataset.sfm.register import (
+    ModelCameras,
+    PoseSolver,
+    model_camera_ids,
+    nearest_names,
+    pose_from_correspondences,
+)
 from orbit_dataset.sfm.specs import Progress, RigSpec, _report, import_pycolmap
 
 #: Lucas-Kanade window (px), pyramid levels and stopping rule.
@@ -91,6 +97,8 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
                 raise InvalidInputError(f"mask {masks[key]} of camera {key!r} is not a readable image")
             keep[prefix] = m > 0
     win = (LK_WINDOW, LK_WINDOW)
+    model = ModelCameras(rec, layout, camera_ids, rig)
+    solver = PoseSolver(seed, max_error_px, min_num_inliers)
     out = {}
     for k, frame in enumerate(frame_names):
         _report(progress, "register", k, len(frame_names))
@@ -126,8 +134,7 @@ def track_frames(model_dir: str | os.PathLike, image_dir: str | os.PathLike, fra
                     p2d.append(fwd[j].astype(np.float64) + COLMAP_PIXEL_OFFSET)
                     p3d.append(rec.points3D[pid].xyz)
                     cam_idx.append(c)
-        out[frame] = pose_from_correspondences(rec, frame, layout, camera_ids, p2d, p3d, cam_idx, rig, seed=seed,
-                                               max_error_px=max_error_px, min_num_inliers=min_num_inliers)
+        out[frame] = pose_from_correspondences(model, frame, p2d, p3d, cam_idx, solver)
     _report(progress, "register", len(frame_names), len(frame_names))
     return out
 
