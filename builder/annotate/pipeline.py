@@ -45,7 +45,7 @@ class AnnotationResult:
     report: dict
     segments: list
     recipe_path: Path
-    run: AnnotationRun | None = None
+    run: AnnotationRun
 
 
 def annotate(video: str, out, config: AnnotateConfig | None = None, *, progress: Progress | None = None,
@@ -140,6 +140,7 @@ def _run_stages(video: str, out: Path, cfg: AnnotateConfig, hooks: _Hooks, clock
         for seg in segs:
             say("gravity+scale", seg.index, len(segs))
             aligned.append(_align_and_scale(video, cut, seg, cfg, hooks.depth_fn))
+        segs = [replace(seg, world_from_rig=info.pop("world_from_rig")) for seg, info in zip(segs, aligned)]
     with clock.timed("cross_validation"):
         keyframes = set(rig.keyframe_names(cut, cfg.stride))
         results = []
@@ -189,8 +190,9 @@ class _Timed:
 
 
 def _align_and_scale(video, cut, seg, cfg: AnnotateConfig, depth_fn) -> dict:
-    """Rotate/translate the segment so -y is up, scale it; the segment's poses are replaced.
-    Returns :class:`SegmentResult`'s gravity, scale, aligned_from_model and baseline_ratio."""
+    """The segment rotated/translated so -y is up and scaled: :class:`SegmentResult`'s gravity, scale,
+    aligned_from_model and baseline_ratio, and the final ``world_from_rig`` (N, 4, 4) (the segment is
+    left as it is)."""
     seen, xyz = scale.visibility(seg.model.path)
     points = np.array(list(xyz.values())) if xyz else np.zeros((0, 3))
     est = np.array([h != "interpolated" for h in seg.how])
@@ -211,6 +213,5 @@ def _align_and_scale(video, cut, seg, cfg: AnnotateConfig, depth_fn) -> dict:
         sc = {"method": "none", "value": None, "accepted": False, "per_frame": {}}
     factor = sc["value"] if sc.get("accepted") and sc.get("value") else 1.0
     A = gravity.aligned_from_model(plane["up"], seg.world_from_rig[0])
-    seg.world_from_rig = scale.apply_scale(A @ seg.world_from_rig, factor)
     return {"gravity": plane, "scale": {**sc, "factor_applied": factor}, "aligned_from_model": A,
-            "baseline_ratio": baseline}
+            "baseline_ratio": baseline, "world_from_rig": scale.apply_scale(A @ seg.world_from_rig, factor)}
