@@ -3,6 +3,8 @@ saved COLMAP model (recomputed with pycolmap, not read back from the pipeline)."
 
 from __future__ import annotations
 
+import copy
+
 import json
 import shutil
 
@@ -12,7 +14,7 @@ import pycolmap
 import pytest
 
 from orbit_builder.annotate.pipeline import annotate
-from orbit_builder.annotate.recipe import write_recipe
+from orbit_builder.annotate.recipe import declared_projection
 from orbit_builder.authoring.recipe import load_recipe
 from orbit_dataset.cli import main
 from orbit_dataset.errors import SfmError
@@ -119,14 +121,74 @@ def test_recipe_is_read_by_release_authoring(annotated):
 def test_a_declared_projection_reaches_the_recipe(annotated, tmp_path):
     # annotate --projection equirectangular (the report's decision is the override's): release authoring
     # honours the same declaration instead of testing the frames again
-    declared = {**annotated.report, "projection": {"status": "full-sphere", "method": "override", "defects": [],
-                                                   "measures": None, "metadata": None, "conclusive": True}}
-    tested = {**annotated.report, "projection": {**declared["projection"], "method": "frames"}}
+    override = {"status": "full-sphere", "method": "override", "defects": [], "measures": None, "metadata": None,
+                "conclusive": True}
     shutil.copytree(annotated.out / "segments", tmp_path / "segments")  # the recipe's trajectory files
-    for rep, expect in ((declared, "equirectangular"), (tested, None)):
-        path = write_recipe(tmp_path, rep, video=annotated.url, license="CC0-1.0", attribution="x", name="d")
-        assert json.loads(path.read_text())["sources"][0].get("projection") == expect
+    for decision, expect in ((override, "equirectangular"), ({**override, "method": "frames"}, None), (None, None)):
+        recipe = copy.deepcopy(annotated.recipe)
+        recipe["sources"][0].update(declared_projection(decision))
+        path = tmp_path / "recipe.json"
+        path.write_text(json.dumps(recipe))
         assert load_recipe(path).sources[0].projection == expect
+    assert annotated.report["projection"] is None and "projection" not in annotated.recipe["sources"][0]  # synthetic
+
+
+def _recipe_the_old_way(rep: dict, video: str, license: str, attribution: str) -> dict:
+    """The recipe as ``write_recipe`` used to derive it, by reading ``report.json`` back (the reference
+    for the recipe now written from the typed stage results)."""
+    base = "synthetic"
+    sources, clips = [], []
+    for s in rep["segments"]:
+        sid = f"{base}-s{s['index']:02d}"
+        sc = s["scale"]
+        sources.append({"id": sid, "url": video, "license": license, "attribution": attribution,
+                        "trajectory": s["tum"], "trajectory_format": "tum",
+                        "scale_factor": float(sc.get("factor_applied", 1.0)),
+                        "scale_method": sc["method"] if sc.get("accepted") else "none"})
+        clips.append({"id": f"{sid}-c00", "source_id": sid, "start_s": s["start_s"], "n_frames": s["n_frames"],
+                      "failed_faces": s["failed_faces"]})
+    return {"name": base, "version": "1.0.0", "master_seed": 2025,
+            "description": f"Clips of {video} with rig-SfM ground truth from orbit annotate (see provenance).",
+            "sources": sources, "clips": clips,
+            "provenance": {"annotation_tool": "orbit annotate", "pycolmap_version": rep["pycolmap_version"],
+                           "colmap_version": rep["colmap_version"], "options": rep["options"]["arguments"],
+                           "sfm_options": rep["options"]["sfm"]["options"],
+                           "report": {"registered_fraction": rep["registered_fraction"],
+                                      "mean_reprojection_px": rep["mean_reprojection_px"],
+                                      "segments": [[s["start_s"], s["end_s"]] for s in rep["segments"]],
+                                      "scale": {k: rep["scale"].get(k) for k in
+                                                ("method", "value", "mu", "sigma", "accepted")},
+                                      "gravity": rep["gravity"]["method"], "failed_faces": rep["failed_faces"]}}}
+
+
+#: Keys of report.json that other code reads (the wild recipe, benchmarks, the viewer, these tests): they
+#: stay, whatever is added.
+REPORT_KEYS = {"video", "range", "source_size", "stride", "n_keyframes", "registered_fraction",
+               "keyframe_registered_fraction", "mean_reprojection_px", "trajectory", "segments", "scale", "gravity",
+               "cross_validation", "failed_faces", "interpolated_frames", "refusal_checks", "pycolmap_version",
+               "colmap_version", "options", "timings_s", "seconds_per_frame", "conventions"}
+SEGMENT_KEYS = {"index", "tum", "model_dir", "start_s", "end_s", "n_frames", "n_keyframes_in_model", "n_registered",
+                "registration", "n_interpolated", "estimated_fraction", "interpolated_frames", "num_points3D",
+                "mean_reprojection_px", "per_frame_reprojection_px", "gravity", "scale", "aligned_from_model",
+                "baseline_ratio", "cross_validation", "failed_faces"}
+ARGUMENT_KEYS = {"start", "end", "stride", "face_size", "mapper", "workers", "crop_hfov_deg", "scale", "camera_height",
+                 "depth_hook", "flip_face", "seed", "upsample", "sift_first_octave", "upsample_retry", "mask",
+                 "masked_fraction", "register_neighbors", "crossval_feature_fraction"}
+
+
+def test_report_and_recipe_are_written_from_the_same_typed_results(annotated):
+    """The recipe written from the typed stage results is exactly the one the report alone gives (as
+    the old path derived it); the report keeps every key it had, its arguments record the run's config."""
+    rep = annotated.report
+    assert _recipe_the_old_way(rep, annotated.url, "CC0-1.0", "orbit synthetic") == annotated.recipe
+    assert REPORT_KEYS <= set(rep) and all(SEGMENT_KEYS <= set(s) for s in rep["segments"])
+    args = rep["options"]["arguments"]
+    assert ARGUMENT_KEYS <= set(args)
+    assert (args["stride"], args["face_size"], args["workers"]) == (annotated.stride, annotated.face_size, 2)
+    assert args["camera_height"] == pytest.approx(annotated.camera_height) and args["scale"] is None
+    assert args["upsample_retry"] is None and args["depth_hook"] is False
+    assert set(rep["timings_s"]) >= {"fetch", "source_frames", "cut_faces", "features", "matching", "mapping",
+                                     "registration", "gravity_scale", "cross_validation", "total_before_report"}
 
 
 def _face_rotation_error(a, out, face_yaw):
