@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from orbit_dataset.dataset.loading import load
 from orbit_dataset.media.images import write_image
 
 PANEL = 360  # px: height of each panel
@@ -52,8 +53,6 @@ def clip_panel(frame: np.ndarray, centres: np.ndarray, mark: int, title: str) ->
 
 
 def main(argv=None) -> int:
-    from orbit_dataset import load
-
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, required=True, help="a folder `orbit build wild` wrote")
     ap.add_argument("--out", type=Path, default=Path("docs/images/wild"))
