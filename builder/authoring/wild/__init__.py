@@ -130,9 +130,10 @@ CLIP_TAGS = {
                        "speed: freeway speed, overpass pillars cross the view within a second; ego: the car's "
                        "bonnet and windscreen frame enter the bottom of the view; texture: when the view turns up, "
                        "half of it is burnt-out white sky"),
-    "overpass-cinematic": (("speed", "ego"),
-                           "speed: freeway speed; ego: the car's wing, windscreen frame and a passenger fill the "
-                           "lower half of the view, moving with the camera"),
+    "overpass-cinematic": (("speed", "ego", "texture"),
+                           "speed: the overpasses sweep overhead within a second; ego: the car's red rear deck fills "
+                           "the lower third of the view, moving with the camera; texture: burnt-out white sky fills "
+                           "half of the view in the first and last seconds"),
     "alcatraz-original": (("light", "crowd"),
                           "light: the cell-house interior is dim and low in contrast (brown, blurred cell bars); "
                           "crowd: tour-group members walk into the view in the second half"),
@@ -164,10 +165,19 @@ def annotation(source_id: str, root: Path = ANNOTATIONS) -> dict:
                                 f"`{ANNOTATE_COMMANDS[source_id]}` first") from exc
 
 
-def passing_faces(segment: dict) -> list[str]:
-    """The cross-validated faces whose crop passed in a report segment."""
+#: Faces whose crop passed in the committed annotation but failed when the same annotation was run again
+#: (two threads: COLMAP's mapping is not repeatable): treated as failed, so no clip relies on them.
+UNSTABLE_FACES = {
+    "overpass": {"left": "a rerun of the same command (benchmarks/annotate_real.py, 2026-12-24 02:34 UTC) failed "
+                         "this crop: its single-camera SfM posed 2 of the rig's keyframes (< 5)"},
+}
+
+
+def passing_faces(segment: dict, source_id: str | None = None) -> list[str]:
+    """The cross-validated faces whose crop passed in a report segment (less :data:`UNSTABLE_FACES`)."""
     cv = segment.get("cross_validation") or {}
-    return [f for f in CROSS_VALIDATED_FACES if (cv.get(f) or {}).get("passed")]
+    unstable = UNSTABLE_FACES.get(source_id, {})
+    return [f for f in CROSS_VALIDATED_FACES if (cv.get(f) or {}).get("passed") and f not in unstable]
 
 
 def exclusions(root: Path = ANNOTATIONS) -> dict[str, list[str]]:
@@ -175,7 +185,7 @@ def exclusions(root: Path = ANNOTATIONS) -> dict[str, list[str]]:
     out = {}
     for s in SOURCES:
         seg = annotation(s.id, root)["segments"][0]
-        if not passing_faces(seg):
+        if not passing_faces(seg, s.id):
             out[s.id] = [f"{f}: {(seg.get('cross_validation') or {}).get(f, {}).get('error') or 'failed'}"
                          for f in CROSS_VALIDATED_FACES]
     return out
@@ -187,7 +197,7 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
     for s in SOURCES:
         rep = annotation(s.id, root)
         seg = rep["segments"][0]
-        faces = passing_faces(seg)
+        faces = passing_faces(seg, s.id)
         if not faces:
             excluded[s.id] = "no face passed cross-validation"
             continue
@@ -216,6 +226,7 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
                                          "mask_sha256": _sha256(HERE / s.mask)}
                                   for s in SOURCES},
                   "clip_tags": {cid: {"tags": list(t), "why": why} for cid, (t, why) in CLIP_TAGS.items()},
+                  "unstable_faces": UNSTABLE_FACES,
                   "excluded_sources": excluded,
                   "clip_base_faces": "a passing face (cross-validated), drawn from the master seed; see "
                                      "orbit_builder.authoring.wild"}
