@@ -1,60 +1,35 @@
 """A recording of ``orbit show`` opens in rerun's web viewer, served on loopback
 (:func:`~orbit_dataset.viewer.recording.web_viewer_command`, what ``orbit show --serve`` runs), and
-its canvas draws the scene in headless Chromium with software WebGL (tests/support/browser.py)."""
+its canvas draws the scene in headless Chromium with software WebGL (tests/support/browser.py). The
+check runs in a fresh interpreter with a hard limit (tests/support/web_viewer_check.py): a hang fails."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
-import socket
 import subprocess
-import time
+import sys
 
-import numpy as np
 import pytest
 
-from orbit_dataset.viewer.recording import GT_COLOUR, web_viewer_command, web_viewer_url, write_clip_recording
-from orbit_dataset.viewer.scene import ClipScene, frustum_indices
-from tests.support.browser import browser, wait_for_port
+from tests.support.paths import REPO
 
 pytestmark = pytest.mark.slow  # the viewer's WebAssembly on a software rasterizer
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+#: The whole check's limit (s): it passes in under a minute on 2 cores.
+LIMIT_S = 420
 
 
 def test_the_web_viewer_draws_the_recording(tmp_path):
-    n, fps = 60, 30.0
-    t = np.arange(n) / fps
-    gt = np.tile(np.eye(4), (n, 1, 1))
-    gt[:, 0, 3], gt[:, 2, 3] = np.cos(t), np.sin(t) * 2
-    K = np.array([[40.0, 0, 31.5], [0, 40.0, 23.5], [0, 0, 1]])
-    frames = lambda idx: np.stack([np.full((48, 64, 3), (40 * (i % 6), 200, 90), np.uint8) for i in idx])  # noqa: E731
-    scene = ClipScene("web", "test", fps, t, gt, K, 64, 48, frames=frames, frustums=frustum_indices(n, 6))
-    path = write_clip_recording(scene, tmp_path / "web.rrd")
-    web, grpc = free_port(), free_port()
-    cmd = web_viewer_command(path, web, grpc)
-    assert "127.0.0.1" in cmd and cmd[cmd.index("--bind") + 1] == "127.0.0.1"  # loopback only
-    # its own process group: `python -m rerun` starts the viewer binary as a child, which must go too
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        wait_for_port(web, 120)
-        wait_for_port(grpc, 120)
-        with browser(1280, 800, webgl=True) as b:
-            b.driver.get(web_viewer_url(web, grpc))
-            b.wait_for_drawing(timeout=240)
-            assert b.js("return document.querySelectorAll('canvas').length;") >= 1
-            # the 3D view (left, under the top bar) draws the ground-truth path in its colour (none of
-            # the viewer's own interface is that orange)
-            deadline, orange = time.monotonic() + 240, 0
-            while orange < 30 and time.monotonic() < deadline:
-                time.sleep(1)
-                view = b.screenshot()[60:480, :760].astype(int)
-                orange = int(np.sum((np.abs(view - GT_COLOUR) < 40).all(axis=-1)))
-            assert orange >= 30, f"{orange} pixels of the ground-truth colour in the 3D view"
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=20)
+        run = subprocess.run([sys.executable, "-m", "tests.support.web_viewer_check", str(tmp_path / "check")],
+                             cwd=REPO, capture_output=True, text=True, timeout=LIMIT_S)
+    except subprocess.TimeoutExpired as exc:
+        pgid = tmp_path / "check" / "rerun.pgid"
+        if pgid.is_file():  # the check was killed before its own clean-up: stop the viewer it started
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(int(pgid.read_text()), signal.SIGKILL)
+        pytest.fail(f"the web-viewer check did not finish in {LIMIT_S} s: {str(exc.stderr or '')[-3000:]}")
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    assert "web viewer drew the recording" in run.stdout
