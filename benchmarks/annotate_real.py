@@ -41,8 +41,7 @@ def row(sid: str, rep: dict, wall: float | None) -> str:
     verdicts = ", ".join(f"{f} {'pass' if e.get('passed') else 'FAIL'}" for f, e in cv.items()) or "not run"
     windows = rep["options"]["sfm"].get("windows")
     n_win = len([w for w in windows["windows"] if "window" in w]) if windows else 1
-    frames = rep["range"]["frames"] if isinstance(rep.get("range"), dict) and "frames" in rep["range"] else \
-        sum(s["n_frames"] for s in rep["segments"])
+    frames = rep["range"]["frames"]
     total = rep["seconds_per_frame"]["total_before_report"]
     return (f"| {sid} | {rep['source_size'][0]}x{rep['source_size'][1]} | {frames} | {rep['registered_fraction']:.3f} "
             f"| {rep['keyframe_registered_fraction']:.3f} of {rep['n_keyframes']} | {len(rep['segments'])} "

@@ -38,6 +38,7 @@ from pathlib import Path
 
 from orbit_builder.authoring.plan import CROSS_VALIDATED_FACES, ClipRequest, SourceInput
 from orbit_builder.authoring.recipe import Recipe
+from orbit_builder.sources.content import sha256_of
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.release.io import EMBEDDED_RELEASES_DIR
 from orbit_dataset.rng import stream
@@ -223,7 +224,7 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
                   "annotations": {s.id: {"command": ANNOTATE_COMMANDS[s.id],
                                          "camera_height_m": s.camera_height_m, "why": s.camera_height_why,
                                          "tags": list(s.tags), "tags_why": s.tags_why, "mask": s.mask,
-                                         "mask_sha256": _sha256(HERE / s.mask)}
+                                         "mask_sha256": sha256_of(HERE / s.mask)}
                                   for s in SOURCES},
                   "clip_tags": {cid: {"tags": list(t), "why": why} for cid, (t, why) in CLIP_TAGS.items()},
                   "unstable_faces": UNSTABLE_FACES,
@@ -232,12 +233,6 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
                                      "orbit_builder.authoring.wild"}
     return Recipe(name=NAME, master_seed=MASTER_SEED, sources=sources, clips=clips, version=VERSION,
                   description=DESCRIPTION, provenance=provenance, scale_methods=scale_methods)
-
-
-def _sha256(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 #: Where the shipped copy lives (inside the installed orbit_dataset package).

@@ -46,8 +46,10 @@ def test_sources_are_the_pinned_real_videos_as_stored(release):
 def test_clips_start_only_from_faces_that_passed_cross_validation(release):
     assert {c.id for c in release.clips} == {c[0] for c in wild.CLIPS}
     for clip in release.clips:
-        seg = wild.annotation(clip.source_id)["segments"][0]
-        assert clip.base_face in wild.passing_faces(seg, clip.source_id)  # never a face whose crop failed
+        # read straight from the committed annotation report: the base face's crop passed there...
+        crop = wild.annotation(clip.source_id)["segments"][0]["cross_validation"][clip.base_face]
+        assert crop["passed"] is True and crop["ate"] < 2 * crop["tau"]
+        # ...and did not fail on a rerun
         assert clip.base_face not in wild.UNSTABLE_FACES.get(clip.source_id, {})
         assert set(clip.tags) == set(wild.CLIP_TAGS[clip.id][0]) and release.provenance["clip_tags"][clip.id]["why"]
     assert release.provenance["unscaled_ground_truth"] == ["overpass"]  # no ground plane under the car
