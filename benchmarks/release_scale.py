@@ -47,6 +47,7 @@ from orbit_builder.render.pipeline import ClipJob, render_source  # noqa: E402
 from orbit_dataset.geometry.camera import intrinsics_from_hfov  # noqa: E402
 from orbit_dataset.geometry.rotations import rotation_from_ypr  # noqa: E402
 from orbit_dataset.media.video import VideoReader  # noqa: E402
+from tests.support.storage_media import kept_scheduling  # noqa: E402
 
 PANO = REPO.parent / "shared" / "data" / "real360" / "pannellum_examplepano.jpg"
 ENCODERS = {"h264": ("libx264", {"preset": "ultrafast", "crf": "23"}, ".mp4"),
@@ -69,7 +70,8 @@ def write_source(path: Path, codec: str, width: int, n: int, *, gop: int, fps: i
     name, opts, _ = ENCODERS[codec]
     pano = panorama(width)
     shift = width * deg_per_frame / 360.0
-    with av.open(str(path), "w") as c:
+    # SVT-AV1 raises the calling thread to real-time priority when run as root: keep ours
+    with kept_scheduling(), av.open(str(path), "w") as c:
         s = c.add_stream(name, rate=fps)
         s.width, s.height, s.pix_fmt = width, width // 2, "yuv420p"
         opts = dict(opts)

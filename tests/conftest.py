@@ -7,7 +7,8 @@ import pytest
 from tests.support.paths import shared_file
 
 #: Session fixtures shared by several test folders (built only when a test asks for them).
-pytest_plugins = ["tests.support.annotate_fixture"]
+#: tests.support.scheduling: every test must leave the process's scheduling as it found it.
+pytest_plugins = ["tests.support.annotate_fixture", "tests.support.scheduling"]
 
 
 @pytest.fixture(scope="session")

@@ -5,6 +5,8 @@ cameras write them, for the metadata reader's tests."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import struct
 from fractions import Fraction
 from pathlib import Path
@@ -45,11 +47,31 @@ def stored(pano: np.ndarray, width: int, height: int) -> np.ndarray:
     return np.ascontiguousarray(out[:, width:2 * width])
 
 
+@contextlib.contextmanager
+def kept_scheduling():
+    """Restore the calling thread's scheduling policy and priority on exit.
+
+    SVT-AV1 (``libsvtav1``, PyAV's AV1 encoder) moves the thread that opens it to real-time
+    ``SCHED_FIFO`` priority 99 when the process runs as root (CI does), and every process started
+    from that thread afterwards inherits it: in the test suite rerun's web viewer and Chromium then
+    spun at full CPU without drawing (tests/test_scheduling.py guards every test against this)."""
+    if not hasattr(os, "sched_getscheduler"):
+        yield
+        return
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        yield
+    finally:
+        if (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) != (policy, param.sched_priority):
+            os.sched_setscheduler(0, policy, param)
+
+
 def encode(path: Path, frames, codec: str = "h264", sar: Fraction | None = None, fps: int = 10) -> Path:
-    """Encode RGB ``frames`` (any size, odd too for VP8/VP9) with the storage kind ``codec``."""
+    """Encode RGB ``frames`` (any size, odd too for VP8/VP9) with the storage kind ``codec``
+    (the calling thread's scheduling is kept: :func:`kept_scheduling`)."""
     name, fmt, options = CODECS[codec]
     h, w = frames[0].shape[:2]
-    with av.open(str(path), "w", format=fmt) as c:
+    with kept_scheduling(), av.open(str(path), "w", format=fmt) as c:
         s = c.add_stream(name, rate=fps)
         s.width, s.height, s.pix_fmt = w, h, "yuv420p"
         if sar is not None:

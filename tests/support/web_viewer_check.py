@@ -2,9 +2,10 @@
 
     python -m tests.support.web_viewer_check DIR
 
-After the rest of the suite (rerun recordings, other browsers in the same process) rerun's viewer
-server was seen to spin instead of serving; alone it draws in well under a minute. Exit status 0 when
-the check holds; an AssertionError (status 1) names what failed."""
+A fresh interpreter keeps the viewer and the browser apart from whatever the rest of the suite did to
+the test process (an AV1 encode once left it on real-time scheduling, which they inherited and then
+spun on: tests/test_scheduling.py); the check refuses to start on such a policy. Exit status 0 when the
+check holds; an AssertionError (status 1) names what failed."""
 
 from __future__ import annotations
 
@@ -38,6 +39,9 @@ def check(tmp_path: Path) -> None:
     K = np.array([[40.0, 0, 31.5], [0, 40.0, 23.5], [0, 0, 1]])
     frames = lambda idx: np.stack([np.full((48, 64, 3), (40 * (i % 6), 200, 90), np.uint8) for i in idx])  # noqa: E731
     scene = ClipScene("web", "test", fps, t, gt, K, 64, 48, frames=frames, frustums=frustum_indices(n, 6))
+    if hasattr(os, "sched_getscheduler"):
+        policy = os.sched_getscheduler(0)
+        assert policy == os.SCHED_OTHER, f"started on scheduling policy {policy}, not SCHED_OTHER: the viewer would inherit it"
     path = write_clip_recording(scene, tmp_path / "web.rrd")
     web, grpc = free_port(), free_port()
     cmd = web_viewer_command(path, web, grpc)

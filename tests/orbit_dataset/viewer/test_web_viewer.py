@@ -2,8 +2,8 @@
 (:func:`~orbit_dataset.viewer.recording.web_viewer_command`, what ``orbit show --serve`` runs), and
 its canvas draws the scene in headless Chromium with software WebGL (tests/support/browser.py). The
 check runs in a fresh interpreter with a hard limit (tests/support/web_viewer_check.py): a hang fails.
-Opt-in: ``ORBIT_TEST_WEB_VIEWER=1 .venv/bin/python -m pytest tests/orbit_dataset/viewer/test_web_viewer.py``
-(in the full suite the viewer server was seen to spin instead of serving; not yet understood)."""
+(In the full suite the viewer server and Chromium once spun at full CPU without drawing: an earlier
+AV1 encode had left the test process on real-time scheduling, which they inherited; tests/test_scheduling.py.)"""
 
 from __future__ import annotations
 
@@ -23,10 +23,6 @@ pytestmark = pytest.mark.slow  # the viewer's WebAssembly on a software rasteriz
 LIMIT_S = 420
 
 
-@pytest.mark.skipif(os.environ.get("ORBIT_TEST_WEB_VIEWER") != "1",
-                    reason="opt-in (ORBIT_TEST_WEB_VIEWER=1): run after the rest of the suite, rerun's viewer server "
-                           "and Chromium's zygote were seen to spin at full CPU for minutes (twice, 2026-12-24); "
-                           "alone the check passes in 12-45 s")
 def test_the_web_viewer_draws_the_recording(tmp_path):
     try:
         run = subprocess.run([sys.executable, "-m", "tests.support.web_viewer_check", str(tmp_path / "check")],
