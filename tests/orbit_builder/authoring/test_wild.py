@@ -110,6 +110,34 @@ def test_without_the_files_each_missing_url_is_named_with_the_fix(release, tmp_p
 
 
 @pytest.mark.slow
+def test_a_missing_source_loses_nothing_already_built(release, built_from_files, tmp_path, capsys):
+    """One source served, the other gone: the served source's clip is built, the missing URL is named
+    with the fix, and the rerun with ``--source-dir`` builds the rest without touching what was built."""
+    served = next(s for s in wild.SOURCES if s.id == "overpass")
+    with LoopbackServer() as srv:
+        srv.add("/" + served.url.split("/", 3)[3], (REAL360 / served.shared_name).read_bytes())
+        sources = {sid: dataclasses.replace(src, url=srv.url("/" + src.url.split("/", 3)[3]))
+                   for sid, src in release.sources.items()}
+        copy = write_release(dataclasses.replace(release, sources=sources), tmp_path / "wild-half")
+        out = tmp_path / "orbit"
+        args = ["build", str(copy), "--out", str(out), "--clips", *CLIPS, "--cache-dir", str(tmp_path / "cache"),
+                "--quiet"]
+        assert main(args) == 1
+        said = capsys.readouterr()
+        gone = sources["alcatraz"]
+        line = next(x for x in (said.out + said.err).splitlines() if gone.url in x)
+        assert "--source-dir" in line and gone.sha256[:12] in line
+        first = _videos(out)
+        assert list(first) == ["videos/wild/overpass-orbit.mp4"]
+        kept = out / "videos/wild/overpass-orbit.mp4"
+        stat = kept.stat()
+        assert main([*args, "--source-dir", str(REAL360)]) == 0
+        capsys.readouterr()
+    assert _videos(out) == _videos(built_from_files)  # the rest built, to the same bytes
+    assert (kept.stat().st_ino, kept.stat().st_mtime_ns) == (stat.st_ino, stat.st_mtime_ns)  # not rebuilt
+
+
+@pytest.mark.slow
 def test_round_trip_through_the_hub_builds_the_same_bytes(release, built_from_files, tmp_path, monkeypatch, capsys):
     import os
     import re
