@@ -36,6 +36,10 @@ from orbit_dataset.errors import InvalidInputError
 
 #: The three estimators, in the order of every tuple below.
 NAMES = ("gt", "a", "b")
+#: Percentile of the bootstrap taken as the upper bound: on simulated 150-frame clips the 99th
+#: percentile covers the true error in about 90% of clips (the 95th only in about 80%: with ~15 blocks
+#: the bootstrap is too narrow); tests/orbit_dataset/evaluation/test_three_cornered_hat.py.
+UPPER_PERCENTILE = 99.0
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,10 @@ class HatEstimate:
 
     ``rms_deg``: RMS disagreement of (gt, a), (gt, b), (a, b); ``median_deg``: their medians;
     ``variance_deg2``: each estimator's own mean-square error (gt, a, b), possibly negative;
-    ``sigma_deg``: its square root (NaN where negative)."""
+    ``sigma_deg``: its square root (NaN where negative); ``sigma_upper_deg``: the
+    :data:`UPPER_PERCENTILE` percentile of each ``sigma`` over a moving-block bootstrap of the pairs
+    (blocks of ``gap`` pairs, since overlapping pairs share frames; 0 where even that variance is
+    negative), an upper bound that holds about 9 times in 10."""
 
     gap: int
     n_pairs: int
@@ -52,12 +59,14 @@ class HatEstimate:
     median_deg: tuple[float, float, float]
     variance_deg2: tuple[float, float, float]
     sigma_deg: tuple[float, float, float]
+    sigma_upper_deg: tuple[float, float, float]
 
     def to_dict(self) -> dict:
         pairs = ("gt_vs_a", "gt_vs_b", "a_vs_b")
         return {"gap": self.gap, "n_pairs": self.n_pairs,
                 "rms_deg": dict(zip(pairs, self.rms_deg)), "median_deg": dict(zip(pairs, self.median_deg)),
-                "variance_deg2": dict(zip(NAMES, self.variance_deg2)), "sigma_deg": dict(zip(NAMES, self.sigma_deg))}
+                "variance_deg2": dict(zip(NAMES, self.variance_deg2)), "sigma_deg": dict(zip(NAMES, self.sigma_deg)),
+                "sigma_upper_deg": dict(zip(NAMES, self.sigma_upper_deg))}
 
 
 def _rotations(r, name: str) -> np.ndarray:
@@ -77,7 +86,12 @@ def relative_differences(r1, r2, gap: int, present=None) -> np.ndarray:
     return np.degrees(Rotation.from_matrix(np.einsum("nji,njk->nik", rel1, rel2)).magnitude())
 
 
-def three_cornered_hat(gt, a, b, gap: int) -> HatEstimate:
+def _variances(sq: np.ndarray) -> np.ndarray:
+    """(3, ...) mean squares of (gt-a, gt-b, a-b) -> (3, ...) variances of (gt, a, b)."""
+    return np.stack([(sq[0] + sq[1] - sq[2]) / 2, (sq[0] + sq[2] - sq[1]) / 2, (sq[1] + sq[2] - sq[0]) / 2])
+
+
+def three_cornered_hat(gt, a, b, gap: int, *, bootstrap: int = 2000, seed: int = 0) -> HatEstimate:
     """Each trajectory's own error in relative rotation at ``gap``, from the three pairwise disagreements.
 
     Args:
@@ -85,6 +99,7 @@ def three_cornered_hat(gt, a, b, gap: int) -> HatEstimate:
             (each in its own world frame and scale); rows of frames a reconstruction did not
             register are NaN.
         gap: frames between the two frames of a pair, >= 1.
+        bootstrap, seed: resamples (and their seed) of the moving-block bootstrap of the upper bounds.
 
     Returns:
         A :class:`HatEstimate` over the pairs whose two frames all three have.
@@ -103,7 +118,17 @@ def three_cornered_hat(gt, a, b, gap: int) -> HatEstimate:
                                 "needs at least 2 (a longer range, or a smaller gap)")
     d = [relative_differences(rots[0], rots[1], gap, i), relative_differences(rots[0], rots[2], gap, i),
          relative_differences(rots[1], rots[2], gap, i)]
-    ms = [float(np.mean(x ** 2)) for x in d]
-    var = ((ms[0] + ms[1] - ms[2]) / 2, (ms[0] + ms[2] - ms[1]) / 2, (ms[1] + ms[2] - ms[0]) / 2)
-    return HatEstimate(int(gap), len(i), tuple(math.sqrt(m) for m in ms), tuple(float(np.median(x)) for x in d),
-                       tuple(float(v) for v in var), tuple(math.sqrt(v) if v >= 0 else math.nan for v in var))
+    sq = np.stack(d) ** 2
+    ms = sq.mean(axis=1)
+    var = _variances(ms)
+    # moving-block bootstrap: blocks of `gap` consecutive pairs, drawn with replacement
+    m = len(i)
+    block = min(int(gap), m)
+    rng = np.random.default_rng(seed)
+    starts = rng.integers(0, m - block + 1, size=(int(bootstrap), -(-m // block)))
+    idx = (starts[..., None] + np.arange(block)).reshape(int(bootstrap), -1)[:, :m]
+    boot = _variances(sq[:, idx].mean(axis=2))  # (3, bootstrap)
+    upper = np.sqrt(np.clip(np.percentile(boot, UPPER_PERCENTILE, axis=1), 0, None))
+    return HatEstimate(int(gap), m, tuple(float(math.sqrt(x)) for x in ms), tuple(float(np.median(x)) for x in d),
+                       tuple(float(v) for v in var), tuple(math.sqrt(v) if v >= 0 else math.nan for v in var),
+                       tuple(float(u) for u in upper))

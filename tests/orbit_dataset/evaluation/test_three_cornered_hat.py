@@ -40,6 +40,22 @@ def test_each_error_is_recovered_against_the_true_trajectory(sigmas):
         for got, want in zip(hat.variance_deg2, actual):
             assert abs(got - want ** 2) <= 0.02 * total, (gap, hat.variance_deg2, actual)
         assert hat.n_pairs == 4000 - gap
+        # the bootstrap's upper bounds lie above each estimate and above the truth
+        for upper, sigma, want in zip(hat.sigma_upper_deg, hat.sigma_deg, actual):
+            assert upper >= want * 0.97 - 1e-9 and (np.isnan(sigma) or upper >= sigma)
+
+
+def test_the_upper_bound_covers_the_truth_on_short_clips():
+    """Over 60 short clips (150 frames, like a real check) the upper bound of the ground truth's error
+    lies above its true error in about 9 of 10 (at least 52 of 60)."""
+    rng = np.random.default_rng(11)
+    covered = 0
+    for _ in range(60):
+        truth = _truth(rng, 150)
+        gt, a, b = (_noisy(rng, truth, s) for s in (0.1, 0.4, 0.6))
+        hat = three_cornered_hat(gt, a, b, 10, bootstrap=500)
+        covered += hat.sigma_upper_deg[0] >= float(np.sqrt(np.mean(relative_differences(truth, gt, 10) ** 2)))
+    assert covered >= 52, covered
 
 
 def test_frames_a_reconstruction_lacks_are_left_out():
