@@ -2,7 +2,7 @@
 
 The independent check (benchmarks/independent_gt.py) compares one plain-pycolmap reconstruction of a
 clip with its ground truth; the disagreement mixes both errors. Here two perspective crops of the same
-source range are rendered at fixed, different directions (``--yaws``; yaw as
+source range are rendered at fixed, different directions (``--yaws``, two or more; yaw as
 :mod:`orbit_dataset.conventions` declares it, a camera fixed on the rig), each reconstructed by plain
 pycolmap exactly as the check does (tests/support/independent_gt.py: K fixed, COLMAP's defaults, one
 thread, seeded). Each reconstruction gives ``world_from_rig = world_from_camera @ camera_from_rig``;
@@ -21,6 +21,7 @@ segments/00.tum, world_from_rig per source frame).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import platform
 import sys
@@ -35,6 +36,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from orbit_builder.authoring import wild  # noqa: E402
+from orbit_dataset.errors import InvalidInputError  # noqa: E402
 from orbit_dataset.evaluation.relative_rotation import independent_evidence  # noqa: E402
 from orbit_dataset.evaluation.three_cornered_hat import three_cornered_hat  # noqa: E402
 from orbit_dataset.geometry.rotations import rotation_from_ypr  # noqa: E402
@@ -64,7 +66,8 @@ def main(argv=None) -> int:
     p.add_argument("--source", choices=[s.id for s in wild.SOURCES], default="alcatraz")
     p.add_argument("--frames", default="300:600", help="source frames A:B (default 300:600)")
     p.add_argument("--stride", type=int, default=2, help="every K-th frame is given to COLMAP (must divide 10)")
-    p.add_argument("--yaws", default="90,-90", help="the two crops' yaw, degrees (default right and left)")
+    p.add_argument("--yaws", default="90,0,-90", help="the crops' yaws, two or more, degrees (default right, "
+                   "front, left); the hat is taken for every two of them")
     p.add_argument("--hfov", type=float, default=100.0)
     p.add_argument("--size", default="400x300", help="crop size WxH (default 400x300)")
     p.add_argument("--seed", type=int, default=0)
@@ -118,13 +121,18 @@ def main(argv=None) -> int:
             row = {"yaw": yaw, "models": n_models, "registered": int(np.isfinite(est[:, 0, 0]).sum()),
                    "given": len(given), "check": None if ev is None else ev.to_dict()}
             out["crops"].append(row)
-            meds = "-" if ev is None else " / ".join(f"{g['median_deg']:.3f}" for g in ev.check.to_dict()["gaps"])
+            meds = "-" if ev is None else " / ".join("-" if g["median_deg"] is None else f"{g['median_deg']:.3f}"
+                                                     for g in ev.check.to_dict()["gaps"])
             print(f"  crop yaw {yaw:+.0f}: {row['registered']}/{len(given)} registered, check against the ground "
                   f"truth (median deg at gaps 10 / 30): {meds}, {'-' if ev is None else ev.status}", flush=True)
-    for gap in GAPS:
-        hat = three_cornered_hat(world_from_rig, rigs[0], rigs[1], gap)
-        out["hat"].append(hat.to_dict())
-        print(f"  gap {gap}: {hat.n_pairs} pairs; disagreement RMS (median) deg: gt-a {hat.rms_deg[0]:.3f} "
+    for (ia, ib), gap in itertools.product(itertools.combinations(range(len(yaws)), 2), GAPS):
+        try:
+            hat = three_cornered_hat(world_from_rig, rigs[ia], rigs[ib], gap)
+        except InvalidInputError as exc:  # too few frames registered in both crops
+            print(f"  a = yaw {yaws[ia]:+.0f}, b = yaw {yaws[ib]:+.0f}, gap {gap}: {exc}", flush=True)
+            continue
+        out["hat"].append({"a_yaw": yaws[ia], "b_yaw": yaws[ib], **hat.to_dict()})
+        print(f"  a = yaw {yaws[ia]:+.0f}, b = yaw {yaws[ib]:+.0f}, gap {gap}: {hat.n_pairs} pairs; disagreement RMS (median) deg: gt-a {hat.rms_deg[0]:.3f} "
               f"({hat.median_deg[0]:.3f}), gt-b {hat.rms_deg[1]:.3f} ({hat.median_deg[1]:.3f}), a-b "
               f"{hat.rms_deg[2]:.3f} ({hat.median_deg[2]:.3f}); own RMS error deg: gt {hat.sigma_deg[0]:.3f}, "
               f"a {hat.sigma_deg[1]:.3f}, b {hat.sigma_deg[2]:.3f} (variances {', '.join(f'{v:.4f}' for v in hat.variance_deg2)}); "
