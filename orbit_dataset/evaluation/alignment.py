@@ -23,6 +23,7 @@ import numpy as np
 
 from orbit_dataset.errors import DegenerateTrajectoryError, InvalidInputError
 from orbit_dataset.geometry.rotations import check_pose
+from orbit_dataset.geometry.similarity import similarity_apply_poses, similarity_matrix
 from orbit_dataset.trajectories.container import Trajectory
 
 #: Alignment modes: 'sim3' = evo ``-a -s``, 'se3' = ``-a``, 'scale' = ``-s``, 'none'.
@@ -53,10 +54,7 @@ class Similarity:
     @property
     def matrix(self) -> np.ndarray:
         """(4, 4) ``[s R | t; 0 1]``."""
-        m = np.eye(4)
-        m[:3, :3] = self.scale * self.rotation
-        m[:3, 3] = self.translation
-        return m
+        return similarity_matrix(self.rotation, self.translation, self.scale)
 
     def apply_points(self, points: np.ndarray) -> np.ndarray:
         """(..., 3) points -> (..., 3) ``s R p + t``."""
@@ -66,12 +64,7 @@ class Similarity:
         """(N, 4, 4) world_from_camera -> aligned poses: rotation ``R @ R_i``, centre
         ``s R c_i + t`` (scale acts on translations only, as in evo, so the result
         stays rigid)."""
-        p = np.asarray(poses, dtype=np.float64)
-        out = np.empty_like(p)
-        out[:, :3, :3] = self.rotation @ p[:, :3, :3]
-        out[:, :3, 3] = self.apply_points(p[:, :3, 3])
-        out[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
-        return out
+        return similarity_apply_poses(self.rotation, self.translation, self.scale, poses)
 
 
 def _spread(points: np.ndarray, mean: np.ndarray) -> float:

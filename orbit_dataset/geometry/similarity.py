@@ -21,6 +21,26 @@ from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.geometry.rotations import check_pose, nearest_rotation
 
 
+def similarity_matrix(rotation, translation, scale: float) -> np.ndarray:
+    """(4, 4) ``[s R | t; 0 1]``, acting on points ``x -> s R x + t``."""
+    m = np.eye(4)
+    m[:3, :3] = scale * np.asarray(rotation, dtype=np.float64)
+    m[:3, 3] = translation
+    return m
+
+
+def similarity_apply_poses(rotation, translation, scale: float, poses) -> np.ndarray:
+    """(N, 4, 4) ``world_b_from_x`` -> ``world_a_from_x`` under ``a_from_b`` = (rotation, translation,
+    scale): rotation ``R @ R_i``, centre ``s R c_i + t``. The scale acts on the centres only (as in evo),
+    so the result stays rigid."""
+    p = np.asarray(poses, dtype=np.float64)
+    R = np.asarray(rotation, dtype=np.float64)
+    out = np.tile(np.eye(4), (len(p), 1, 1))
+    out[:, :3, :3] = R @ p[:, :3, :3]
+    out[:, :3, 3] = scale * (p[:, :3, 3] @ R.T) + translation
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class PoseSimilarity:
     """``a_from_b``: ``x_a = scale * rotation @ x_b + translation``, fitted to paired poses.
@@ -42,19 +62,12 @@ class PoseSimilarity:
     @property
     def matrix(self) -> np.ndarray:
         """(4, 4) ``[s R | t; 0 1]`` acting on points."""
-        m = np.eye(4)
-        m[:3, :3] = self.scale * self.rotation
-        m[:3, 3] = self.translation
-        return m
+        return similarity_matrix(self.rotation, self.translation, self.scale)
 
     def apply_poses(self, poses: np.ndarray) -> np.ndarray:
         """(N, 4, 4) ``world_b_from_rig`` -> ``world_a_from_rig`` (rotation ``R @ R_i``, centre ``s R c_i + t``;
         the result stays rigid)."""
-        p = np.asarray(poses, dtype=np.float64)
-        out = np.tile(np.eye(4), (len(p), 1, 1))
-        out[:, :3, :3] = self.rotation @ p[:, :3, :3]
-        out[:, :3, 3] = self.scale * p[:, :3, 3] @ self.rotation.T + self.translation
-        return out
+        return similarity_apply_poses(self.rotation, self.translation, self.scale, poses)
 
 
 def similarity_from_poses(poses_a, poses_b) -> PoseSimilarity:
