@@ -49,7 +49,7 @@ class AnnotationResult:
 
 
 def annotate(video: str, out, config: AnnotateConfig | None = None, *, progress: Progress | None = None,
-             depth_fn=None, **options) -> AnnotationResult:
+             depth_fn=None, cache_dir=None, **options) -> AnnotationResult:
     """Annotate a 360° video: rig SfM ground truth, validated, as a recipe.
 
     Args:
@@ -62,6 +62,8 @@ def annotate(video: str, out, config: AnnotateConfig | None = None, *, progress:
         progress: ``progress(stage, done, total)``.
         depth_fn: a metric-depth hook for the scale (:func:`.scale.scale_from_depth`; used when
             the config gives neither ``scale_factor`` nor ``camera_height``).
+        cache_dir: where a URL's download is kept (default ``out/work/cache``): a cache shared by
+            several annotations of one video (``orbit annotate --catalog --cache-dir``) fetches it once.
 
     Raises:
         InvalidInputError: a bad option (before anything is decoded); AnnotationRefusedError
@@ -75,7 +77,7 @@ def annotate(video: str, out, config: AnnotateConfig | None = None, *, progress:
     say = progress or (lambda *a: None)
     clock = StageClock()
     with clock.timed("total_before_report"):
-        run = _run_stages(video, out, cfg, _Hooks(say, depth_fn, mask_image), clock)
+        run = _run_stages(video, out, cfg, _Hooks(say, depth_fn, mask_image, cache_dir), clock)
         say("report", 0, 1)
         _write_trajectories(out, run.segments)
     run = replace(run, timings=dict(clock.seconds))
@@ -92,11 +94,12 @@ def annotate(video: str, out, config: AnnotateConfig | None = None, *, progress:
 
 @dataclass(frozen=True)
 class _Hooks:
-    """What a caller plugs into a run: progress, the depth hook, the read feature mask."""
+    """What a caller plugs into a run: progress, the depth hook, the read feature mask, the source cache."""
 
     say: Callable
     depth_fn: Callable | None
     mask_image: np.ndarray | None
+    cache_dir: Path | None = None
 
 
 def _segments(run: AnnotationRun) -> list:
@@ -107,7 +110,7 @@ def _run_stages(video: str, out: Path, cfg: AnnotateConfig, hooks: _Hooks, clock
     """Every stage up to the cross-validation (the timings go to ``clock``)."""
     work, say = out / "work", hooks.say
     with clock.timed("fetch"):  # a URL's download (or the cached file's check)
-        path = local_video(video, work / "cache")
+        path = local_video(video, Path(hooks.cache_dir) if hooks.cache_dir else work / "cache")
     with clock.timed("source_frames"):  # decoding a few frames: counted with the source's frames
         decision = projection_decision(video, path, cfg.start, cfg.end, cfg.projection)  # refused before any cut
     with clock.timed("cut_faces"):

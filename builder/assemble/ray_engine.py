@@ -12,6 +12,9 @@ alone writes the manifest, rows and card, so nothing a dead or retried task did 
 recorded. Tasks in flight are bounded (``ray.wait``), so a release of hundreds of sources
 never queues more than ``workers`` renders at once.
 
+The generic part (init or join, the ``ray.wait`` bound, retries, driver-only recording) is
+:mod:`orbit_builder.ray_tasks`, shared with ``orbit annotate --catalog --engine ray``.
+
 One task per source, not Ray Data: a source is the unit of fetching, decoding, retry and
 resume, and Ray Data would fuse and re-block the work.
 
@@ -26,26 +29,17 @@ from __future__ import annotations
 import os
 from typing import Callable
 
+from orbit_builder import ray_tasks
 from orbit_builder.progress import BuildEvent
 from orbit_builder.render.group import GroupTask, render_group
 from orbit_builder.render.outcome import Cause, crashed_group, outcome_from_json, outcome_to_json
 from orbit_builder.render.transport import json_from_task, task_from_json
-from orbit_dataset.errors import MissingDependencyError
 from orbit_dataset.release.io import load_release
 
 #: Times Ray re-runs a task whose worker died (killed, out of memory, a lost node).
-MAX_RETRIES = 3
+MAX_RETRIES = ray_tasks.MAX_RETRIES
 
-INSTALL_HINT = "pip install 'orbit-dataset[ray]'"
-
-
-def _ray():
-    try:
-        import ray  # lazy: heavy optional dependency
-    except ImportError as exc:
-        raise MissingDependencyError(f"--engine ray needs Ray: {INSTALL_HINT} (or build with the default "
-                                     "engine: no --engine)") from exc
-    return ray
+INSTALL_HINT = ray_tasks.INSTALL_HINT
 
 
 def _render_task(release_dir: str, task: dict) -> dict:
@@ -60,40 +54,28 @@ def _render_task(release_dir: str, task: dict) -> dict:
 def run_groups_on_ray(release_dir, tasks: list[GroupTask], workers: int, emit: Callable[[BuildEvent], None],
                       on_done: Callable, *, address: str | None = None, max_retries: int = MAX_RETRIES,
                       max_in_flight: int | None = None) -> None:
-    """Run ``tasks`` as Ray tasks, at most ``max_in_flight`` (default ``workers``) at once, calling
+    """Run ``tasks`` as Ray tasks (:func:`orbit_builder.ray_tasks.run_tasks`: init or join, the
+    ``ray.wait`` bound, retries), at most ``max_in_flight`` (default ``workers``) at once, calling
     ``on_done(GroupOutcome)`` in the driver as each finishes (its ``source`` record names the pid
     of the Ray worker whose attempt completed: ``ray_worker_pid``)."""
-    ray = _ray()
-    started = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(address="local", num_cpus=max(1, int(workers)), include_dashboard=False, log_to_driver=False)
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(_render_task)
-        queue = list(tasks)
-        limit = max(1, int(max_in_flight or workers))
-        pending: dict = {}
-        while queue or pending:
-            while queue and len(pending) < limit:
-                task = queue.pop(0)
-                emit(BuildEvent("fetch", source_id=task.source_id))
-                pending[remote.remote(str(release_dir), json_from_task(task))] = task
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            task = pending.pop(ready[0])
-            try:
-                data = ray.get(ready[0])
-                pid = int(data.pop("worker_pid"))
-                group = outcome_from_json(data)
-                if group.source:
-                    group.source["ray_worker_pid"] = pid
-            except Exception as exc:  # noqa: BLE001 - retries spent: this source's clips fail, the others go on
-                group = crashed_group(task, Cause.of(exc, "worker", source_id=task.source_id))
-            for o in group.outcomes:
-                emit(BuildEvent("clip", clip_id=o.clip_id, status=o.status))
-            on_done(group)
-    finally:
-        if started:
-            ray.shutdown()
+
+    def result(task: GroupTask, data: dict) -> None:
+        pid = int(data.pop("worker_pid"))
+        group = outcome_from_json(data)
+        if group.source:
+            group.source["ray_worker_pid"] = pid
+        done(group)
+
+    def error(task: GroupTask, exc: BaseException) -> None:  # retries spent: this source's clips fail, the others go on
+        done(crashed_group(task, Cause.of(exc, "worker", source_id=task.source_id)))
+
+    def done(group) -> None:
+        for o in group.outcomes:
+            emit(BuildEvent("clip", clip_id=o.clip_id, status=o.status))
+        on_done(group)
+
+    ray_tasks.run_tasks(_render_task, tasks, workers=workers, address=address, max_retries=max_retries,
+                        max_in_flight=max_in_flight, args=lambda t: (str(release_dir), json_from_task(t)),
+                        on_submit=lambda t: emit(BuildEvent("fetch", source_id=t.source_id)),
+                        on_result=result, on_error=error,
+                        fallback="build with the default engine: no --engine")
