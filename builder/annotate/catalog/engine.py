@@ -1,0 +1,86 @@
+"""The engines of ``orbit annotate --catalog``: where each chunk's :func:`~.worker.run_chunk` runs.
+
+* ``local`` (:func:`run_local`): ``jobs`` worker processes at once on this machine, one per chunk
+  (``spawn``ed: a fresh interpreter, so a crash, a leak or pycolmap's threads stay in it). A
+  worker that dies (killed, out of memory) gives its chunk the status ``crashed``; the others
+  go on, and the next run redoes it.
+* ``ray`` (:func:`run_ray`): one Ray Core task per chunk through :mod:`orbit_builder.ray_tasks`
+  (the module ``orbit build --engine ray`` uses: init or join, at most ``jobs`` tasks in flight by
+  ``ray.wait``, a dead worker's task re-run ``max_retries`` times). The output folder must be
+  one every node sees (shared storage).
+
+Both call ``on_record(task, record)`` in the driver, one at a time, as each chunk ends; the
+driver alone writes the catalogue files from those records.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable
+from multiprocessing.connection import wait
+from pathlib import Path
+
+from orbit_builder import ray_tasks
+from orbit_builder.annotate.catalog.outcome import ChunkCause, ChunkStatus
+from orbit_builder.annotate.catalog.state import chunk_dir, read_record
+from orbit_builder.annotate.catalog.worker import run_chunk
+
+ENGINES = ("local", "ray")
+OnRecord = Callable[[dict, dict], None]
+
+
+def lost_record(task: dict, status: ChunkStatus, cause: ChunkCause) -> dict:
+    """The record of a chunk whose worker returned nothing (it died, or Ray gave up on it)."""
+    return {"key": task["key"], "video": task["chunk"]["video"], "chunk": task["chunk"]["id"],
+            "range": task["chunk"], "identity": task["identity"], "status": status.value,
+            "cause": cause.to_dict(), "frames": task["chunk"]["n_frames"]}
+
+
+def _child(task: dict) -> None:
+    run_chunk(task)
+
+
+def run_local(tasks: list[dict], jobs: int, on_record: OnRecord, on_start: Callable[[dict], None] | None = None) -> None:
+    """Run every task in its own worker process, ``jobs`` at once (see the module docstring)."""
+    ctx = multiprocessing.get_context("spawn")
+    queue = list(reversed(tasks))
+    running: dict = {}
+    while queue or running:
+        while queue and len(running) < max(1, int(jobs)):
+            task = queue.pop()
+            if on_start is not None:
+                on_start(task)
+            proc = ctx.Process(target=_child, args=(task,), name=f"orbit-annotate {task['key']}", daemon=False)
+            proc.start()
+            running[proc.sentinel] = (proc, task)
+        for sentinel in wait(list(running)):
+            proc, task = running.pop(sentinel)
+            proc.join()
+            record = read_record(chunk_dir(Path(task["out"]), task["key"]))
+            if proc.exitcode != 0 or record is None or record.get("worker_pid") != proc.pid:
+                record = lost_record(task, ChunkStatus.CRASHED, ChunkCause.worker_died(proc.exitcode))
+            on_record(task, record)
+
+
+def run_ray(tasks: list[dict], jobs: int, on_record: OnRecord, on_start: Callable[[dict], None] | None = None, *,
+            address: str | None = None, max_retries: int = ray_tasks.MAX_RETRIES) -> None:
+    """Run every task as a Ray task, at most ``jobs`` in flight (see the module docstring)."""
+
+    def error(task: dict, exc: BaseException) -> None:
+        died = _worker_died(exc)
+        cause = (ChunkCause("worker", type(exc).__name__, str(exc).strip().splitlines()[-1] if str(exc).strip()
+                            else None))
+        on_record(task, lost_record(task, ChunkStatus.CRASHED if died else ChunkStatus.FAILED, cause))
+
+    ray_tasks.run_tasks(run_chunk, tasks, workers=jobs, address=address, max_retries=max_retries,
+                        on_submit=on_start, on_result=on_record, on_error=error,
+                        fallback="annotate with the default engine: --engine local")
+
+
+def _worker_died(exc: BaseException) -> bool:
+    """Whether a Ray error says the worker (or its node) died, rather than the task raising."""
+    exceptions = ray_tasks.ray_module().exceptions
+    kinds = tuple(getattr(exceptions, n) for n in ("WorkerCrashedError", "NodeDiedError", "OutOfMemoryError",
+                                                   "TaskUnschedulableError", "LocalRayletDiedError")
+                  if hasattr(exceptions, n))
+    return isinstance(exc, kinds)
