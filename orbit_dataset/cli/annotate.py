@@ -22,6 +22,18 @@ Any storage of the whole sphere is accepted (2:1, stretched to 16:9, odd sizes, 
 aspect; MP4 or WebM); VR180, stereo pairs and cropped panoramas are refused, by the file's spherical
 metadata or else by a test on its frames (--projection equirectangular declares it instead).
 Refuses a static camera, a cut between shots, a range too short or too dark. See docs/annotation.md.
+
+With --catalog CATALOG instead of VIDEO: every video of a CSV or JSON catalogue (one row per video:
+video, sha256, start, end, license, attribution, camera_height or scale, mask, tags, name; every
+row checked before any work), each cut into chunks of at most --chunk-frames frames that do not
+overlap, each chunk annotated as above into DIR/<video>/<chunk>/, on --jobs worker processes
+(--engine local) or as Ray tasks (--engine ray, --address to join a cluster). A source is fetched
+once into --cache-dir. DIR/catalogue.json, DIR/summary.txt and DIR/recipe.json (every segment of
+every done chunk, for `orbit release author --recipe`) say what was done. Re-running skips finished
+chunks (--force redoes them); a killed chunk is redone. A video that cannot be fetched or is refused
+is recorded with its cause and the others go on. Exit status: 0 everything done, 1 partial or
+failed (the summary says which), 2 a usage error or a bad catalogue row. --plan predicts the hours
+on 2, 16 and 64 cores and does nothing. See docs/catalogue.md.
 """
 
 EXAMPLES = """\
@@ -31,13 +43,19 @@ examples:
   orbit annotate "synthetic://street?seed=7&w=1024&h=512&fps=6&frames=60&tags=none" --out gt/street \\
       --face-size 256 --camera-height 1.6
   orbit release author --recipe gt/walk/recipe.json --out releases/walk
+  orbit annotate --catalog videos.csv --out gt/all --plan
+  orbit annotate --catalog videos.csv --out gt/all --jobs 8 --workers 1 --face-size 512
+  orbit annotate --catalog videos.csv --out /shared/gt --engine ray --address head-node:6379 --jobs 64 \
+      --cache-dir /shared/sources
+  orbit release author --recipe gt/all/recipe.json --out releases/all
 """
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("annotate", help=HELP, description=DESCRIPTION, epilog=EXAMPLES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("video", help="360° equirectangular video: a file, a URL, or synthetic://...")
+    p.add_argument("video", nargs="?", help="360° equirectangular video: a file, a URL, or synthetic://... "
+                                            "(or --catalog)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created; its files are replaced)")
     # defaults: None here, AnnotateConfig's (the one place they are declared) when the config is built
     p.add_argument("--start", type=float, default=None, metavar="S", help="first source time, seconds (default 0)")
@@ -72,7 +90,34 @@ def register(subparsers) -> None:
                          "for hard footage). Default: only for faces under 384 px")
     up.add_argument("--no-upsample", dest="upsample", action="store_false",
                     help="SIFT at the faces' own resolution, whatever their size")
+    c = p.add_argument_group("catalogue (many videos, in chunks; docs/catalogue.md)")
+    c.add_argument("--catalog", "--catalogue", dest="catalog", default=None, metavar="CATALOG",
+                   help="a CSV or JSON file with one row per video, instead of VIDEO")
+    c.add_argument("--chunk-frames", type=int, default=None, metavar="N",
+                   help="the most frames in a chunk (default 2000, the paper's); chunks do not overlap")
+    c.add_argument("--engine", choices=("local", "ray"), default="local",
+                   help="local worker processes (default) or one Ray Core task per chunk")
+    c.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="chunks at once (Ray: tasks in flight; --workers stays the threads of each chunk)")
+    c.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --engine ray: a running Ray cluster (default: start a local one)")
+    c.add_argument("--cache-dir", default=None, metavar="DIR",
+                   help="the shared source cache (default DIR/.orbit/sources); each source is fetched once")
+    c.add_argument("--force", action="store_true", help="redo chunks an earlier run finished")
+    c.add_argument("--plan", action="store_true",
+                   help="print frames, chunks and predicted hours on 2, 16 and 64 cores; annotate nothing")
+    c.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
+
+
+#: Flags only a catalogue run takes (name -> its value when not given).
+_CATALOGUE_ONLY = {"chunk_frames": None, "engine": "local", "jobs": 1, "address": None, "cache_dir": None,
+                   "force": False, "plan": False, "quiet": False}
+
+
+def _usage(message: str) -> int:
+    print(f"orbit annotate: error: {message} (see orbit annotate --help)", file=sys.stderr)
+    return 2
 
 
 def config_from_args(args):
@@ -88,6 +133,13 @@ def config_from_args(args):
 
 
 def run(args) -> int:
+    if (args.video is None) == (args.catalog is None):
+        return _usage("give VIDEO or --catalog CATALOG (one of them)")
+    if args.catalog is not None:
+        return run_catalogue(args)
+    given = [k for k, default in _CATALOGUE_ONLY.items() if getattr(args, k) != default]
+    if given:
+        return _usage("--" + ", --".join(k.replace("_", "-") for k in given) + " need --catalog")
     from orbit_builder.annotate.pipeline import annotate
     from orbit_builder.annotate.progress_adapter import StageProgress
     from orbit_builder.progress import stage_bars
@@ -103,3 +155,40 @@ def run(args) -> int:
     sys.stdout.write(summary_text(result.report))
     print(f"recipe: {result.recipe_path}")
     return 0
+
+
+def run_catalogue(args) -> int:
+    from orbit_builder.annotate.catalog.chunks import DEFAULT_CHUNK_FRAMES
+    from orbit_dataset.errors import InvalidInputError
+
+    if args.address and args.engine != "ray":
+        return _usage("--address needs --engine ray")
+    chunk_frames = DEFAULT_CHUNK_FRAMES if args.chunk_frames is None else args.chunk_frames
+    try:
+        config = config_from_args(args)
+        if args.plan:
+            from orbit_builder.annotate.catalog.plan import plan_catalogue
+
+            sys.stdout.write(plan_catalogue(args.catalog, config, chunk_frames=chunk_frames).text())
+            return 0
+        from orbit_builder.annotate.catalog.run import annotate_catalogue, check_settings
+
+        check_settings(args.engine, args.jobs, chunk_frames)
+    except InvalidInputError as exc:  # a bad option or catalogue row: nothing was done
+        return _usage(str(exc))
+    from orbit_builder.annotate.catalog.progress import catalogue_progress
+
+    progress = None if args.quiet else catalogue_progress()
+    try:
+        result = annotate_catalogue(args.catalog, args.out, config, chunk_frames=chunk_frames, engine=args.engine,
+                                    jobs=args.jobs, address=args.address, cache_dir=args.cache_dir,
+                                    force=args.force, progress=progress)
+    except InvalidInputError as exc:  # raised only before any work (a bad row)
+        return _usage(str(exc))
+    finally:
+        if progress is not None:
+            progress.close()
+    sys.stdout.write((result.out / "summary.txt").read_text(encoding="utf-8"))
+    if result.recipe_path is not None:
+        print(f"recipe: {result.recipe_path}")
+    return result.exit_status

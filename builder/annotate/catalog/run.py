@@ -31,8 +31,8 @@ from orbit_dataset.errors import InvalidInputError
 
 @dataclass(frozen=True)
 class CatalogueEvent:
-    """Progress of a catalogue run: ``kind`` is "video" (fetched and planned: ``total`` chunks, or
-    ``status`` unfetchable), "plan" (``total`` chunks to run, ``done`` skipped, of ``videos``),
+    """Progress of a catalogue run: ``kind`` is "video" (fetched and planned: ``total`` chunks of
+    which ``done`` finished before; or ``status`` unfetchable), "plan" (``total`` chunks to run, ``done`` skipped, of ``videos``),
     "start" (a chunk's task is submitted) or "chunk" (a chunk ended: ``status``)."""
 
     kind: str
@@ -118,7 +118,7 @@ def annotate_catalogue(catalogue, out, config: AnnotateConfig | None = None, *,
             cfg = row.config(base)
             chunks = plan_chunks(row.name, video.n_frames, video.fps, chunk_frames, start=cfg.start, end=cfg.end)
             book.planned(row, video.sha256, video.n_frames, video.fps, chunks)
-            say(CatalogueEvent("video", row.name, status="fetched", total=len(chunks)))
+            kept = skipped
             for chunk in chunks:
                 task = chunk_task(out, row.video, chunk, cfg, cache, row.sha256)
                 before = None if force else finished(out, chunk.key, task["identity"])
@@ -128,6 +128,7 @@ def annotate_catalogue(catalogue, out, config: AnnotateConfig | None = None, *,
                     skipped += 1
                 else:
                     tasks.append(task)
+            say(CatalogueEvent("video", row.name, status="fetched", total=len(chunks), done=skipped - kept))
         book.write()
         say(CatalogueEvent("plan", total=len(tasks), done=skipped, videos=len(rows)))
 

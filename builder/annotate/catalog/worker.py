@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 import time
 from pathlib import Path
@@ -75,6 +76,7 @@ def run_chunk(task: dict) -> dict:
         partial.mkdir(parents=True)
         record = {**base, "status": status.value, "cause": cause.to_dict(), "frames": task["chunk"]["n_frames"]}
     record["seconds"] = time.perf_counter() - t0
+    record["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
     atomic_write_text(partial / RECORD, json.dumps(record, indent=1, sort_keys=True))
     publish(partial, chunk_dir(out, key))
     return record
