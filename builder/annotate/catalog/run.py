@@ -145,6 +145,7 @@ def annotate_catalogue(catalogue, out, config: AnnotateConfig | None = None, *,
             engines.run_local(tasks, jobs, on_record, on_start)
         elif tasks:
             engines.run_ray(tasks, jobs, on_record, on_start, address=address, max_retries=max_retries)
+        clear_partials(out, [r.name for r in rows])  # what killed attempts left (every worker has ended)
         recipe = book.write()
     return CatalogueResult(out, book, recipe)
 
