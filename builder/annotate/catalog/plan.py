@@ -3,8 +3,9 @@
 The prediction is a model, not a measurement: seconds per source frame of each stage
 (:data:`RATES`) at a reference face size and stride, on one thread of the machine that measured
 them, scaled to the chosen face size and stride (:func:`seconds_per_frame`), times each chunk's
-frames, plus a fixed cost per chunk (:data:`CHUNK_OVERHEAD_S`); the chunks are then packed onto ``cores`` single-thread workers (one chunk per core,
-longest first: :func:`makespan`), which is how ``--jobs N --workers 1`` runs them.
+frames, plus a fixed cost per chunk (:data:`CHUNK_OVERHEAD_S`); the chunks are then packed onto
+``cores`` single-thread workers (one chunk per core, longest first: :func:`makespan`), which is how
+``--jobs N --workers 1`` runs them.
 
 Scaling of each stage (``RATES[stage] = (seconds per frame, pixels exponent, keyframe exponent)``):
 the SIFT, matching, registration and cross-validation work grows with the pixels SIFT sees (the
@@ -122,12 +123,14 @@ class CataloguePlan:
 
 
 def predict_uniform(n_videos: int, frames_per_video: int, config: AnnotateConfig | None = None, *,
-                    chunk_frames: int = DEFAULT_CHUNK_FRAMES, cores=CORES, rates: dict | None = None) -> dict:
+                    chunk_frames: int = DEFAULT_CHUNK_FRAMES, cores=CORES, rates: dict | None = None,
+                    overhead_s: float | None = None) -> dict:
     """Predicted hours on each of ``cores`` for ``n_videos`` videos of ``frames_per_video`` frames
     (e.g. ORBIT's 77 videos of 10 minutes at 30 fps: ``predict_uniform(77, 18000)``)."""
     spf = seconds_per_frame(config or AnnotateConfig(), rates)["total"]
+    extra = CHUNK_OVERHEAD_S if overhead_s is None else overhead_s
     sizes = [c.n_frames for c in plan_chunks("v", frames_per_video, 1.0, chunk_frames)] * int(n_videos)
-    return {int(c): makespan([s * spf + CHUNK_OVERHEAD_S for s in sizes], int(c)) / 3600 for c in cores}
+    return {int(c): makespan([s * spf + extra for s in sizes], int(c)) / 3600 for c in cores}
 
 
 def frames_of(video: str) -> tuple[int | None, float | None, str | None]:
@@ -150,9 +153,11 @@ def frames_of(video: str) -> tuple[int | None, float | None, str | None]:
 
 
 def plan_catalogue(catalogue, config: AnnotateConfig | None = None, *, chunk_frames: int = DEFAULT_CHUNK_FRAMES,
-                   cores=CORES, rates: dict | None = None) -> CataloguePlan:
-    """The plan of a catalogue (its rows checked as a run checks them; nothing fetched or annotated)."""
+                   cores=CORES, rates: dict | None = None, overhead_s: float | None = None) -> CataloguePlan:
+    """The plan of a catalogue (its rows checked as a run checks them; nothing fetched or annotated);
+    ``rates`` / ``overhead_s``: instead of :data:`RATES` / :data:`CHUNK_OVERHEAD_S`."""
     base = config or AnnotateConfig()
+    extra = CHUNK_OVERHEAD_S if overhead_s is None else overhead_s
     if not cores or any(int(c) < 1 for c in cores):
         raise InvalidInputError(f"cores must be integers >= 1; got {cores!r}")
     videos, chunk_seconds = [], []
@@ -164,7 +169,7 @@ def plan_catalogue(catalogue, config: AnnotateConfig | None = None, *, chunk_fra
         if n is not None:
             sizes = tuple(c.n_frames for c in plan_chunks(row.name, n, fps, chunk_frames, start=cfg.start,
                                                           end=cfg.end))
-            chunk_seconds += [s * spf + CHUNK_OVERHEAD_S for s in sizes]
+            chunk_seconds += [s * spf + extra for s in sizes]
             n = sum(sizes)
         videos.append(VideoPlan(row.name, row.video, n, sizes, spf, note))
     return CataloguePlan(videos, {int(c): makespan(chunk_seconds, int(c)) / 3600 for c in cores})
