@@ -134,8 +134,9 @@ def main() -> None:
         assert all(r["status"] == "done" for r in records), [r["status"] for r in records]
         peak += [r.get("peak_rss_mib", 0) for r in records]
         extra = f" (of which the cluster's start {start:.1f} s)" if engine == "ray" else ""
+        vs_table = wall / table if table else float("nan")
         print(f"   {engine}: {wall:.1f} s wall{extra}, {frames / wall:.2f} source frames/s, measured / predicted "
-              f"{wall / predicted:.2f} (committed table: {wall / table if table else float('nan'):.2f}); load at start {load:.2f}, at end "
+              f"{wall / predicted:.2f} (committed table: {vs_table:.2f}); load at start {load:.2f}, at end "
               f"{os.getloadavg()[0]:.2f}", flush=True)
 
     # 4. ORBIT-sized

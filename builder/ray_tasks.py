@@ -51,7 +51,8 @@ def ray_module(fallback: str = "run with the default engine: no --engine"):
 
 
 @contextmanager
-def ray_session(workers: int, address: str | None = None, *, fallback: str = "run with the default engine: no --engine"):
+def ray_session(workers: int, address: str | None = None, *,
+                fallback: str = "run with the default engine: no --engine"):
     """Yield the ``ray`` module with a session: the one already initialised, else a join of
     ``address``, else an embedded local cluster of ``workers`` CPUs (shut down on exit; a joined
     cluster is only disconnected from)."""

@@ -40,7 +40,8 @@ def _child(task: dict) -> None:
     run_chunk(task)
 
 
-def run_local(tasks: list[dict], jobs: int, on_record: OnRecord, on_start: Callable[[dict], None] | None = None) -> None:
+def run_local(tasks: list[dict], jobs: int, on_record: OnRecord,
+              on_start: Callable[[dict], None] | None = None) -> None:
     """Run every task in its own worker process, ``jobs`` at once (see the module docstring)."""
     ctx = multiprocessing.get_context("spawn")
     queue = list(reversed(tasks))

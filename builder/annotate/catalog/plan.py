@@ -33,6 +33,7 @@ from orbit_builder.annotate.catalog.rows import read_catalogue
 from orbit_builder.annotate.config import AnnotateConfig
 from orbit_builder.annotate.rig import UPSAMPLE_BELOW_PX
 from orbit_dataset.errors import InvalidInputError
+from orbit_dataset.media.video import probe
 from orbit_dataset.synthetic.spec import is_synthetic_url, parse_synthetic_url
 
 #: The settings the rates were measured at.
@@ -141,8 +142,6 @@ def frames_of(video: str) -> tuple[int | None, float | None, str | None]:
         return int(spec.n_frames), float(spec.fps), None
     if "://" in video:
         return None, None, "a URL: its length is known once fetched"
-    from orbit_dataset.media.video import probe  # lazy: PyAV
-
     try:
         info = probe(Path(video))
     except Exception as exc:  # noqa: BLE001 - a plan notes it; the run records it as unfetchable

@@ -32,7 +32,8 @@ from orbit_dataset.errors import InvalidInputError
 @dataclass(frozen=True)
 class CatalogueEvent:
     """Progress of a catalogue run: ``kind`` is "video" (fetched and planned: ``total`` chunks of
-    which ``done`` finished before; or ``status`` unfetchable), "plan" (``total`` chunks to run, ``done`` skipped, of ``videos``),
+    which ``done`` finished before; or ``status`` unfetchable), "plan" (``total`` chunks to run,
+    ``done`` skipped, of ``videos``),
     "start" (a chunk's task is submitted) or "chunk" (a chunk ended: ``status``)."""
 
     kind: str

@@ -25,6 +25,7 @@ from orbit_builder.annotate.frames import local_video
 from orbit_builder.sources.content import sha256_of
 from orbit_dataset.errors import ChecksumMismatchError, CorruptSourceError, VideoError
 from orbit_dataset.files import atomic_write_text
+from orbit_dataset.media.video import probe
 from orbit_dataset.synthetic.spec import is_synthetic_url, parse_synthetic_url
 
 
@@ -55,8 +56,6 @@ def open_video(video: str, cache_dir: Path, sha256: str | None = None) -> VideoF
     if sha256 and digest != sha256.lower():
         raise ChecksumMismatchError(f"{video}: its SHA-256 is {digest}, not the catalogue's {sha256.lower()}: it is "
                                     "another file (or damaged); fix the row's sha256, or the file")
-    from orbit_dataset.media.video import probe  # lazy: PyAV
-
     try:
         info = probe(path)
     except (VideoError, OSError, ValueError) as exc:

@@ -24,6 +24,7 @@ from orbit_builder.annotate.catalog.outcome import ChunkStatus, failure_of
 from orbit_builder.annotate.catalog.sources import open_video
 from orbit_builder.annotate.catalog.state import RECORD, chunk_dir, partial_dir, publish
 from orbit_builder.annotate.config import AnnotateConfig
+from orbit_builder.annotate.pipeline import annotate
 from orbit_dataset.files import atomic_write_text
 
 #: Options that do not change what a chunk's annotation is (a rerun with another value skips it).
@@ -65,8 +66,6 @@ def run_chunk(task: dict) -> dict:
         stage = "fetch"
         open_video(task["video"], Path(task["cache_dir"]), task.get("sha256"))  # cached: found at once
         stage = "annotate"
-        from orbit_builder.annotate.pipeline import annotate  # lazy: pycolmap
-
         cfg = AnnotateConfig.from_options(None, task["config"])
         result = annotate(task["video"], partial, cfg, cache_dir=Path(task["cache_dir"]))
         record = {**base, "status": ChunkStatus.DONE.value, "cause": None, **numbers(result.report)}

@@ -1,4 +1,4 @@
-"""builder/annotate/catalog/rows.py: a catalogue's rows, each checked before any work; a bad one names row and column."""
+"""builder/annotate/catalog/rows.py: a catalogue's rows, checked before any work; a bad one names row and column."""
 
 from __future__ import annotations
 
