@@ -2,16 +2,18 @@
 against the measured run, an ORBIT-sized prediction and the peak memory of one worker.
 
 1. **Rates.** One chunk of ``--chunk-frames`` frames of the first video, alone (``--jobs 1``, one
-   thread): its report's seconds per source frame of each stage are the rates of
-   ``orbit_builder.annotate.catalog.plan.RATES`` (printed as Python, to paste there), and the
-   chunk's wall time beyond them is ``CHUNK_OVERHEAD_S`` (the worker's start, imports, report).
+   thread): its report's seconds per source frame of each stage, times the chunk's CPU seconds per
+   wall second (so that another job on the machine does not inflate them: CPU seconds per frame),
+   are the rates of ``orbit_builder.annotate.catalog.plan.RATES`` (printed as Python, to paste
+   there); the worker process's CPU beyond them is ``CHUNK_OVERHEAD_S`` (its start, imports, report).
 2. **Throughput.** The whole catalogue (``--videos`` videos of ``--frames`` frames) on
    ``--engine local --jobs J`` and on ``--engine ray --jobs J`` (an embedded cluster of J CPUs),
    ``--workers 1``: source frames per second of wall time (Ray's cluster start included, and
    also given apart).
 3. **The plan against the run.** ``--plan``'s 2-core prediction from the rates just measured
    (and from the committed table) against each measured run: the ratio measured / predicted
-   (the issue's check: within 15%).
+   (the issue's check: within 15%), of the wall time (valid on an otherwise idle machine only)
+   and of the CPU time (the model's own check, whatever else runs).
 4. **ORBIT-sized.** 77 videos x 10 min at 30 fps (18,000 frames each, 2,000-frame chunks) at the
    defaults (512 px faces, stride 3, cross-validation) and at ``--face-size``, on 16 and 64 cores.
 5. **Peak memory** (RSS) of one worker: the largest ``peak_rss_mib`` of the chunks' records.
@@ -27,6 +29,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -51,6 +54,12 @@ def videos(cache: Path, n: int, frames: int, fps: float) -> list[tuple[str, Path
 
         out.append((f"v{k}", path, parse_synthetic_url(url).resolved().camera_height_m))
     return out
+
+
+def children_cpu() -> float:
+    """CPU seconds (user + system) of this process's ended children (the local engine's workers)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def write_catalogue(path: Path, vids, end: float | None = None) -> Path:
@@ -96,31 +105,41 @@ def main() -> None:
 
     # 1. the rates: one chunk alone
     one = write_catalogue(work / "one.csv", vids[:1], end=(a.chunk_frames - 0.5) / a.fps)
+    load = os.getloadavg()[0]
+    c0 = children_cpu()
     wall, res = run_engine(one, work / "one", cfg, a.chunk_frames, "local", 1)
+    process_cpu = children_cpu() - c0  # the worker process, from its start (imports included)
     (rec,) = res.book.videos["v0"].chunks.values()
     assert rec["status"] == "done", rec
-    rates = measured_rates(rec, cfg)
+    wall_rates = measured_rates(rec, cfg)
+    busy = rec["cpu_seconds"] / rec["seconds"]  # CPU seconds per wall second of the chunk's own work
+    rates = {k: (round(r * busy, 5), x, y) for k, (r, x, y) in wall_rates.items()}
     spf = plan.seconds_per_frame(cfg, rates)["total"]
-    overhead = wall - rec["frames"] * spf
-    print(f"\n1. rates ({rec['frames']} frames, face {a.face_size}, stride {a.stride}, 1 thread; wall {wall:.1f} s, "
-          f"load {os.getloadavg()[0]:.2f}), at the table's reference {plan.REFERENCE['face_size']} px, stride "
-          f"{plan.REFERENCE['stride']}:")
+    overhead = process_cpu - rec["frames"] * spf
+    print(f"\n1. rates: {rec['frames']} frames, face {a.face_size}, stride {a.stride}, 1 thread; wall {wall:.1f} s, "
+          f"the worker's CPU {process_cpu:.1f} s (of which the annotation {rec['cpu_seconds']:.1f} s in "
+          f"{rec['seconds']:.1f} s wall: {busy:.2f} CPU per wall second); load {load:.2f} -> "
+          f"{os.getloadavg()[0]:.2f}. Wall seconds per frame of each stage x {busy:.2f} = CPU seconds per frame, "
+          f"at the table's reference {plan.REFERENCE['face_size']} px, stride {plan.REFERENCE['stride']}:")
     print("RATES = {\n" + "".join(f"    {k!r}: {v},\n" for k, v in rates.items()) + "}")
-    print(f"CHUNK_OVERHEAD_S = {overhead:.2f}   # {wall:.1f} s wall - {rec['frames']} frames x {spf:.4f} s/frame")
+    print(f"CHUNK_OVERHEAD_S = {overhead:.2f}   # the worker's {process_cpu:.1f} CPU s - {rec['frames']} frames x "
+          f"{spf:.4f} s/frame")
 
     # 2.-3. throughput and the plan
     cat = write_catalogue(work / "all.csv", vids)
     frames = a.videos * a.frames
-    predicted = plan.plan_catalogue(cat, cfg, chunk_frames=a.chunk_frames, cores=(a.jobs,), rates=rates,
-                                    overhead_s=overhead).hours[a.jobs] * 3600
+    n_chunks = sum(len(v.chunk_frames) for v in plan.plan_catalogue(cat, cfg, chunk_frames=a.chunk_frames).videos)
+    both = plan.plan_catalogue(cat, cfg, chunk_frames=a.chunk_frames, cores=(1, a.jobs), rates=rates,
+                               overhead_s=overhead).hours
+    cpu_total, predicted = both[1] * 3600, both[a.jobs] * 3600
     table = plan.plan_catalogue(cat, cfg, chunk_frames=a.chunk_frames, cores=(a.jobs,)).hours[a.jobs] * 3600
-    print(f"\n2. {a.videos} videos x {a.frames} frames in chunks of {a.chunk_frames}, --jobs {a.jobs} --workers 1")
-    print(f"   predicted on {a.jobs} cores: {predicted:.1f} s (the rates just measured), {table:.1f} s (the committed "
-          "RATES table)")
+    print(f"\n2. {a.videos} videos x {a.frames} frames in {n_chunks} chunks of {a.chunk_frames}, --jobs {a.jobs} "
+          f"--workers 1; predicted: {cpu_total:.1f} CPU s in all, {predicted:.1f} s wall on {a.jobs} cores (the rates "
+          f"just measured), {table:.1f} s wall (the committed RATES table)")
     peak = [rec.get("peak_rss_mib", 0)]
     for engine in ("local",) + (() if a.no_ray else ("ray",)):
         load = os.getloadavg()[0]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), children_cpu()
         if engine == "ray":
             import ray
 
@@ -133,10 +152,17 @@ def main() -> None:
         records = [r for v in res.book.videos.values() for r in v.chunks.values()]
         assert all(r["status"] == "done" for r in records), [r["status"] for r in records]
         peak += [r.get("peak_rss_mib", 0) for r in records]
+        stage_cpu = sum(r["cpu_seconds"] for r in records)
+        if engine == "local":
+            cpu = children_cpu() - c0
+            cpu_text = f"CPU {cpu:.1f} s, measured / predicted {cpu / cpu_total:.2f}"
+        else:  # Ray's workers are not this process's children: the chunks' own CPU, without the per-chunk cost
+            cpu_text = (f"CPU of the chunks' annotations {stage_cpu:.1f} s, measured / predicted "
+                        f"{stage_cpu / (cpu_total - n_chunks * overhead):.2f}")
         extra = f" (of which the cluster's start {start:.1f} s)" if engine == "ray" else ""
         vs_table = wall / table if table else float("nan")
-        print(f"   {engine}: {wall:.1f} s wall{extra}, {frames / wall:.2f} source frames/s, measured / predicted "
-              f"{wall / predicted:.2f} (committed table: {vs_table:.2f}); load at start {load:.2f}, at end "
+        print(f"   {engine}: {wall:.1f} s wall{extra}, {frames / wall:.2f} source frames/s, wall measured / predicted "
+              f"{wall / predicted:.2f} (committed table: {vs_table:.2f}); {cpu_text}; load {load:.2f} -> "
               f"{os.getloadavg()[0]:.2f}", flush=True)
 
     # 4. ORBIT-sized

@@ -59,7 +59,7 @@ def run_chunk(task: dict) -> dict:
     partial = partial_dir(out, key, pid)
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     base = {"key": key, "video": task["chunk"]["video"], "chunk": task["chunk"]["id"], "range": task["chunk"],
             "identity": task["identity"], "worker_pid": pid}
     try:
@@ -75,10 +75,16 @@ def run_chunk(task: dict) -> dict:
         partial.mkdir(parents=True)
         record = {**base, "status": status.value, "cause": cause.to_dict(), "frames": task["chunk"]["n_frames"]}
     record["seconds"] = time.perf_counter() - t0
+    record["cpu_seconds"] = _cpu_seconds() - cpu0  # every thread of the worker (user + system)
     record["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
     atomic_write_text(partial / RECORD, json.dumps(record, indent=1, sort_keys=True))
     publish(partial, chunk_dir(out, key))
     return record
+
+
+def _cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
 
 
 def numbers(report: dict) -> dict:
