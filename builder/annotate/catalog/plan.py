@@ -1,8 +1,8 @@
 """``orbit annotate --catalog --plan``: frames, chunks and predicted hours, before any work.
 
-The prediction is a model, not a measurement: seconds per source frame of each stage
+The prediction is a model, not a measurement: CPU seconds per source frame of each stage
 (:data:`RATES`) at a reference face size and stride, on one thread of the machine that measured
-them, scaled to the chosen face size and stride (:func:`seconds_per_frame`), times each chunk's
+them (the wall time of an otherwise idle core), scaled to the chosen face size and stride (:func:`seconds_per_frame`), times each chunk's
 frames, plus a fixed cost per chunk (:data:`CHUNK_OVERHEAD_S`); the chunks are then packed onto
 ``cores`` single-thread workers (one chunk per core, longest first: :func:`makespan`), which is how
 ``--jobs N --workers 1`` runs them.
@@ -39,21 +39,23 @@ from orbit_dataset.synthetic.spec import is_synthetic_url, parse_synthetic_url
 #: The settings the rates were measured at.
 REFERENCE = {"face_size": 256, "stride": 3, "cross_validation": True, "threads": 1,
              "source": "synthetic 1024x512, 6 fps", "machine": "2-core x86-64 VM (docs/benchmarks.md)"}
-#: stage -> (seconds per source frame at :data:`REFERENCE`, pixels exponent, keyframes exponent).
-#: Measured by ``benchmarks/annotate_catalog.py --rates`` (docs/benchmarks.md).
+#: stage -> (CPU seconds per source frame at :data:`REFERENCE`, pixels exponent, keyframes exponent).
+#: Measured by ``benchmarks/annotate_catalog.py`` (one 60-frame chunk of an H.264 1024x512 synthetic
+#: street, 2026-12-24, 2-core x86-64, load 1.3-2.1; docs/benchmarks.md): each stage's wall seconds
+#: per frame times the chunk's CPU seconds per wall second (0.97), so other jobs do not inflate them.
 RATES = {
-    "source_frames": (0.0, 0, 0),
-    "cut_faces": (0.0, 1, 0),
-    "features": (0.0, 1, 1),
-    "matching": (0.0, 1, 1),
-    "mapping": (0.0, 0, 1),
-    "registration": (0.0, 1, 0),
-    "gravity_scale": (0.0, 0, 0),
-    "cross_validation": (0.0, 1, 1),
+    "source_frames": (0.01432, 0, 0),
+    "cut_faces": (0.01915, 1, 0),
+    "features": (0.05841, 1, 1),
+    "matching": (0.06351, 1, 1),
+    "mapping": (0.07021, 0, 1),
+    "registration": (0.03822, 1, 0),
+    "gravity_scale": (0.00184, 0, 0),
+    "cross_validation": (0.13379, 1, 1),
 }
-#: Seconds each chunk costs beyond its frames' stages: a worker process's start and imports, the
-#: report and plots (measured as :data:`RATES` are: a one-chunk run's wall time minus its stages).
-CHUNK_OVERHEAD_S = 0.0
+#: CPU seconds each chunk costs beyond its frames' stages: a worker process's start and imports, the
+#: report and plots (the same run: the worker's 25.2 CPU s minus 60 frames x 0.3994 s).
+CHUNK_OVERHEAD_S = 1.28
 #: The cores the plan predicts for.
 CORES = (2, 16, 64)
 
@@ -117,7 +119,8 @@ class CataloguePlan:
                      f"chunks of {len(known)} videos" + (f" ({len(self.videos) - len(known)} of unknown length left "
                                                          "out)" if len(known) < len(self.videos) else ""))
         for cores, h in self.hours.items():
-            lines.append(f"predicted on {cores:>2} cores (one chunk per core, 1 thread each): {h:.2f} h")
+            lines.append(f"predicted on {cores:>2} cores (one chunk per core, 1 thread each): {h:.2f} h"
+                         + (f" ({h * 60:.1f} min)" if h < 1 else ""))
         lines.append("(rates: orbit_builder.annotate.catalog.plan.RATES, measured by benchmarks/annotate_catalog.py; "
                      "fetching not included)")
         return "\n".join(lines) + "\n"
