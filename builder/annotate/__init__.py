@@ -5,5 +5,6 @@ cross-validation crops), :mod:`.refusals` (static / cut / too short / too dark),
 (rig SfM on keyframes), :mod:`.segments` (register the other frames, interpolate the rest),
 :mod:`.gravity` (up = -y), :mod:`.scale` (--scale, --camera-height, depth hook),
 :mod:`.crossval` (single-camera SfM on crops, supplement threshold), :mod:`.report`,
-:mod:`.recipe`, and :mod:`.pipeline` (:func:`annotate`). See docs/annotation.md.
+:mod:`.recipe`, and :mod:`.pipeline` (:func:`annotate`); :mod:`.catalog` annotates a catalogue of
+videos in chunks (``--catalog``). See docs/annotation.md.
 """

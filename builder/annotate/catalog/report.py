@@ -63,6 +63,7 @@ class Book:
     def __init__(self, out: Path, catalogue: Path, rows: list[CatalogueRow], settings: dict):
         self.out, self.catalogue, self.settings = Path(out), Path(catalogue), dict(settings)
         self.videos = {r.name: VideoEntry(r) for r in rows}
+        self._recipes: dict = {}  # chunk key -> its recipe.json, read once (dropped when the chunk is recorded anew)
 
     def unusable(self, row: CatalogueRow, status: ChunkStatus, cause: ChunkCause) -> None:
         entry = self.videos[row.name]
@@ -76,6 +77,15 @@ class Book:
 
     def record(self, record: dict) -> None:
         self.videos[record["video"]].chunks[record["chunk"]] = record
+        self._recipes.pop(record["key"], None)
+
+    def chunk_recipe(self, record: dict) -> dict:
+        """A done chunk's own ``recipe.json``."""
+        key = record["key"]
+        if key not in self._recipes:
+            path = self.out / key / record.get("recipe", "recipe.json")
+            self._recipes[key] = json.loads(path.read_text(encoding="utf-8"))
+        return self._recipes[key]
 
     @property
     def exit_status(self) -> int:
@@ -151,7 +161,7 @@ def merged_recipe(book: Book) -> dict:
         for r in v.chunks.values():
             if not ChunkStatus(r["status"]).ok:
                 continue
-            chunk_recipe = json.loads((book.out / r["key"] / r.get("recipe", "recipe.json")).read_text("utf-8"))
+            chunk_recipe = book.chunk_recipe(r)
             for s in chunk_recipe["sources"]:
                 s = {**s, "trajectory": f"{r['key']}/{s['trajectory']}"}
                 if v.row.tags:
