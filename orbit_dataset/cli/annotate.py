@@ -45,7 +45,7 @@ examples:
   orbit release author --recipe gt/walk/recipe.json --out releases/walk
   orbit annotate --catalog videos.csv --out gt/all --plan
   orbit annotate --catalog videos.csv --out gt/all --jobs 8 --workers 1 --face-size 512
-  orbit annotate --catalog videos.csv --out /shared/gt --engine ray --address head-node:6379 --jobs 64 \
+  orbit annotate --catalog videos.csv --out /shared/gt --engine ray --address head-node:6379 --jobs 64 \\
       --cache-dir /shared/sources
   orbit release author --recipe gt/all/recipe.json --out releases/all
 """
