@@ -240,3 +240,28 @@ def test_the_junk_files_checksum_is_what_the_catalogue_records(local_run, catalo
     # the video's cause names the SHA-256 found, computed independently here
     digest = hashlib.sha256((catalogue.parent / "junk.mp4").read_bytes()).hexdigest()
     assert digest in _catalogue(local_run.out)["junk"]["cause"]["message"]
+
+
+def test_a_url_is_downloaded_once_for_all_its_chunks_and_checked(tmp_path):
+    """The street, encoded and served over HTTP on loopback: the driver and both chunk workers share one download
+    (one GET), the catalogue's SHA-256 is checked, and the recipe names the URL and the file's SHA-256."""
+    from orbit_dataset.synthetic.video import render_video
+    from tests.support.loopback import LoopbackServer
+
+    video = tmp_path / "street.mp4"
+    render_video(STREET, video, crf=12)
+    data = video.read_bytes()
+    sha = hashlib.sha256(data).hexdigest()
+    with LoopbackServer() as srv:
+        srv.add("/street.mp4", data)
+        cat = tmp_path / "web.csv"
+        cat.write_text("video,sha256,camera_height,license,attribution,name\n"
+                       f"{srv.url('/street.mp4')},{sha},{_height(STREET)},CC0-1.0,orbit synthetic,web\n")
+        run = annotate_catalogue(cat, tmp_path / "gt", CONFIG, chunk_frames=CHUNK, jobs=2,
+                                 cache_dir=tmp_path / "cache")
+        assert len(srv.gets("/street.mp4")) == 1
+    assert run.exit_status == 0 and [c["status"] for c in run.book.videos["web"].chunks.values()] == ["done"] * 2
+    recipe = json.loads((tmp_path / "gt" / "recipe.json").read_text())
+    assert {s["url"] for s in recipe["sources"]} == {srv.url("/street.mp4")}
+    assert {s["sha256"] for s in recipe["sources"]} == {sha}
+    assert _catalogue(tmp_path / "gt")["web"]["sha256"] == sha
