@@ -93,7 +93,7 @@ def main() -> None:
     ap.add_argument("--face-size", type=int, default=256)
     ap.add_argument("--stride", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--engines", default="local,ray", help="the engines to measure, e.g. ray (default local,ray)")
     ap.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "orbit-bench-catalog"))
     a = ap.parse_args()
     cache = Path(a.cache)
@@ -137,7 +137,7 @@ def main() -> None:
           f"--workers 1; predicted: {cpu_total:.1f} CPU s in all, {predicted:.1f} s wall on {a.jobs} cores (the rates "
           f"just measured), {table:.1f} s wall (the committed RATES table)")
     peak = [rec.get("peak_rss_mib", 0)]
-    for engine in ("local",) + (() if a.no_ray else ("ray",)):
+    for engine in [e.strip() for e in a.engines.split(",") if e.strip()]:
         load = os.getloadavg()[0]
         t0, c0 = time.perf_counter(), children_cpu()
         if engine == "ray":
