@@ -244,7 +244,8 @@ def test_the_junk_files_checksum_is_what_the_catalogue_records(local_run, catalo
 
 def test_a_url_is_downloaded_once_for_all_its_chunks_and_checked(tmp_path):
     """The street, encoded and served over HTTP on loopback: the driver and both chunk workers share one download
-    (one GET), the catalogue's SHA-256 is checked, and the recipe names the URL and the file's SHA-256."""
+    (one GET), the catalogue's SHA-256 is checked, and the recipe names the URL and the file's SHA-256. With
+    cross-validation: the catalogue records each crop's verdict."""
     from orbit_dataset.synthetic.video import render_video
     from tests.support.loopback import LoopbackServer
 
@@ -257,7 +258,8 @@ def test_a_url_is_downloaded_once_for_all_its_chunks_and_checked(tmp_path):
         cat = tmp_path / "web.csv"
         cat.write_text("video,sha256,camera_height,license,attribution,name\n"
                        f"{srv.url('/street.mp4')},{sha},{_height(STREET)},CC0-1.0,orbit synthetic,web\n")
-        run = annotate_catalogue(cat, tmp_path / "gt", CONFIG, chunk_frames=CHUNK, jobs=2,
+        with_crops = AnnotateConfig.from_options(CONFIG, {"cross_validation": True})
+        run = annotate_catalogue(cat, tmp_path / "gt", with_crops, chunk_frames=CHUNK, jobs=2,
                                  cache_dir=tmp_path / "cache")
         assert len(srv.gets("/street.mp4")) == 1
     assert run.exit_status == 0 and [c["status"] for c in run.book.videos["web"].chunks.values()] == ["done"] * 2
@@ -265,3 +267,8 @@ def test_a_url_is_downloaded_once_for_all_its_chunks_and_checked(tmp_path):
     assert {s["url"] for s in recipe["sources"]} == {srv.url("/street.mp4")}
     assert {s["sha256"] for s in recipe["sources"]} == {sha}
     assert _catalogue(tmp_path / "gt")["web"]["sha256"] == sha
+    for chunk in _catalogue(tmp_path / "gt")["web"]["chunks"]:  # each crop's verdict, as the chunk's report has it
+        report = json.loads((tmp_path / "gt" / chunk["key"] / "report.json").read_text())
+        (seg,) = chunk["segments"]
+        assert sorted(seg["crops"]) == ["back", "left", "right"]
+        assert sorted(c for c, ok in seg["crops"].items() if not ok) == sorted(report["segments"][0]["failed_faces"])
