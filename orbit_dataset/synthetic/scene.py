@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from orbit_dataset.synthetic._rand import Stream
-from orbit_dataset.synthetic.spec import SyntheticWorldSpec
+from orbit_dataset.synthetic.spec import CROWD_LANES_M, SyntheticWorldSpec
 from orbit_dataset.synthetic.trajectory import Road, camera_path, road, timestamps
 
 #: Ego vehicle body in the rig frame (x right, y down, z forward), metres:
@@ -41,6 +41,45 @@ EGO_ELLIPSOIDS_RIG = (
     ((0.0, 1.15, 1.35), (0.95, 0.55, 1.9)),
     ((0.0, 1.2, -1.7), (0.95, 0.55, 1.3)),
 )
+
+#: Scale range of the ego body (about the ground point below the camera) that :func:`ego_body` searches:
+#: 1 is :data:`EGO_ELLIPSOIDS_RIG` (about 18% of the view); above 1.45 the camera would be inside the bonnet.
+EGO_SCALE_RANGE = (0.3, 1.42)
+
+
+def ego_share(ellipsoids_rig, width: int = 256) -> float:
+    """Share of the full 360° view (solid angle) that an ego body covers, on a ``width`` x ``width / 2``
+    equirectangular grid of ray directions weighted by cos(latitude)."""
+    from orbit_dataset.synthetic.raycast import EquirectGrid, intersect_ego  # scene stays importable alone
+
+    grid = EquirectGrid(width, width // 2)
+    lat = (np.arange(width // 2) + 0.5) / (width // 2) * math.pi - math.pi / 2
+    weight = np.repeat(np.cos(lat)[:, None], width, axis=1)
+    hit = np.isfinite(intersect_ego(grid.rays, ellipsoids_rig))
+    return float(np.sum(weight * hit) / np.sum(weight))
+
+
+def ego_body(share: float | None, camera_height_m: float):
+    """The ego car body (rig frame, (centre, semi-axes) pairs) covering ``share`` of the view.
+
+    ``None``: :data:`EGO_ELLIPSOIDS_RIG` as it is (legacy). Otherwise the body is scaled by ``k``
+    about the ground point below the camera, ``(0, camera_height_m, 0)``, with ``k`` found by
+    bisection in :data:`EGO_SCALE_RANGE` so that :func:`ego_share` equals ``share`` (a larger body
+    seen from the same camera covers more of the view, monotonically).
+    """
+    if share is None:
+        return EGO_ELLIPSOIDS_RIG
+    ground = np.array([0.0, camera_height_m, 0.0])
+
+    def scaled(k):
+        return tuple((tuple(ground + k * (np.array(c) - ground)), tuple(k * np.array(r))) for c, r in EGO_ELLIPSOIDS_RIG)
+
+    lo, hi = EGO_SCALE_RANGE
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ego_share(scaled(mid)) < share else (lo, mid)
+    return scaled(0.5 * (lo + hi))
+
 
 #: Radius of the white marker disc and outer radius of its black ring, as fractions of
 #: the marker radius.
@@ -51,6 +90,12 @@ WATER_OFFSET_M = 2.0
 
 #: Height of the cloud layer above the camera, metres.
 CLOUD_HEIGHT_M = 1500.0
+
+#: Street lamps of a ``light`` severity: spacing along the street (alternating sides), lateral
+#: offset from the centreline and height above the ground, metres.
+LAMP_SPACING_M = 14.0
+LAMP_LATERAL_M = 4.8
+LAMP_HEIGHT_M = 5.0
 
 
 @dataclass(frozen=True)
@@ -156,6 +201,8 @@ class Scene:
     flat_sky: bool
     sun: np.ndarray
     ego: bool
+    #: (k, 3) world positions of the street lamps (metres); empty unless ``light`` has a severity.
+    lamps: np.ndarray = None
 
     def is_water(self, x, z) -> np.ndarray:
         """Whether ground points (x, z) (metres, any shape) are water: ``x < road.x(z) - water_offset``."""
@@ -225,6 +272,8 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
             if side > 0:
                 x_front = float(xs.max()) + rs.uniform(7.0, 10.5)
                 b_lo, b_hi = (x_front, -height, z), (x_front + depth, 0.0, z + length)
+            elif fluid and spec.fluid_severity is not None:  # the far bank: 10 + 40 s m of water, plus 0-12 m
+                x_front = float(xs.min()) - (WATER_OFFSET_M + 10.0 + 40.0 * spec.fluid_severity + rs.uniform(0.0, 12.0))
             else:
                 x_front = float(xs.min()) - (WATER_OFFSET_M + rs.uniform(30.0, 42.0) if fluid else rs.uniform(7.0, 10.5))
                 b_lo, b_hi = (x_front - depth, -height, z), (x_front, 0.0, z + length)
@@ -279,10 +328,13 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
 
     n_ped = spec.resolved().n_pedestrians
     ps = Stream(spec.seed, "scene/pedestrians")
-    lateral = ps.signs(n_ped) * ps.uniform(1.5, 3.5, n_ped)
+    crowd_s = spec.crowd_severity
+    lanes = (1.5, 3.5) if crowd_s is None else CROWD_LANES_M
+    lateral = ps.signs(n_ped) * ps.uniform(*lanes, n_ped)
     if fluid:  # the left side is the canal: everybody walks on the right
         lateral = np.abs(lateral)
-    velocity = ps.signs(n_ped) * ps.uniform(0.8, 1.8, n_ped)
+    walk = (0.8, 1.8) if crowd_s is None else (0.6 * (1.0 + crowd_s), 1.2 * (1.0 + crowd_s))
+    velocity = ps.signs(n_ped) * ps.uniform(*walk, n_ped)
     zc0, zc1 = float(cam_z.min()), float(cam_z.max())
     pz0 = ps.uniform(zc0 - 15.0, zc1 + 35.0, n_ped)
     colours = np.stack([ps.uniform(0.05, 0.45, (n_ped, 3)), ps.uniform(0.1, 0.95, (n_ped, 3)),
@@ -293,4 +345,11 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
     ss = Stream(spec.seed, "scene/sun")
     el, az = math.radians(ss.uniform(30.0, 60.0)), ss.uniform(0.0, 2 * math.pi)
     sun = np.array([math.cos(el) * math.sin(az), -math.sin(el), math.cos(el) * math.cos(az)])
-    return Scene(rd, (z0, z1), boxes, balls, peds, water_offset, snow, snow, sun, spec.has("ego"))
+    lamps = np.zeros((0, 3))
+    if spec.light_severity is not None:
+        zk = np.arange(math.floor(z0 / LAMP_SPACING_M), math.ceil(z1 / LAMP_SPACING_M) + 1) * LAMP_SPACING_M
+        side = np.where(np.arange(zk.size) % 2 == 0, 1.0, -1.0)
+        if snow:  # one building row (the right): the lamps stand in front of it
+            side[:] = 1.0
+        lamps = np.stack([rd.x(zk) + side * LAMP_LATERAL_M, np.full(zk.size, -LAMP_HEIGHT_M), zk], axis=-1)
+    return Scene(rd, (z0, z1), boxes, balls, peds, water_offset, snow, snow, sun, spec.has("ego"), lamps)

@@ -85,10 +85,21 @@ class Shader:
         textures: its :class:`Textures`.
         pixel_angle: angular pitch of one pixel row, radians.
         ego_rgb: optional (3, H * W) float32 colour of the ego body (fixed in the rig frame).
+        facade_contrast: optional share of their texture contrast that facades and props keep
+            (``texture`` severity: 1 - 0.97 s); None leaves them as they are (legacy).
+        water_speed: optional factor on the ripples' drift (``fluid`` severity: 0.5 + 1.5 s);
+            None leaves it at 1 (legacy).
     """
 
-    def __init__(self, scene: Scene, textures: Textures, pixel_angle: float, ego_rgb: np.ndarray | None):
+    def __init__(self, scene: Scene, textures: Textures, pixel_angle: float, ego_rgb: np.ndarray | None,
+                 facade_contrast: float | None = None, water_speed: float | None = None):
         self.scene = scene
+        self.facade_contrast = facade_contrast
+        self.water_speed = water_speed
+        if facade_contrast is not None:
+            tex = textures.facade
+            level0 = tex.atlas[2 : 2 + tex.size, 2 : 2 + tex.size].reshape(-1, tex.channels)
+            self.facade_mean = (level0.mean(axis=0) / 255.0).astype(np.float32)[:, None]
         self.tex = textures
         self.pix = _F(pixel_angle)
         self.ego_rgb = ego_rgb
@@ -204,7 +215,7 @@ class Shader:
         """Animated water: three ripple layers drifting at 1-2 m/s in different directions (so the
         pattern both flows and changes shape, unlike the static scene), Fresnel-weighted sky
         reflection, and sun glints where the layers peak together."""
-        ts = _F(time_s)
+        ts = _F(time_s) if self.water_speed is None else _F(time_s * self.water_speed)
         sample = self.tex.water.sample
         h1 = sample(px * _F(0.8) + ts * _F(0.9), pz * _F(0.8) - ts * _F(1.3), fp * _F(0.8))[0]
         h2 = sample(pz * _F(1.7) + ts * _F(1.2), px * _F(-1.7) + ts * _F(0.7), fp * _F(1.7))[0]
@@ -242,6 +253,10 @@ class Shader:
         v += self.box_off_c[1].take(b)
         col = self.tex.facade.sample(s, v, fp)
         _marker(col, p, [m.take(b) for m in self.box_marker_c], self.box_mrad.take(b), fp)
+        if self.facade_contrast is not None:  # texture severity: flatten towards the tile's mean colour
+            col -= self.facade_mean
+            col *= _F(self.facade_contrast)
+            col += self.facade_mean
         for c in range(3):
             col[c] *= self.box_tint_c[c].take(b)
         col *= light

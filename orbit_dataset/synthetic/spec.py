@@ -7,7 +7,7 @@ tags and optional overrides of the tag-derived physical parameters. Two equal
 specs render byte-identical frames on the same machine.
 
 URL form (canonical order, ``to_url`` writes exactly this)::
-    synthetic://<name>?seed=<int>&w=<int>&h=<int>&fps=<num>&frames=<int>&tags=<tags>[&<key>=<value>...]
+    synthetic://<name>?seed=<int>&w=<int>&h=<int>&fps=<num>&frames=<int>&tags=<tags>[&<tag>=<severity>...][&<key>=<value>...]
 
 * ``<name>``: a label, 1-64 characters from ``[A-Za-z0-9._-]``; it does not
   change the scene (the seed does).
@@ -16,6 +16,13 @@ URL form (canonical order, ``to_url`` writes exactly this)::
   per second, (0, 240]; ``frames``: number of frames, [1, 100000].
 * ``tags``: comma-separated challenge tags from :data:`CHALLENGE_TAGS`, written
   sorted; ``none`` (or an empty value) for the plain scene.
+* optional severities, written only when set, in this order: ``crowd``, ``ego``,
+  ``fluid``, ``light``, ``texture``, each in [0, 1] (``ego``: the share of the
+  360° view the car covers, in [0.05, 0.32]); each needs its tag in ``tags``.
+  Unset, a tag keeps its original (``legacy``) physics, so URLs written before
+  severities existed render the same bytes. The ``speed`` challenge's severity
+  is its speed in m/s, the ``speed`` override below. What each level does
+  physically: :data:`SEVERITY_DOC` and docs/synthetic-world.md.
 * optional overrides, written only when set, in this order: ``speed`` (m/s),
   ``cam_h`` (camera height above the ground, m), ``people`` (number of walking
   pedestrians), ``wobble`` (handheld rotation wobble amplitude, degrees),
@@ -65,6 +72,32 @@ _OVERRIDE_KEYS = (
     ("noise", "noise_sigma", float, (0.0, 0.5)),
 )
 
+#: Severity keys, in canonical order: (URL key = tag, spec field, (lo, hi)). ``speed``'s severity is
+#: the ``speed`` override (m/s).
+_SEVERITY_KEYS = (
+    ("crowd", "crowd_severity", (0.0, 1.0)),
+    ("ego", "ego_share", (0.05, 0.32)),
+    ("fluid", "fluid_severity", (0.0, 1.0)),
+    ("light", "light_severity", (0.0, 1.0)),
+    ("texture", "texture_severity", (0.0, 1.0)),
+)
+
+#: What each severity level does physically (the laws :meth:`SyntheticWorldSpec.resolved` applies).
+SEVERITY_DOC = {
+    "crowd": "pedestrian density 0.6 s people per m^2 of the two walkways (0.9-4 m either side of the "
+             "camera path), walking at (0.6-1.2) (1 + s) m/s",
+    "ego": "the car body covers this share of the full 360° view (solid angle), the body scaled about the "
+           "ground point below the camera",
+    "fluid": "water from 2 m left of the centreline out to the far bank 10 + 40 s m away (plus 0-12 m), "
+             "ripples drifting (0.5 + 1.5 s) times as fast as the legacy water (1-2 m/s)",
+    "light": "exposure gain 1 - 0.88 s away from the street lamps, contrast 1 - 0.4 s, sensor noise "
+             "0.04 s of full scale; lamps every 14 m (alternating sides, 5 m up) light pools of about 4 m "
+             "radius at the normal exposure",
+    "texture": "snow ground and overcast sky (as legacy), buildings on one side whose facades and props keep "
+               "1 - 0.97 s of their texture contrast",
+    "speed": "the rig's mean speed in m/s (the speed override; 12 m/s when unset)",
+}
+
 MAX_SEED = 2**63
 MIN_HEIGHT = 32
 MAX_FPS = 240.0
@@ -82,6 +115,12 @@ class ResolvedParams:
     light_gain: float
     noise_sigma: float
     contrast: float
+    #: Severities (None: the tag's legacy physics or the tag is absent).
+    crowd_severity: float | None = None
+    ego_share: float | None = None
+    fluid_severity: float | None = None
+    light_severity: float | None = None
+    texture_severity: float | None = None
 
 
 @dataclass(frozen=True)
@@ -96,6 +135,9 @@ class SyntheticWorldSpec:
         n_frames: number of frames.
         tags: challenge tags, a sorted tuple of unique names from :data:`CHALLENGE_TAGS`
             (any iterable is accepted and normalised).
+        crowd_severity, ego_share, fluid_severity, light_severity, texture_severity: severities
+            (URL keys ``crowd``, ``ego``, ``fluid``, ``light``, ``texture``); ``None`` keeps the
+            tag's legacy physics. Each needs its tag in ``tags``.
         speed_mps, camera_height_m, n_pedestrians, wobble_deg, light_gain, noise_sigma:
             overrides; ``None`` means "derived from the tags" (see :meth:`resolved`).
 
@@ -110,6 +152,11 @@ class SyntheticWorldSpec:
     fps: float = 30.0
     n_frames: int = 300
     tags: tuple[str, ...] = ()
+    crowd_severity: float | None = None
+    ego_share: float | None = None
+    fluid_severity: float | None = None
+    light_severity: float | None = None
+    texture_severity: float | None = None
     speed_mps: float | None = None
     camera_height_m: float | None = None
     n_pedestrians: int | None = None
@@ -152,6 +199,20 @@ class SyntheticWorldSpec:
         object.__setattr__(self, "fps", fps)
         object.__setattr__(self, "n_frames", n_frames)
         object.__setattr__(self, "tags", tags)
+        for key, field_name, (lo, hi) in _SEVERITY_KEYS:
+            value = getattr(self, field_name)
+            if value is None:
+                continue
+            value = _as_float(value, field_name)
+            if not lo <= value <= hi:
+                raise SyntheticURLError(
+                    f"{field_name} (URL key {key!r}) must lie in [{lo:g}, {hi:g}]; got {value!r}"
+                )
+            if key not in tags:
+                raise SyntheticURLError(
+                    f"severity {key}={value:g} is set but tag {key!r} is not in tags {list(tags)}; add it to tags"
+                )
+            object.__setattr__(self, field_name, value)
         for key, field_name, typ, (lo, hi) in _OVERRIDE_KEYS:
             value = getattr(self, field_name)
             if value is None:
@@ -174,12 +235,17 @@ class SyntheticWorldSpec:
         return tag in self.tags
 
     def resolved(self) -> ResolvedParams:
-        """Physical parameters after applying tags, then overrides.
+        """Physical parameters after applying tags, severities, then overrides.
 
-        Defaults: walking at 1.4 m/s with the camera 1.6 m above the ground and a
-        3-degree handheld wobble; ``speed`` -> 12 m/s; ``ego`` (vehicle roof mount)
-        -> camera 1.9 m high and a 1-degree wobble; ``crowd`` -> 40 pedestrians
-        (else 0); ``light`` -> gain 0.22, contrast 0.55 and noise 0.02 (else 1, 1, 0).
+        Legacy defaults (no severity set): walking at 1.4 m/s with the camera 1.6 m above the
+        ground and a 3-degree handheld wobble; ``speed`` -> 12 m/s; ``ego`` (vehicle roof mount)
+        -> camera 1.9 m high and a 1-degree wobble; ``crowd`` -> 40 pedestrians (else 0);
+        ``light`` -> gain 0.22, contrast 0.55 and noise 0.02 (else 1, 1, 0).
+
+        With a severity ``s`` (:data:`SEVERITY_DOC`): ``crowd`` -> pedestrian count from the
+        density 0.6 s per m^2 of walkway (:func:`crowd_count`); ``light`` -> gain 1 - 0.88 s,
+        contrast 1 - 0.4 s, noise 0.04 s (the street lamps are the scene's). The other
+        severities act in the scene and the shader, and are carried through.
         """
         vehicle = self.has("ego")
         speed = 12.0 if self.has("speed") else 1.4
@@ -187,14 +253,26 @@ class SyntheticWorldSpec:
         people = 40 if self.has("crowd") else 0
         wobble = 1.0 if vehicle else (2.0 if self.has("speed") else 3.0)
         dark = self.has("light")
+        gain, noise, contrast = (0.22, 0.02, 0.55) if dark else (1.0, 0.0, 1.0)
+        speed = speed if self.speed_mps is None else self.speed_mps
+        if self.crowd_severity is not None:
+            people = crowd_count(self.crowd_severity, speed * self.duration_s)
+        if self.light_severity is not None:
+            s = self.light_severity
+            gain, noise, contrast = 1.0 - 0.88 * s, 0.04 * s, 1.0 - 0.4 * s
         return ResolvedParams(
-            speed_mps=speed if self.speed_mps is None else self.speed_mps,
+            speed_mps=speed,
             camera_height_m=height if self.camera_height_m is None else self.camera_height_m,
             n_pedestrians=people if self.n_pedestrians is None else self.n_pedestrians,
             wobble_deg=wobble if self.wobble_deg is None else self.wobble_deg,
-            light_gain=(0.22 if dark else 1.0) if self.light_gain is None else self.light_gain,
-            noise_sigma=(0.02 if dark else 0.0) if self.noise_sigma is None else self.noise_sigma,
-            contrast=0.55 if dark else 1.0,
+            light_gain=gain if self.light_gain is None else self.light_gain,
+            noise_sigma=noise if self.noise_sigma is None else self.noise_sigma,
+            contrast=contrast,
+            crowd_severity=self.crowd_severity,
+            ego_share=self.ego_share,
+            fluid_severity=self.fluid_severity,
+            light_severity=self.light_severity,
+            texture_severity=self.texture_severity,
         )
 
     # ------------------------------------------------------------ serialisation
@@ -223,6 +301,10 @@ class SyntheticWorldSpec:
         """Canonical ``synthetic://`` URL of this spec (see the module docstring)."""
         parts = [f"seed={self.seed}", f"w={self.width}", f"h={self.height}", f"fps={_fmt_num(self.fps)}",
                  f"frames={self.n_frames}", f"tags={','.join(self.tags) if self.tags else 'none'}"]
+        for key, field_name, _ in _SEVERITY_KEYS:
+            value = getattr(self, field_name)
+            if value is not None:
+                parts.append(f"{key}={_fmt_num(value)}")
         for key, field_name, typ, _ in _OVERRIDE_KEYS:
             value = getattr(self, field_name)
             if value is not None:
@@ -265,7 +347,8 @@ def parse_synthetic_url(url: str) -> SyntheticWorldSpec:
         if key in values:
             raise SyntheticURLError(f"key {key!r} appears twice in {url!r}; give it once")
         values[key] = value
-    allowed = [k for k, _ in _REQUIRED_KEYS] + ["tags"] + [k for k, *_ in _OVERRIDE_KEYS]
+    allowed = ([k for k, _ in _REQUIRED_KEYS] + ["tags"] + [k for k, *_ in _SEVERITY_KEYS]
+               + [k for k, *_ in _OVERRIDE_KEYS])
     unknown = [k for k in values if k not in allowed]
     if unknown:
         raise SyntheticURLError(f"unknown key(s) {unknown} in {url!r}; allowed keys: {allowed}")
@@ -283,6 +366,9 @@ def parse_synthetic_url(url: str) -> SyntheticWorldSpec:
         if len(set(tag_list)) != len(tag_list):
             raise SyntheticURLError(f"tags {tags!r} in {url!r} repeats a tag")
         kwargs["tags"] = tuple(tag_list)
+    for key, field_name, _ in _SEVERITY_KEYS:
+        if key in values:
+            kwargs[field_name] = _parse_num(values[key], key, url, float)
     for key, field_name, typ, _ in _OVERRIDE_KEYS:
         if key in values:
             kwargs[field_name] = _parse_num(values[key], key, url, typ)
@@ -292,6 +378,19 @@ def parse_synthetic_url(url: str) -> SyntheticWorldSpec:
 def is_synthetic_url(url: str) -> bool:
     """Whether ``url`` uses the ``synthetic://`` scheme (it may still be malformed)."""
     return isinstance(url, str) and url.startswith(f"{SCHEME}://")
+
+
+#: Walkway bands of the crowd, metres either side of the camera path, and the extra street
+#: length (metres) behind and ahead of the camera's travel that people are spread over.
+CROWD_LANES_M = (0.9, 4.0)
+CROWD_EXTRA_M = 50.0
+
+
+def crowd_count(severity: float, travel_m: float) -> int:
+    """Pedestrians of a ``crowd`` severity: density ``0.6 severity`` per m^2 of the two walkways
+    (:data:`CROWD_LANES_M` either side) over the camera's travel plus :data:`CROWD_EXTRA_M`, at most 200."""
+    area = 2.0 * (CROWD_LANES_M[1] - CROWD_LANES_M[0]) * (travel_m + CROWD_EXTRA_M)
+    return int(min(200, round(0.6 * severity * area)))
 
 
 # ----------------------------------------------------------------------- helpers

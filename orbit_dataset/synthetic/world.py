@@ -23,7 +23,7 @@ import numpy as np
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.synthetic._rand import Stream
 from orbit_dataset.synthetic.raycast import EquirectGrid, FrameHits, cast, intersect_ego
-from orbit_dataset.synthetic.scene import EGO_ELLIPSOIDS_RIG, Ellipsoids, Scene, build_scene
+from orbit_dataset.synthetic.scene import Ellipsoids, Scene, build_scene, ego_body
 from orbit_dataset.synthetic.shading import Shader, Textures, ego_colour
 from orbit_dataset.synthetic.spec import SyntheticWorldSpec, parse_synthetic_url
 from orbit_dataset.synthetic.textures import MipTexture, facade_tile, ground_tile, noise_tile, snow_tile
@@ -31,6 +31,9 @@ from orbit_dataset.synthetic.trajectory import trajectory as _trajectory
 
 #: Standard deviation of the sum of two independent uniform bytes (0..255 each).
 _TRIANGULAR_STD = float(np.sqrt(2 * (256**2 - 1) / 12))
+
+#: Radius (metres) of a street lamp's pool of light (``light`` severity; :meth:`SyntheticWorld.lamp_light`).
+LAMP_RADIUS_M = 4.0
 
 #: Texel sizes (metres) of the tiles.
 FACADE_TEXEL_M = 0.05
@@ -78,12 +81,19 @@ class SyntheticWorld:
             snow=_texture(seed, "snow") if self.scene.snow else None,
         )
         if self.scene.ego:
-            self.ego_t = intersect_ego(self.grid.rays, EGO_ELLIPSOIDS_RIG)
+            #: (centre, semi-axes) pairs of the car body in the rig frame (metres).
+            self.ego_body = ego_body(self.params.ego_share, self.params.camera_height_m)
+            self.ego_t = intersect_ego(self.grid.rays, self.ego_body)
             paint = Stream(seed, "ego/paint").uniform(0.1, 0.85, 3)
-            ego_rgb = ego_colour(self.grid.rays, self.ego_t, EGO_ELLIPSOIDS_RIG, paint)
+            ego_rgb = ego_colour(self.grid.rays, self.ego_t, self.ego_body, paint)
         else:
-            self.ego_t, ego_rgb = None, None
-        self.shader = Shader(self.scene, textures, self.grid.pixel_angle, ego_rgb)
+            self.ego_body, self.ego_t, ego_rgb = (), None, None
+        p = self.params
+        self.shader = Shader(
+            self.scene, textures, self.grid.pixel_angle, ego_rgb,
+            facade_contrast=None if p.texture_severity is None else 1.0 - 0.97 * p.texture_severity,
+            water_speed=None if p.fluid_severity is None else 0.5 + 1.5 * p.fluid_severity,
+        )
 
     def _check_index(self, i: int) -> int:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.spec.n_frames:
@@ -113,17 +123,53 @@ class SyntheticWorld:
         i = self._check_index(i)
         hits = self.hits(i)
         col = self.shader.shade(hits, self.ellipsoids(i), float(self.timestamps[i]))
-        frame = self._expose(col, i)
+        frame = self._expose(col, i, hits)
         return (frame, hits) if return_hits else frame
 
-    def _expose(self, col: np.ndarray, i: int) -> np.ndarray:
-        """Planar (3, H * W) colours in [0, 1] -> (H, W, 3) uint8: contrast, gain, sensor noise, rounding."""
+    def lamp_light(self, hits: FrameHits) -> np.ndarray:
+        """(H * W,) float32 share in [0, 1] of full exposure that the street lamps give each pixel's
+        hit point: ``min(1, sum_k (R^2 / (d_k^2 + R^2))^2)`` with ``R`` = :data:`LAMP_RADIUS_M` and
+        ``d_k`` the distance to lamp k (lamps within 45 m of the camera); 0 for the sky."""
+        lamps = self.scene.lamps
+        o = hits.origin
+        near = lamps[np.sum((lamps - o) ** 2, axis=1) < 45.0**2].astype(np.float32)
+        t = hits.t.reshape(-1)
+        d = hits.dirs.reshape(3, -1)
+        seen = np.isfinite(t)
+        ts = np.where(seen, t, np.float32(0.0))
+        pts = [ts * d[k] + np.float32(o[k]) for k in range(3)]
+        pool = np.zeros(t.shape, np.float32)
+        r2 = np.float32(LAMP_RADIUS_M**2)
+        for lamp in near:
+            dist2 = np.square(pts[0] - lamp[0])
+            dist2 += np.square(pts[1] - lamp[1])
+            dist2 += np.square(pts[2] - lamp[2])
+            pool += np.square(r2 / (dist2 + r2))
+        pool[~seen] = 0.0
+        return np.minimum(pool, np.float32(1.0))
+
+    def _expose(self, col: np.ndarray, i: int, hits: FrameHits | None = None) -> np.ndarray:
+        """Planar (3, H * W) colours in [0, 1] -> (H, W, 3) uint8: contrast, gain, sensor noise, rounding.
+
+        With a ``light`` severity, gain and contrast rise towards 1 inside the lamps' pools
+        (:meth:`lamp_light`): value = 255 g (0.5 + c (col - 0.5)), g = gain + (1 - gain) pool,
+        c = contrast + (1 - contrast) pool.
+        """
         p = self.params
-        # value = 255 gain (0.5 + contrast (col - 0.5)) + 0.5 (the + 0.5 rounds on truncation), one affine op.
-        scale = 255.0 * p.light_gain * p.contrast
-        offset = 255.0 * p.light_gain * 0.5 * (1.0 - p.contrast) + 0.5
-        col *= np.float32(scale)
-        col += np.float32(offset)
+        if p.light_severity is not None and hits is not None and len(self.scene.lamps):
+            pool = self.lamp_light(hits)
+            g = np.float32(p.light_gain) + np.float32(1.0 - p.light_gain) * pool
+            c = np.float32(p.contrast) + np.float32(1.0 - p.contrast) * pool
+            scale = np.float32(255.0) * g * c
+            offset = np.float32(255.0 * 0.5) * g * (np.float32(1.0) - c) + np.float32(0.5)
+            col *= scale
+            col += offset
+        else:
+            # value = 255 gain (0.5 + contrast (col - 0.5)) + 0.5 (the + 0.5 rounds on truncation), one affine op.
+            scale = 255.0 * p.light_gain * p.contrast
+            offset = 255.0 * p.light_gain * 0.5 * (1.0 - p.contrast) + 0.5
+            col *= np.float32(scale)
+            col += np.float32(offset)
         if p.noise_sigma > 0:
             n = col.size
             raw = Stream(self.spec.seed, f"sensor-noise/{i}").bytes_u8(2 * n)
