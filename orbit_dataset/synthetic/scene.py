@@ -93,7 +93,7 @@ CLOUD_HEIGHT_M = 1500.0
 
 #: Street lamps of a ``light`` severity: spacing along the street (alternating sides), lateral
 #: offset from the centreline and height above the ground, metres.
-LAMP_SPACING_M = 14.0
+LAMP_SPACING_M = 20.0
 LAMP_LATERAL_M = 4.8
 LAMP_HEIGHT_M = 5.0
 

@@ -33,7 +33,9 @@ from orbit_dataset.synthetic.trajectory import trajectory as _trajectory
 _TRIANGULAR_STD = float(np.sqrt(2 * (256**2 - 1) / 12))
 
 #: Radius (metres) of a street lamp's pool of light (``light`` severity; :meth:`SyntheticWorld.lamp_light`).
-LAMP_RADIUS_M = 4.0
+LAMP_RADIUS_M = 6.0
+#: Intensity of a lamp: its pool is at full exposure out to where ``(R^2 / (d^2 + R^2))^2 = 1 / LAMP_POWER``.
+LAMP_POWER = 2.0
 
 #: Texel sizes (metres) of the tiles.
 FACADE_TEXEL_M = 0.05
@@ -128,7 +130,8 @@ class SyntheticWorld:
 
     def lamp_light(self, hits: FrameHits) -> np.ndarray:
         """(H * W,) float32 share in [0, 1] of full exposure that the street lamps give each pixel's
-        hit point: ``min(1, sum_k (R^2 / (d_k^2 + R^2))^2)`` with ``R`` = :data:`LAMP_RADIUS_M` and
+        hit point: ``min(1, P sum_k (R^2 / (d_k^2 + R^2))^2)`` with ``R`` = :data:`LAMP_RADIUS_M`, ``P`` =
+        :data:`LAMP_POWER` and
         ``d_k`` the distance to lamp k (lamps within 45 m of the camera); 0 for the sky."""
         lamps = self.scene.lamps
         o = hits.origin
@@ -145,6 +148,7 @@ class SyntheticWorld:
             dist2 += np.square(pts[1] - lamp[1])
             dist2 += np.square(pts[2] - lamp[2])
             pool += np.square(r2 / (dist2 + r2))
+        pool *= np.float32(LAMP_POWER)
         pool[~seen] = 0.0
         return np.minimum(pool, np.float32(1.0))
 
