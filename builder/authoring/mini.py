@@ -1,11 +1,13 @@
 """The recipe of ``mini``, the release embedded in the package.
 
-Four ``synthetic://`` sources (1024 x 512, 30 fps, 300 frames = 10 s each) whose
-tags cover all six challenges, and ten clips of 150-300 frames that cover every
-rotation mode, all three noise levels and all four frame formats (table in
-docs/release-format.md). Sources are regenerated locally by the builder from
-their URLs (exact ground truth, cached), so ``mini`` builds through the same
-path as a release of real videos, offline.
+``mini`` 2.0: six ``synthetic://`` sources (1024 x 512, 30 fps, 200 frames = 6.7 s each), one
+challenge tag each at a severity calibrated against the paper's COLMAP column of Table 2
+(:data:`SEVERITIES`; docs/benchmarks.md, "Calibrating mini"), and twelve clips of 150-200 frames,
+two per source, that cover every rotation mode, all three noise levels and all four frame formats
+(table in docs/release-format.md). Sources are regenerated locally by the builder from their URLs
+(exact ground truth, cached), so ``mini`` builds through the same path as a release of real
+videos, offline. ``mini`` 1.0.2 (four sources, tags without severities) still rebuilds the same
+bytes: a tag without a severity keeps its legacy physics (orbit_dataset.synthetic.spec).
 
 Regenerate the shipped copy with::
     orbit release author --recipe mini --out orbit_dataset/releases/mini --overwrite
@@ -27,17 +29,18 @@ from orbit_dataset.release.io import EMBEDDED_RELEASES_DIR
 from orbit_dataset.synthetic.spec import SyntheticWorldSpec
 
 NAME = "mini"
-VERSION = "1.0.2"  # 1.0.2: re-authored with the CPU-independent renderer (expected bytes recorded)
+VERSION = "2.0.0"  # 2.0.0: one challenge per source at calibrated severities (issue 26); 1.0.2: CPU-independent renderer
 #: Master seed of every clip's rotation seed (orbit_builder.authoring.author.draw_seed).
 MASTER_SEED = 20260401
 FPS = 30
-SOURCE_FRAMES = 300
+SOURCE_FRAMES = 200
 HEIGHT = 512
 
 DESCRIPTION = (
-    "ORBIT mini: a small release over four synthetic 360° street scenes generated locally with exact "
+    "ORBIT mini: a small release over six synthetic 360° street scenes generated locally with exact "
     "ground truth (orbit_dataset.synthetic), so that the whole benchmark (build, load, evaluate) runs "
-    "offline on a fresh machine. Ten clips of 150-300 frames cover every challenge tag, every rotation "
+    "offline on a fresh machine. Each scene carries one challenge tag at a severity calibrated against "
+    "the paper's COLMAP results; twelve clips of 150-200 frames, two per scene, cover every rotation "
     "mode, all three noise levels and all four frame formats. Its numbers are not comparable to ORBIT's."
 )
 CITATION = (
@@ -52,50 +55,68 @@ CITATION = (
 LICENSE = "CC0-1.0"
 ATTRIBUTION = "orbit-dataset synthetic 360° world (procedural; no third-party content)"
 
+#: Severity of each challenge in ``mini`` (orbit_dataset.synthetic.spec.SEVERITY_DOC says what each
+#: level does; ``speed`` in m/s, ``ego`` the share of the view the car covers). Set from wild's
+#: real clips and calibrated with benchmarks/calibrate_mini.py (docs/benchmarks.md).
+SEVERITIES = {"crowd": 0.6, "ego": 0.3, "fluid": 0.3, "light": 0.6, "speed": 12.0, "texture": 0.6}
+
 #: (source id, world seed, challenge tags).
 SOURCES = (
-    ("night-crowd", 401, ("crowd", "light")),
-    ("drive", 402, ("ego", "speed")),
+    ("plaza", 405, ("crowd",)),
+    ("drive", 402, ("ego",)),
     ("canal", 403, ("fluid",)),
+    ("night", 401, ("light",)),
+    ("cyclist", 406, ("speed",)),
     ("snowfield", 404, ("texture",)),
 )
 
 #: (clip id, source id, first source frame, frames, mode, noise, frame format, failed cube faces).
-#: Failed faces are declared (the synthetic world has no SLAM cross-validation): the empty
-#: water / snow side (left), a crowd blocking the view back, the car's flank (right); two for
-#: drive-cinematic so that the seeded choice between them is exercised. Every cube face is
+#: Failed faces are declared (the synthetic world has no SLAM cross-validation): the crowd
+#: blocking the view back, the car's flank (right; two for drive-cinematic so that the seeded
+#: choice between them is exercised), the empty water / snow side (left). Every cube face is
 #: some clip's base face.
 CLIPS = (
-    ("night-crowd-original", "night-crowd", 0, 300, "original", "none", "16:9-landscape", ()),
-    ("night-crowd-waypoints", "night-crowd", 40, 240, "waypoints", "large", "4:3-portrait", ("back",)),
-    ("night-crowd-roll", "night-crowd", 100, 180, "roll", "medium", "16:9-portrait", ()),
-    ("drive-orbit", "drive", 0, 270, "orbit", "medium", "16:9-landscape", ("right",)),
-    ("drive-cinematic", "drive", 120, 180, "cinematic", "none", "4:3-landscape", ("right", "back")),
-    ("canal-scan", "canal", 0, 300, "scan", "large", "4:3-landscape", ("left",)),
-    ("canal-waypoints", "canal", 90, 210, "waypoints", "medium", "16:9-portrait", ()),
-    ("snowfield-cinematic", "snowfield", 0, 240, "cinematic", "large", "4:3-portrait", ("left",)),
-    ("snowfield-orbit", "snowfield", 60, 240, "orbit", "none", "16:9-landscape", ()),
-    ("snowfield-scan", "snowfield", 150, 150, "scan", "medium", "4:3-landscape", ()),
+    ("plaza-waypoints", "plaza", 0, 200, "waypoints", "large", "4:3-portrait", ("back",)),
+    ("plaza-roll", "plaza", 50, 150, "roll", "medium", "16:9-portrait", ()),
+    ("drive-orbit", "drive", 0, 180, "orbit", "medium", "16:9-landscape", ("right",)),
+    ("drive-cinematic", "drive", 50, 150, "cinematic", "none", "4:3-landscape", ("right", "back")),
+    ("canal-scan", "canal", 0, 200, "scan", "large", "4:3-landscape", ("left",)),
+    ("canal-waypoints", "canal", 50, 150, "waypoints", "medium", "16:9-portrait", ()),
+    ("night-original", "night", 0, 200, "original", "none", "16:9-landscape", ()),
+    ("night-scan", "night", 50, 150, "scan", "medium", "4:3-landscape", ()),
+    ("cyclist-cinematic", "cyclist", 0, 150, "cinematic", "large", "4:3-portrait", ()),
+    ("cyclist-roll", "cyclist", 50, 150, "roll", "none", "16:9-portrait", ()),
+    ("snowfield-orbit", "snowfield", 0, 200, "orbit", "none", "16:9-landscape", ()),
+    ("snowfield-cinematic", "snowfield", 50, 150, "cinematic", "large", "4:3-portrait", ("left",)),
 )
 
 
-def source_url(source_id: str, seed: int, tags, frames: int = SOURCE_FRAMES, height: int = HEIGHT) -> str:
-    """The canonical ``synthetic://`` URL of a mini source."""
+#: Spec field of each tag's severity (``speed``'s is the speed override, m/s).
+_SEVERITY_FIELDS = {"crowd": "crowd_severity", "ego": "ego_share", "fluid": "fluid_severity",
+                    "light": "light_severity", "speed": "speed_mps", "texture": "texture_severity"}
 
+
+def source_url(source_id: str, seed: int, tags, frames: int = SOURCE_FRAMES, height: int = HEIGHT,
+               severities: dict | None = None) -> str:
+    """The canonical ``synthetic://`` URL of a mini source, each tag at its severity
+    (``severities``, default :data:`SEVERITIES`)."""
+    sev = SEVERITIES if severities is None else severities
+    kw = {_SEVERITY_FIELDS[t]: sev[t] for t in tags if t in sev}
     return SyntheticWorldSpec(name=source_id, seed=seed, width=2 * height, height=height, fps=FPS,
-                              n_frames=frames, tags=tuple(tags)).to_url()
+                              n_frames=frames, tags=tuple(tags), **kw).to_url()
 
 
-def mini_recipe(source_frames: int = SOURCE_FRAMES, height: int = HEIGHT) -> Recipe:
+def mini_recipe(source_frames: int = SOURCE_FRAMES, height: int = HEIGHT, severities: dict | None = None) -> Recipe:
     """The ``mini`` recipe; smaller ``source_frames`` / ``height`` shrink it (clips scaled alike).
 
     Args:
         source_frames: frames per source (300 for the shipped release); clip starts and
             lengths scale by ``source_frames / 300`` (at least 2 frames each).
         height: equirectangular height of the sources (512 for the shipped release).
+        severities: tag -> severity (default :data:`SEVERITIES`; calibration runs try others).
     """
     scale = source_frames / SOURCE_FRAMES
-    sources = [SourceInput.synthetic(sid, source_url(sid, seed, tags, source_frames, height), license=LICENSE,
+    sources = [SourceInput.synthetic(sid, source_url(sid, seed, tags, source_frames, height, severities), license=LICENSE,
                                      attribution=ATTRIBUTION)
                for sid, seed, tags in SOURCES]
     clips = []
@@ -104,11 +125,13 @@ def mini_recipe(source_frames: int = SOURCE_FRAMES, height: int = HEIGHT) -> Rec
         count = max(2, min(int(round(n * scale)), source_frames - start))
         clips.append(ClipRequest(id=cid, source_id=sid, start_s=start / FPS, n_frames=count, failed_faces=failed,
                                  mode=mode, noise=noise, frame_format=fmt))
-    full = (source_frames, height) == (SOURCE_FRAMES, HEIGHT)
+    full = (source_frames, height) == (SOURCE_FRAMES, HEIGHT) and severities in (None, SEVERITIES)
     return Recipe(name=NAME if full else f"{NAME}-s{source_frames}-h{height}", master_seed=MASTER_SEED,
                   sources=sources, clips=clips, version=VERSION, description=DESCRIPTION, citation=CITATION,
                   provenance={"recipe": "orbit_builder.authoring.mini" + ("" if full else
-                                                                f"(source_frames={source_frames}, height={height})")})
+                                                                f"(source_frames={source_frames}, height={height}"
+                                                                + ("" if severities is None else f", severities={severities}")
+                                                                + ")")})
 
 
 #: Where the shipped copy lives (inside the installed orbit_dataset package).

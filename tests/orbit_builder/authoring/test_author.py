@@ -37,7 +37,7 @@ from orbit_dataset.views.sampler import FRAME_FORMATS, NOISE_LEVELS_DEG, sample_
 GT_ATOL = 1e-12
 
 FILES = ("sources.parquet", "clips.parquet", "release.json", "SUMMARY.md")
-SMALL = dict(source_frames=24, height=128)  # the mini recipe, shrunk: 4 sources x 24 frames at 256 x 128
+SMALL = dict(source_frames=24, height=128)  # the mini recipe, shrunk: 6 sources x 24 frames at 256 x 128
 
 
 @pytest.fixture(scope="module")
@@ -250,7 +250,7 @@ def test_shipped_mini_is_valid_and_covers_everything():
     from orbit_builder.authoring.mini import SHIPPED
 
     rel = load_release("mini", verify_trajectories=True)
-    assert rel.name == "mini" and 3 <= len(rel.sources) <= 4 and 8 <= len(rel.clips) <= 12
+    assert rel.name == "mini" and 6 <= len(rel.sources) <= 8 and 8 <= len(rel.clips) <= 16
     assert all(150 <= c.n_frames <= 300 for c in rel.clips)
     s = release_summary(rel)
     for key, names in (("per_tag", CHALLENGE_TAGS), ("per_mode", MODES), ("per_noise", NOISE_LEVELS_DEG),
@@ -260,6 +260,21 @@ def test_shipped_mini_is_valid_and_covers_everything():
     assert all(c.world_from_rig.dtype == np.float64 for c in rel.clips)
     size = sum(p.stat().st_size for p in SHIPPED.iterdir())
     assert size < 400_000, size
+
+
+def test_shipped_mini_has_each_challenge_alone_at_a_severity():
+    """mini 2.0 (issue 26): each tag alone on its own source, its severity in the URL; at most two
+    combined sources; the clip ids outside checks use are kept."""
+    rel = load_release("mini")
+    specs = [parse_synthetic_url(src.url) for src in rel.sources.values()]
+    alone = {spec.tags[0]: spec for spec in specs if len(spec.tags) == 1}
+    assert set(alone) == set(CHALLENGE_TAGS)
+    assert sum(len(spec.tags) > 1 for spec in specs) <= 2
+    for tag, spec in alone.items():
+        field = {"ego": "ego_share", "speed": "speed_mps"}.get(tag, f"{tag}_severity")
+        assert getattr(spec, field) is not None and f"&{tag}=" in spec.to_url(), tag
+    assert {"snowfield-orbit", "drive-orbit"} <= {c.id for c in rel.clips}
+    assert 900 <= sum(spec.n_frames for spec in specs) <= 1600  # about mini 1.0.2's 1200 source frames (build time)
 
 
 def test_shipped_mini_equals_its_recipe():

@@ -25,7 +25,7 @@ def test_info_mini(capsys):
     out = capsys.readouterr().out
     assert "# Release `mini`" in out and "## Clips per challenge tag" in out
     assert "valid: every rule and every trajectory hash passed" in out
-    for word in ("crowd", "texture", "orbit", "waypoints", "large", "4:3-portrait", "night-crowd"):
+    for word in ("crowd", "texture", "orbit", "waypoints", "large", "4:3-portrait", "snowfield-orbit"):
         assert word in out
 
 

@@ -3,8 +3,8 @@ against the exact synthetic ground truth of the embedded ``controls`` release's 
 
 Why this clip and this range: ``orbit build controls --clips street-orbit`` (the Python API, into a
 temporary folder) is the same path a user's build takes, and its ground truth is exact. ``mini``'s clips
-all carry a challenge tag that degrades SfM on purpose; measured with this harness (frames 0-40, seed 0,
-2026-12-24): ``snowfield-orbit`` (texture) 0.56 / 0.77 deg at gaps 10 / 30, ``canal-waypoints`` (fluid)
+all carry a challenge tag that degrades SfM on purpose; measured with this harness on ``mini`` 1.0.2 (frames
+0-40, seed 0, 2026-12-24): ``snowfield-orbit`` (texture) 0.56 / 0.77 deg at gaps 10 / 30, ``canal-waypoints`` (fluid)
 0.16 / 0.31, ``snowfield-scan`` 2.8 / 8.3, ``drive-cinematic`` (ego: the car in view) 6.1 / 18.5,
 ``night-crowd-original`` no model; the tag-free controls' ``street-orbit`` gives 0.06 / 0.11 (and
 ``street-cinematic``, a ground-plane view at 56 deg, 11 / 34: plain COLMAP's wrong model, whose
