@@ -85,7 +85,7 @@ def prepare_release(work: Path, severities: dict, sources) -> tuple[str, str]:
 
     sev = {**mini.SEVERITIES, **severities}
     keep = set(sources or [s[0] for s in mini.SOURCES])
-    key = hashlib.sha256(json.dumps([sorted(sev.items()), sorted(keep)]).encode()).hexdigest()[:10]
+    key = hashlib.sha256(json.dumps([sorted(sev.items()), sorted(keep), mini.CLIPS, mini.SOURCES]).encode()).hexdigest()[:10]
     folder = work / f"release-{key}"
     if not (folder / "release.json").exists():
         full = mini.mini_recipe(severities=sev)

@@ -71,23 +71,23 @@ SOURCES = (
 )
 
 #: (clip id, source id, first source frame, frames, mode, noise, frame format, failed cube faces).
-#: Failed faces are declared (the synthetic world has no SLAM cross-validation): the crowd
-#: blocking the view back, the car's flank (right; two for drive-cinematic so that the seeded
-#: choice between them is exercised), the empty water / snow side (left). Every cube face is
-#: some clip's base face.
+#: Failed faces are declared (the synthetic world has no SLAM cross-validation), and a clip starts
+#: from one of them: the crowd blocking the view back or left, the car's flank (right; two for
+#: drive-cinematic so that the seeded choice between them is exercised). Every cube face is some
+#: clip's base face.
 CLIPS = (
     ("plaza-waypoints", "plaza", 0, 200, "waypoints", "large", "4:3-portrait", ("back",)),
-    ("plaza-roll", "plaza", 50, 150, "roll", "medium", "16:9-portrait", ()),
+    ("plaza-roll", "plaza", 50, 150, "roll", "medium", "16:9-portrait", ("left",)),
     ("drive-orbit", "drive", 0, 180, "orbit", "medium", "16:9-landscape", ("right",)),
-    ("drive-cinematic", "drive", 50, 150, "cinematic", "none", "4:3-landscape", ("right", "back")),
-    ("canal-scan", "canal", 0, 200, "scan", "large", "4:3-landscape", ("left",)),
+    ("drive-waypoints", "drive", 50, 150, "waypoints", "none", "4:3-landscape", ("right", "back")),
+    ("canal-orbit", "canal", 0, 200, "orbit", "large", "4:3-landscape", ()),
     ("canal-waypoints", "canal", 50, 150, "waypoints", "medium", "16:9-portrait", ()),
     ("night-original", "night", 0, 200, "original", "none", "16:9-landscape", ()),
-    ("night-scan", "night", 50, 150, "scan", "medium", "4:3-landscape", ()),
+    ("night-roll", "night", 50, 150, "roll", "large", "4:3-portrait", ()),
     ("cyclist-cinematic", "cyclist", 0, 150, "cinematic", "large", "4:3-portrait", ()),
-    ("cyclist-roll", "cyclist", 50, 150, "roll", "none", "16:9-portrait", ()),
+    ("cyclist-scan", "cyclist", 50, 150, "scan", "medium", "4:3-landscape", ()),
     ("snowfield-orbit", "snowfield", 0, 200, "orbit", "none", "16:9-landscape", ()),
-    ("snowfield-cinematic", "snowfield", 50, 150, "cinematic", "large", "4:3-portrait", ("left",)),
+    ("snowfield-cinematic", "snowfield", 50, 150, "cinematic", "medium", "16:9-portrait", ()),
 )
 
 

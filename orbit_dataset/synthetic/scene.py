@@ -10,8 +10,10 @@ The scene (all in world metres; x right, y down, z forward, ground y = 0):
   from its centreline, with textured façades (stone, brick, plaster, windows,
   shop signs, posters). Each carries one **marker**, a white disc with a black
   ring, on its street-facing wall at a known centre (:attr:`Scene.markers`).
-  With ``fluid`` the left row stands across the canal, 34-46 m away; with ``texture`` only
-  the right row remains (a snowfield and a flat sky fill the other half).
+  With ``fluid`` the left row stands across the canal, 34-46 m away (with a severity s,
+  6 + 40 s m plus 0-12 m); with ``texture`` (no severity) only the right row remains (a
+  snowfield and a flat sky fill the other half); with a ``texture`` severity both rows stand
+  on the snow, their facades flattened by the shader.
 * **props**: crates, kiosks and poles (boxes, some with markers) and balls
   (spheres) 4-5.5 m from the centreline.
 * **pedestrians** (``crowd``): people made of three ellipsoids (legs, striped
@@ -260,7 +262,9 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
         lo.append(b_lo), hi.append(b_hi), tint.append(t), off.append(o), marker.append(m), mrad.append(r)
         is_bld.append(bld)
 
-    sides = (+1,) if snow else (+1, -1)
+    # Legacy texture: buildings on one side only; with a texture severity both rows stand and the
+    # severity flattens their contrast instead (the shader).
+    sides = (+1,) if snow and spec.texture_severity is None else (+1, -1)
     for side in sides:
         rs = Stream(spec.seed, f"scene/buildings/{side}")
         z = z0
@@ -272,8 +276,8 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
             if side > 0:
                 x_front = float(xs.max()) + rs.uniform(7.0, 10.5)
                 b_lo, b_hi = (x_front, -height, z), (x_front + depth, 0.0, z + length)
-            elif fluid and spec.fluid_severity is not None:  # the far bank: 10 + 40 s m of water, plus 0-12 m
-                x_front = float(xs.min()) - (WATER_OFFSET_M + 10.0 + 40.0 * spec.fluid_severity + rs.uniform(0.0, 12.0))
+            elif fluid and spec.fluid_severity is not None:  # the far bank: 4 + 40 s m of water, plus 0-12 m
+                x_front = float(xs.min()) - (WATER_OFFSET_M + 4.0 + 40.0 * spec.fluid_severity + rs.uniform(0.0, 12.0))
             else:
                 x_front = float(xs.min()) - (WATER_OFFSET_M + rs.uniform(30.0, 42.0) if fluid else rs.uniform(7.0, 10.5))
                 b_lo, b_hi = (x_front - depth, -height, z), (x_front, 0.0, z + length)
@@ -349,7 +353,7 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
     if spec.light_severity is not None:
         zk = np.arange(math.floor(z0 / LAMP_SPACING_M), math.ceil(z1 / LAMP_SPACING_M) + 1) * LAMP_SPACING_M
         side = np.where(np.arange(zk.size) % 2 == 0, 1.0, -1.0)
-        if snow:  # one building row (the right): the lamps stand in front of it
+        if len(sides) == 1:  # one building row (the right): the lamps stand in front of it
             side[:] = 1.0
         lamps = np.stack([rd.x(zk) + side * LAMP_LATERAL_M, np.full(zk.size, -LAMP_HEIGHT_M), zk], axis=-1)
     return Scene(rd, (z0, z1), boxes, balls, peds, water_offset, snow, snow, sun, spec.has("ego"), lamps)

@@ -87,7 +87,7 @@ class Shader:
         ego_rgb: optional (3, H * W) float32 colour of the ego body (fixed in the rig frame).
         facade_contrast: optional share of their texture contrast that facades and props keep
             (``texture`` severity: 1 - 0.97 s); None leaves them as they are (legacy).
-        water_speed: optional factor on the ripples' drift (``fluid`` severity: 0.5 + 1.5 s);
+        water_speed: optional factor on the ripples' drift (``fluid`` severity: 2 s, so still water at 0);
             None leaves it at 1 (legacy).
     """
 

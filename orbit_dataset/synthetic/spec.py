@@ -88,13 +88,13 @@ SEVERITY_DOC = {
              "camera path), walking at (0.6-1.2) (1 + s) m/s",
     "ego": "the car body covers this share of the full 360° view (solid angle), the body scaled about the "
            "ground point below the camera",
-    "fluid": "water from 2 m left of the centreline out to the far bank 10 + 40 s m away (plus 0-12 m), "
-             "ripples drifting (0.5 + 1.5 s) times as fast as the legacy water (1-2 m/s)",
+    "fluid": "water from 2 m left of the centreline out to a far bank 4 + 40 s m further (plus 0-12 m), "
+             "ripples drifting 2 s times as fast as the legacy water's 1-2 m/s (still water at 0)",
     "light": "exposure gain 1 - 0.88 s away from the street lamps, contrast 1 - 0.4 s, sensor noise "
              "0.04 s of full scale; lamps every 20 m (alternating sides, 5 m up) light pools (70% of full exposure below a lamp, "
              "26% 8 m from it, 8% at 12 m)",
-    "texture": "snow ground and overcast sky (as legacy), buildings on one side whose facades and props keep "
-               "1 - 0.97 s of their texture contrast",
+    "texture": "snow ground and overcast sky (as legacy), buildings on both sides whose facades and props "
+               "keep 1 - 0.97 s of their texture contrast",
     "speed": "the rig's mean speed in m/s (the speed override; 12 m/s when unset)",
 }
 

@@ -94,7 +94,7 @@ class SyntheticWorld:
         self.shader = Shader(
             self.scene, textures, self.grid.pixel_angle, ego_rgb,
             facade_contrast=None if p.texture_severity is None else 1.0 - 0.97 * p.texture_severity,
-            water_speed=None if p.fluid_severity is None else 0.5 + 1.5 * p.fluid_severity,
+            water_speed=None if p.fluid_severity is None else 2.0 * p.fluid_severity,
         )
 
     def _check_index(self, i: int) -> int:
