@@ -76,7 +76,7 @@ SOURCES = (
 #: drive-cinematic so that the seeded choice between them is exercised). Every cube face is some
 #: clip's base face.
 CLIPS = (
-    ("plaza-waypoints", "plaza", 0, 200, "waypoints", "large", "4:3-portrait", ("back",)),
+    ("plaza-scan", "plaza", 0, 200, "scan", "large", "4:3-portrait", ("back",)),
     ("plaza-roll", "plaza", 50, 150, "roll", "medium", "16:9-portrait", ("left",)),
     ("drive-orbit", "drive", 0, 180, "orbit", "medium", "16:9-landscape", ("right",)),
     ("drive-waypoints", "drive", 50, 150, "waypoints", "none", "4:3-landscape", ("right", "back")),
@@ -85,7 +85,7 @@ CLIPS = (
     ("night-original", "night", 0, 200, "original", "none", "16:9-landscape", ()),
     ("night-roll", "night", 50, 150, "roll", "large", "4:3-portrait", ()),
     ("cyclist-cinematic", "cyclist", 0, 150, "cinematic", "large", "4:3-portrait", ()),
-    ("cyclist-scan", "cyclist", 50, 150, "scan", "medium", "4:3-landscape", ()),
+    ("cyclist-roll", "cyclist", 50, 150, "roll", "medium", "4:3-landscape", ()),
     ("snowfield-orbit", "snowfield", 0, 200, "orbit", "none", "16:9-landscape", ()),
     ("snowfield-cinematic", "snowfield", 50, 150, "cinematic", "medium", "16:9-portrait", ()),
 )

@@ -276,10 +276,12 @@ def build_scene(spec: SyntheticWorldSpec) -> Scene:
             if side > 0:
                 x_front = float(xs.max()) + rs.uniform(7.0, 10.5)
                 b_lo, b_hi = (x_front, -height, z), (x_front + depth, 0.0, z + length)
-            elif fluid and spec.fluid_severity is not None:  # the far bank: 4 + 40 s m of water, plus 0-12 m
-                x_front = float(xs.min()) - (WATER_OFFSET_M + 4.0 + 40.0 * spec.fluid_severity + rs.uniform(0.0, 12.0))
             else:
-                x_front = float(xs.min()) - (WATER_OFFSET_M + rs.uniform(30.0, 42.0) if fluid else rs.uniform(7.0, 10.5))
+                if fluid and spec.fluid_severity is not None:  # the far bank: 4 + 40 s m of water, plus 0-12 m
+                    gap = WATER_OFFSET_M + 4.0 + 40.0 * spec.fluid_severity + rs.uniform(0.0, 12.0)
+                else:
+                    gap = WATER_OFFSET_M + rs.uniform(30.0, 42.0) if fluid else rs.uniform(7.0, 10.5)
+                x_front = float(xs.min()) - gap
                 b_lo, b_hi = (x_front - depth, -height, z), (x_front, 0.0, z + length)
             b_lo, b_hi = np.array(b_lo), np.array(b_hi)
             t = np.clip(rs.uniform(0.75, 1.2, 3) * rs.uniform(0.85, 1.1), 0.5, 1.3)
