@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from orbit_dataset.synthetic._rand import Stream
+from orbit_dataset.synthetic.raycast import EquirectGrid, intersect_ego
 from orbit_dataset.synthetic.spec import CROWD_LANES_M, SyntheticWorldSpec
 from orbit_dataset.synthetic.trajectory import Road, camera_path, road, timestamps
 
@@ -52,8 +53,6 @@ EGO_SCALE_RANGE = (0.3, 1.42)
 def ego_share(ellipsoids_rig, width: int = 256) -> float:
     """Share of the full 360° view (solid angle) that an ego body covers, on a ``width`` x ``width / 2``
     equirectangular grid of ray directions weighted by cos(latitude)."""
-    from orbit_dataset.synthetic.raycast import EquirectGrid, intersect_ego  # scene stays importable alone
-
     grid = EquirectGrid(width, width // 2)
     lat = (np.arange(width // 2) + 0.5) / (width // 2) * math.pi - math.pi / 2
     weight = np.repeat(np.cos(lat)[:, None], width, axis=1)
