@@ -76,6 +76,15 @@ def _severities(items) -> dict:
     return out
 
 
+def code_key() -> str:
+    """Hash of the synthetic world's code: rendered sources are cached by URL, so a cache made by
+    other world code must not be reused (WORK/cache-<code key>)."""
+    h = hashlib.sha256()
+    for p in sorted((Path(__file__).resolve().parents[1] / "orbit_dataset" / "synthetic").glob("*.py")):
+        h.update(p.name.encode() + p.read_bytes())
+    return h.hexdigest()[:10]
+
+
 def prepare_release(work: Path, severities: dict, sources) -> tuple[str, str]:
     """(release argument for `orbit build`, key naming the work folders)."""
     if not severities and not sources:
@@ -85,7 +94,8 @@ def prepare_release(work: Path, severities: dict, sources) -> tuple[str, str]:
 
     sev = {**mini.SEVERITIES, **severities}
     keep = set(sources or [s[0] for s in mini.SOURCES])
-    key = hashlib.sha256(json.dumps([sorted(sev.items()), sorted(keep), mini.CLIPS, mini.SOURCES]).encode()).hexdigest()[:10]
+    key = hashlib.sha256(json.dumps([sorted(sev.items()), sorted(keep), mini.CLIPS, mini.SOURCES,
+                                     code_key()]).encode()).hexdigest()[:10]
     folder = work / f"release-{key}"
     if not (folder / "release.json").exists():
         full = mini.mini_recipe(severities=sev)
@@ -95,14 +105,14 @@ def prepare_release(work: Path, severities: dict, sources) -> tuple[str, str]:
                         description=full.description + f" Calibration variant: severities {sev}.",
                         citation=full.citation, provenance=dict(full.provenance))
         print(f"authoring {recipe.name} ({len(recipe.clips)} clips) into {folder}", flush=True)
-        recipe.author(out=folder, cache_dir=work / "cache")
+        recipe.author(out=folder, cache_dir=work / f"cache-{code_key()}")
     (work / f"release-{key}.json").write_text(json.dumps({"severities": sev, "sources": sorted(keep)}, indent=1))
     return str(folder), key
 
 
 def build(release: str, data: Path, workers: int) -> None:
     cmd = [ORBIT, "build", release, "--out", str(data), "--workers", str(workers), "--cache-dir",
-           str(data.parent / "cache"), "--quiet"]
+           str(data.parent / f"cache-{code_key()}"), "--quiet"]
     print("$", " ".join(cmd), flush=True)
     t = time.perf_counter()
     subprocess.run(cmd, check=True)
@@ -222,9 +232,9 @@ def main() -> None:
     args.work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     release, key = prepare_release(args.work, _severities(args.severity), args.sources)
-    data = args.work / f"data-{key}"
+    data = args.work / f"data-{key}" if key != "mini" else args.work / f"data-mini-{code_key()}"
     build(release, data, args.workers)
-    folders = run_configs(data, args.work / f"preds-{key}", args.workers, args.timeout)
+    folders = run_configs(data, args.work / f"preds-{data.name[5:]}", args.workers, args.timeout)
     s = summarize(release, data, folders)
     header = (f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()} "
               f"({os.cpu_count()} cores, shared), release {s['release']['name']} {s['release']['version']}, "
