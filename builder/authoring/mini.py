@@ -76,10 +76,10 @@ SOURCES = (
 #: drive-cinematic so that the seeded choice between them is exercised). Every cube face is some
 #: clip's base face.
 CLIPS = (
-    ("plaza-scan", "plaza", 0, 200, "scan", "large", "4:3-portrait", ("back",)),
+    ("plaza-waypoints", "plaza", 0, 200, "waypoints", "large", "4:3-portrait", ("back",)),
     ("plaza-roll", "plaza", 50, 150, "roll", "medium", "16:9-portrait", ("left",)),
     ("drive-orbit", "drive", 0, 180, "orbit", "medium", "16:9-landscape", ("right",)),
-    ("drive-waypoints", "drive", 50, 150, "waypoints", "none", "4:3-landscape", ("right", "back")),
+    ("drive-scan", "drive", 50, 150, "scan", "none", "4:3-landscape", ("right", "back")),
     ("canal-orbit", "canal", 0, 200, "orbit", "large", "4:3-landscape", ()),
     ("canal-waypoints", "canal", 50, 150, "waypoints", "medium", "16:9-portrait", ()),
     ("night-original", "night", 0, 200, "original", "none", "16:9-landscape", ()),
