@@ -58,7 +58,7 @@ ATTRIBUTION = "orbit-dataset synthetic 360° world (procedural; no third-party c
 #: Severity of each challenge in ``mini`` (orbit_dataset.synthetic.spec.SEVERITY_DOC says what each
 #: level does; ``speed`` in m/s, ``ego`` the share of the view the car covers). Set from wild's
 #: real clips and calibrated with benchmarks/calibrate_mini.py (docs/benchmarks.md).
-SEVERITIES = {"crowd": 0.6, "ego": 0.3, "fluid": 0.3, "light": 0.6, "speed": 12.0, "texture": 0.6}
+SEVERITIES = {"crowd": 1.0, "ego": 0.25, "fluid": 0.1, "light": 0.75, "speed": 12.0, "texture": 0.6}
 
 #: (source id, world seed, challenge tags).
 SOURCES = (
