@@ -72,7 +72,7 @@ SOURCES = (
 
 #: (clip id, source id, first source frame, frames, mode, noise, frame format, failed cube faces).
 #: Failed faces are declared (the synthetic world has no SLAM cross-validation), and a clip starts
-#: from one of them: the crowd blocking the view back or left, the car's flank (right; two for
+#: from one of them: the crowd blocking the view back or left, the snowfield's left, the car's flank (right; two for
 #: drive-cinematic so that the seeded choice between them is exercised). Every cube face is some
 #: clip's base face.
 CLIPS = (
@@ -87,7 +87,7 @@ CLIPS = (
     ("cyclist-cinematic", "cyclist", 0, 150, "cinematic", "large", "4:3-portrait", ()),
     ("cyclist-roll", "cyclist", 50, 150, "roll", "medium", "4:3-landscape", ()),
     ("snowfield-orbit", "snowfield", 0, 200, "orbit", "none", "16:9-landscape", ()),
-    ("snowfield-cinematic", "snowfield", 50, 150, "cinematic", "medium", "16:9-portrait", ()),
+    ("snowfield-cinematic", "snowfield", 50, 150, "cinematic", "medium", "16:9-portrait", ("left",)),
 )
 
 
