@@ -73,7 +73,7 @@ SOURCES = (
 #: (clip id, source id, first source frame, frames, mode, noise, frame format, failed cube faces).
 #: Failed faces are declared (the synthetic world has no SLAM cross-validation), and a clip starts
 #: from one of them: the crowd blocking the view back or left, the snowfield's left, the car's flank (right; two for
-#: drive-cinematic so that the seeded choice between them is exercised). Every cube face is some
+#: drive-scan so that the seeded choice between them is exercised). Every cube face is some
 #: clip's base face.
 CLIPS = (
     ("plaza-waypoints", "plaza", 0, 200, "waypoints", "large", "4:3-portrait", ("back",)),
