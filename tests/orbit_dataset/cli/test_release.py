@@ -54,7 +54,7 @@ def test_author_mini_small_and_variant(tmp_path, capsys):
                  "--cache", str(cache), "--no-progress"]) == 0
     assert "wrote release 'mini-s12-h64'" in capsys.readouterr().out
     rel = load_release(out)
-    assert len(rel.clips) == 10 and {c.n_frames for c in rel.clips} <= set(range(2, 13))
+    assert len(rel.clips) == len(load_release("mini").clips) and {c.n_frames for c in rel.clips} <= set(range(2, 13))
     assert _run(["info", str(out), "--no-verify"]) == 0
     capsys.readouterr()
     var = tmp_path / "v"
