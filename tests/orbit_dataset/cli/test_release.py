@@ -25,7 +25,7 @@ def test_info_mini(capsys):
     out = capsys.readouterr().out
     assert "# Release `mini`" in out and "## Clips per challenge tag" in out
     assert "valid: every rule and every trajectory hash passed" in out
-    for word in ("crowd", "texture", "orbit", "waypoints", "large", "4:3-portrait", "night-crowd"):
+    for word in ("crowd", "texture", "orbit", "waypoints", "large", "4:3-portrait", "snowfield-orbit"):
         assert word in out
 
 
@@ -54,7 +54,7 @@ def test_author_mini_small_and_variant(tmp_path, capsys):
                  "--cache", str(cache), "--no-progress"]) == 0
     assert "wrote release 'mini-s12-h64'" in capsys.readouterr().out
     rel = load_release(out)
-    assert len(rel.clips) == 10 and {c.n_frames for c in rel.clips} <= set(range(2, 13))
+    assert len(rel.clips) == len(load_release("mini").clips) and {c.n_frames for c in rel.clips} <= set(range(2, 13))
     assert _run(["info", str(out), "--no-verify"]) == 0
     capsys.readouterr()
     var = tmp_path / "v"
