@@ -1,12 +1,12 @@
 """Make docs/images/challenges.jpg: one frame of each challenge of the synthetic world.
 
 For each of the six challenge tags, the world of the ``mini`` source that carries
-it (same seed), rendered with that tag alone, at 1024 x 512: the
+it (its URL: same seed, the tag alone at ``mini``'s severity), at 1024 x 512: the
 equirectangular frame, and a 90° perspective crop looking where the challenge
 shows (the crowd ahead, the bonnet below, the canal or the snowfield on the
 left), rendered with :func:`orbit_dataset.render.render_perspective`.
 
-Usage: python builder/make_readme_images.py [--out docs/images/challenges.jpg] [--frame 60]
+Usage: python -m orbit_builder.authoring.readme_images [--out docs/images/challenges.jpg] [--frame 60]
 """
 
 from __future__ import annotations
@@ -21,16 +21,10 @@ from orbit_dataset.geometry.camera import intrinsics_from_hfov
 from orbit_dataset.geometry.rotations import rotation_from_ypr
 from orbit_dataset.media.images import write_image
 from orbit_dataset.render.perspective import render_perspective
-from orbit_dataset.synthetic.spec import SyntheticWorldSpec
 from orbit_dataset.synthetic.world import render_frame
 
-try:
-    from orbit_builder.authoring.mini import SOURCES
-except ImportError:  # run from a checkout without installing
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-    from builder.mini import SOURCES
+from orbit_builder.authoring.mini import SEVERITIES, SOURCES, source_url
+from orbit_dataset.synthetic.spec import parse_synthetic_url
 
 #: tag -> (yaw, pitch) of the crop, degrees (yaw > 0 right, pitch > 0 up).
 VIEWS = {
@@ -56,15 +50,14 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
 def panel(tag: str, frame: int) -> np.ndarray:
     """(256, 852, 3) RGB: the equirectangular frame of the one-tag world and its crop, side by side."""
     sid, seed = next((s, seed) for s, seed, tags in SOURCES if tag in tags)
-    spec = SyntheticWorldSpec(name=f"readme-{tag}", seed=seed, width=1024, height=512, fps=30,
-                              n_frames=frame + 1, tags=(tag,))
+    spec = parse_synthetic_url(source_url(f"readme-{tag}", seed, (tag,), frames=frame + 1, height=512))
     pano = render_frame(spec, frame)
     yaw, pitch = VIEWS[tag]
     crop = render_perspective(pano, rotation_from_ypr(yaw, pitch, 0.0), intrinsics_from_hfov(CROP_W, PANO_H, 90.0),
                               CROP_W, PANO_H)
     small = cv2.resize(pano, (2 * PANO_H, PANO_H), interpolation=cv2.INTER_AREA)
     gap = np.full((PANO_H, 4, 3), 255, np.uint8)
-    return np.hstack([_label(small, f"{tag}: equirectangular (seed {seed}, frame {frame})"), gap,
+    return np.hstack([_label(small, f"{tag}={SEVERITIES[tag]:g}: equirectangular (seed {seed}, frame {frame})"), gap,
                       _label(crop, f"yaw {yaw:g}, pitch {pitch:g}, HFOV 90")])
 
 
