@@ -133,7 +133,13 @@ def _clip_worker(method, root: str, row: dict, stride: int, work: str, timeout: 
     except Exception as exc:  # noqa: BLE001 - any error fails the clip, recorded, not the run
         out = {"failure": CRASH, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-4000:]}
     out["method_s"] = time.perf_counter() - t0
-    atomic_write_text(work_dir / "result.json", json.dumps(out, default=_jsonable, allow_nan=False, indent=1))
+    atomic_write_text(work_dir / "result.json", result_json(out))
+
+
+def result_json(out: dict) -> str:
+    """``result.json``'s text: strict JSON, NaN / inf (a method's ``info``, e.g. a model's per-image
+    error) written as null, numpy values as Python's. A NaN must never turn a solved clip into a crash."""
+    return json.dumps(_finite(out), default=_jsonable, allow_nan=False, indent=1)
 
 
 def _jsonable(v):
@@ -147,13 +153,18 @@ def _jsonable(v):
 
 
 def _finite(d):
-    """Replace NaN/inf floats (e.g. a model's per-image error) by None, recursively."""
+    """Replace NaN/inf floats (e.g. a model's per-image error) by None, recursively (numpy scalars and
+    arrays too)."""
     if isinstance(d, dict):
         return {k: _finite(v) for k, v in d.items()}
+    if isinstance(d, np.ndarray):
+        return _finite(d.tolist())
     if isinstance(d, (list, tuple)):
         return [_finite(v) for v in d]
-    if isinstance(d, float) and not np.isfinite(d):
-        return None
+    if isinstance(d, np.integer):
+        return int(d)
+    if isinstance(d, (float, np.floating)):
+        return float(d) if np.isfinite(d) else None
     return d
 
 

@@ -197,3 +197,19 @@ def test_cli_refuses_unknown_method(data, capsys):
     _, root = data
     assert main(["baseline", "orbslam", str(root), "--out", os.devnull]) == 1
     assert "unknown METHOD" in capsys.readouterr().err
+
+
+def test_a_nan_in_a_methods_info_is_written_as_null_not_a_crash():
+    """A method's info with NaN (a Python, numpy or array NaN, e.g. a model's per-image error) is written
+    to result.json as strict JSON with null, and read back as the method reported everything else."""
+    from orbit_dataset.baselines.runner import result_json
+
+    out = {"failure": None, "n_registered": np.int64(5), "frames_s": 1.5,
+           "info": {"err": float("nan"), "per_image": np.array([0.5, np.nan, np.inf]), "f32": np.float32("nan"),
+                    "ok": np.float32(0.25), "nested": [{"x": -np.inf}]}}
+    back = json.loads(result_json(out))
+    assert back == {"failure": None, "n_registered": 5, "frames_s": 1.5,
+                    "info": {"err": None, "per_image": [0.5, None, None], "f32": None, "ok": 0.25,
+                             "nested": [{"x": None}]}}
+    with pytest.raises(ValueError):  # the old encoding: the child died before writing its result
+        json.dumps(out, default=lambda v: v.tolist() if isinstance(v, np.ndarray) else v.item(), allow_nan=False)
