@@ -163,7 +163,7 @@ SETTINGS = (
       for p in ("random_seed", "mapper.random_seed", "triangulation.random_seed")),
     *(Setting("global", p, Param("seed"), DEVIATION, _SEEDED, methods=("glomap",))
       for p in ("random_seed", "mapper.random_seed", "mapper.rotation_averaging.random_seed",
-                "mapper.global_positioning.random_seed")),
+                "mapper.global_positioning.random_seed", "mapper.retriangulation.random_seed")),
     # --- repeatability: threads
     *(Setting(stage, "num_threads", Param("num_threads"), DEVIATION, _THREADS, when=("single_thread",))
       for stage in ("extraction", "matching")),

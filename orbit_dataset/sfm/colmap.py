@@ -233,6 +233,7 @@ def global_options(options: SfmOptions, all_fixed: bool, any_fixed: bool, rig: b
     g.random_seed = options.seed
     g.rotation_averaging.random_seed = options.seed
     g.global_positioning.random_seed = options.seed
+    g.retriangulation.random_seed = options.seed  # the last seeded step: left at -1 it reseeds from the clock
     g.global_positioning.use_gpu = False
     g.bundle_adjustment.ceres.use_gpu = False
     if options.num_threads != -1:  # set to -1, this option reads back as the core count: leave the default

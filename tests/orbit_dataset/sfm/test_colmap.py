@@ -168,6 +168,20 @@ def test_global_mapper_matches_ground_truth(single_dir, tmp_path):
     assert err["rre_deg"] < 0.1 and err["ate_frac"] < 0.02 and err["abs_rot_deg"] < 0.3
     assert res.options["mapper_options"]["mapper"]["bundle_adjustment"]["refine_focal_length"] is False
     assert mean_reprojection_error(res.best.path) == pytest.approx(res.best.mean_reprojection_error, rel=1e-12)
+    # every random choice of both mappers is seeded (pycolmap's -1 reseeds from the clock)
+    unseeded = [k for k, v in _flat(res.options["mapper_options"]).items() if k.endswith("random_seed") and v == -1]
+    assert not unseeded, unseeded
+    res2 = reconstruct(single_dir, CameraSpec(SIZE, SIZE, K90, fixed=True), work_dir=tmp_path / "again",
+                       options=SfmOptions(mapper="global"), frames=KEYFRAMES)
+    for name, pose in res.best.world_from_camera.items():  # seeded, one thread: the same model
+        np.testing.assert_array_equal(pose, res2.best.world_from_camera[name])
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
 
 
 def test_disconnected_sequences_give_two_models_largest_first(tmp_path):
