@@ -9,8 +9,9 @@ thread, seeded). Each reconstruction gives ``world_from_rig = world_from_camera 
 the three-cornered hat (orbit_dataset/evaluation/three_cornered_hat.py) then separates each one's own
 error in the relative rotation ``rig_i_from_rig_j`` at gaps 10 and 30 source frames.
 
-The crops are made here with OpenCV (``cv2.remap``, bicubic, the conventions' equirectangular mapping:
-longitude across the stored width, latitude down the stored height), not by the package's renderer, and
+The crops are made here with OpenCV (``cv2.remap``, bicubic, through the conventions' equirectangular
+mapping in ``geometry.camera``: longitude across the stored width, latitude down the stored height), not
+by the package's renderer (its fixed-point maps, mip levels and encoder), and
 the ground truth is read from the committed annotation (builder/authoring/wild/annotations/<source>/
 segments/00.tum, world_from_rig per source frame).
 
@@ -39,6 +40,7 @@ from orbit_builder.authoring import wild  # noqa: E402
 from orbit_dataset.errors import InvalidInputError  # noqa: E402
 from orbit_dataset.evaluation.relative_rotation import independent_evidence  # noqa: E402
 from orbit_dataset.evaluation.three_cornered_hat import three_cornered_hat  # noqa: E402
+from orbit_dataset.geometry.camera import equirect_pixels_from_rays, intrinsics_from_hfov  # noqa: E402
 from orbit_dataset.geometry.rotations import rotation_from_ypr  # noqa: E402
 from orbit_dataset.media.video import VideoReader  # noqa: E402
 from orbit_dataset.trajectories.files import read_trajectory  # noqa: E402
@@ -49,16 +51,13 @@ GAPS = (10, 30)
 
 
 def crop_maps(width: int, height: int, src_w: int, src_h: int, hfov: float, rig_from_camera: np.ndarray):
-    """cv2.remap maps of a pinhole view (pixel centres at integers, OpenCV axes) into a W x H equirect."""
-    f = (width / 2) / np.tan(np.radians(hfov) / 2)
+    """cv2.remap maps of a pinhole view (pixel centres at integers, OpenCV axes) into a W x H equirect,
+    through the conventions' one mapping (:func:`orbit_dataset.geometry.camera.equirect_pixels_from_rays`)."""
+    K = intrinsics_from_hfov(width, height, hfov)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    d = np.stack([(u - (width - 1) / 2) / f, (v - (height - 1) / 2) / f, np.ones_like(u)], -1) @ rig_from_camera.T
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    lon, lat = np.arctan2(d[..., 0], d[..., 2]), np.arcsin(-d[..., 1])
-    mx = (lon / (2 * np.pi) + 0.5) * src_w - 0.5
-    my = (0.5 - lat / np.pi) * src_h - 0.5
-    K = np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1]])
-    return mx.astype(np.float32), my.astype(np.float32), K
+    rays = np.stack([u, v, np.ones_like(u)], -1) @ np.linalg.inv(K).T @ rig_from_camera.T
+    uv = equirect_pixels_from_rays(rays, src_w, src_h)
+    return uv[..., 0].astype(np.float32), uv[..., 1].astype(np.float32), K
 
 
 def main(argv=None) -> int:
