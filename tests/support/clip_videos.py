@@ -45,3 +45,19 @@ def real_videos(release, root) -> Path:
         entries[cid] = dataclasses.replace(entry, video_size=size, video_mtime_ns=mtime)
     manifest.save()
     return root
+
+
+def built_with_videos(root) -> tuple:
+    """The evaluation test release (:func:`tests.support.eval_fixtures.eval_release`) as ``orbit build``
+    leaves it in ``root/orbit``: real clip videos and the stored release, with its predictions written
+    to ``root/preds``. Returns ``(release, dataset folder, {method: prediction folder})``."""
+    from orbit_dataset.dataset.layout import stored_releases_dir
+    from orbit_dataset.release.io import write_release
+    from tests.support.eval_fixtures import eval_release, fake_build, write_predictions
+
+    root = Path(root)
+    rel = eval_release()
+    preds = write_predictions(rel, root / "preds")
+    data = real_videos(rel, fake_build(rel, root / "orbit"))
+    write_release(rel, stored_releases_dir(data) / rel.name)  # what orbit build stores
+    return rel, data, preds

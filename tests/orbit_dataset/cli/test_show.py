@@ -6,20 +6,13 @@ from __future__ import annotations
 import pytest
 
 from orbit_dataset.cli import main
-from orbit_dataset.dataset.layout import stored_releases_dir
-from orbit_dataset.release.io import write_release
-from tests.support.clip_videos import real_videos
-from tests.support.eval_fixtures import eval_release, fake_build, write_predictions
+from tests.support.clip_videos import built_with_videos
 from tests.support.rerun_read import chunks
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    root = tmp_path_factory.mktemp("cli-show")
-    rel = eval_release()
-    preds = write_predictions(rel, root / "preds")
-    data = real_videos(rel, fake_build(rel, root / "orbit"))
-    write_release(rel, stored_releases_dir(data) / rel.name)
+    _rel, data, preds = built_with_videos(tmp_path_factory.mktemp("cli-show"))
     return data, preds
 
 

@@ -22,7 +22,7 @@ from orbit_dataset.evaluation.html import (
 )
 from orbit_dataset.evaluation.report import JSON_NAME, evaluate_predictions, write_report
 from tests.support.browser import browser, json_at
-from tests.support.clip_videos import clip_frame, real_videos
+from tests.support.clip_videos import built_with_videos, clip_frame
 from tests.support.eval_fixtures import eval_release, fake_build, write_predictions
 
 TEST_IDS = ["c0", "c1", "c2", "c3", "c4", "c5"]
@@ -32,9 +32,7 @@ TEST_IDS = ["c0", "c1", "c2", "c3", "c4", "c5"]
 def made(tmp_path_factory):
     """(report folder, report.json as loaded, release): every test clip built with a real video."""
     root = tmp_path_factory.mktemp("html")
-    rel = eval_release()
-    preds = write_predictions(rel, root / "preds")
-    data = real_videos(rel, fake_build(rel, root / "orbit"))
+    rel, data, preds = built_with_videos(root)
     report = evaluate_predictions(rel, preds, data_dir=data, keep_trajectories=True)
     out = root / "report"
     write_report(report, out)

@@ -12,14 +12,11 @@ import numpy as np
 import pytest
 
 from orbit_dataset.dataset.frames import decode_frames
-from orbit_dataset.dataset.layout import stored_releases_dir
 from orbit_dataset.evaluation.report import evaluate_predictions
 from orbit_dataset.evaluation.scoring import ClipMetrics
-from orbit_dataset.release.io import write_release
 from orbit_dataset.viewer.recording import TEXTURE_WIDTH, write_clip_recording
 from orbit_dataset.viewer.scene import ClipScene, PredictionTrack, clip_scene, frustum_indices
-from tests.support.clip_videos import clip_frame, real_videos, write_clip_video
-from tests.support.eval_fixtures import eval_release, fake_build, write_predictions
+from tests.support.clip_videos import built_with_videos, clip_frame, write_clip_video
 from tests.support.rerun_read import chunks, column, poses
 
 F32 = 1e-6  # float32 round-off, relative
@@ -32,10 +29,7 @@ def close_f32(got, want):
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     root = tmp_path_factory.mktemp("rrd")
-    rel = eval_release()
-    preds = write_predictions(rel, root / "preds")
-    data = real_videos(rel, fake_build(rel, root / "orbit"))
-    write_release(rel, stored_releases_dir(data) / rel.name)
+    rel, data, preds = built_with_videos(root)
     scene = clip_scene(data, "c0", [f"{m}={p}" for m, p in preds.items()], every=3)
     path = write_clip_recording(scene, root / "c0.rrd")
     report = evaluate_predictions(rel, preds, data_dir=data, keep_trajectories=True)

@@ -7,23 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orbit_dataset.dataset.layout import stored_releases_dir
 from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.evaluation.report import NO_PREDICTION, UNREADABLE, evaluate_predictions
-from orbit_dataset.release.io import write_release
 from orbit_dataset.viewer.scene import MAX_FRUSTUMS, clip_scene, error_colours, frustum_indices
-from tests.support.clip_videos import real_videos
-from tests.support.eval_fixtures import eval_release, fake_build, write_predictions
+from tests.support.clip_videos import built_with_videos
+from tests.support.eval_fixtures import eval_release
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     """(dataset folder with real videos and the stored release, prediction folders, eval report)."""
-    root = tmp_path_factory.mktemp("show")
-    rel = eval_release()
-    preds = write_predictions(rel, root / "preds")
-    data = real_videos(rel, fake_build(rel, root / "orbit"))
-    write_release(rel, stored_releases_dir(data) / rel.name)  # what orbit build stores
+    rel, data, preds = built_with_videos(tmp_path_factory.mktemp("show"))
     report = evaluate_predictions(rel, preds, data_dir=data, keep_trajectories=True)
     return data, preds, report
 
