@@ -33,7 +33,6 @@ import hashlib
 import json
 import os
 import platform
-import re
 import subprocess
 import sys
 import time
@@ -45,7 +44,6 @@ from scipy.stats import spearmanr
 from orbit_dataset.baselines.colmap import SfmBaseline
 from orbit_dataset.baselines.runner import run_baseline
 from orbit_dataset.evaluation.report import evaluate_predictions
-from orbit_dataset.evaluation.scoring import PAPER_THRESHOLDS
 from orbit_dataset.synthetic.spec import CHALLENGE_TAGS
 
 STRIDE = 6

@@ -116,7 +116,7 @@ def sv3d_cubemap() -> bytes:
 
 def gspherical_v1(projection="equirectangular", stereo="mono", crop=None) -> bytes:
     """The V1 ``uuid`` box; ``crop`` (cropped w, h, full w, h, left, top) in pixels, or None."""
-    tags = [f"<GSpherical:Spherical>true</GSpherical:Spherical>",
+    tags = ["<GSpherical:Spherical>true</GSpherical:Spherical>",
             f"<GSpherical:ProjectionType>{projection}</GSpherical:ProjectionType>",
             f"<GSpherical:StereoMode>{stereo}</GSpherical:StereoMode>"]
     if crop:
