@@ -19,7 +19,9 @@ no clip, and a video with no passing face is left out with its reasons, :func:`e
 clip's initial view is one of the passing faces, drawn from the master seed. The paper instead
 starts a clip from a *failed* face (Sec. 3.3: a hard viewing direction); on real footage a failed
 crop may as well mean wrong ground truth in that direction, so ``wild`` keeps to the directions the
-ground truth was checked in. Clips are shorter than the paper's 150 frames where a source is
+ground truth was checked in. The one exception, :data:`FIXED_VIEWS`: ``alcatraz-forward`` looks along
+the walk from the front face, which is not cross-validated, and is the clip the independent check
+(plain pycolmap against the ground truth) confirms. Clips are shorter than the paper's 150 frames where a source is
 (``overpass``: 120 frames).
 
 Regenerate the shipped copy with::
@@ -47,7 +49,7 @@ from orbit_dataset.trajectories.files import read_trajectory
 HERE = Path(__file__).resolve().parent
 ANNOTATIONS = HERE / "annotations"
 NAME = "wild"
-VERSION = "1.0.0"
+VERSION = "1.1.0"  # 1.1.0: alcatraz-forward, the clip of the walk's independent check
 MASTER_SEED = 20261224
 
 
@@ -123,7 +125,30 @@ CLIPS = (
     ("alcatraz-scan", "alcatraz", 300, 300, "scan", "medium", "4:3-landscape"),
     ("alcatraz-waypoints", "alcatraz", 600, 300, "waypoints", "large", "16:9-portrait"),
     ("alcatraz-roll", "alcatraz", 900, 300, "roll", "medium", "4:3-portrait"),
+    ("alcatraz-forward", "alcatraz", 600, 300, "original", "none", "16:9-landscape"),
 )
+
+#: Source id -> the clip the independent check of its ground truth runs on (plain pycolmap, K fixed,
+#: against the clip's ground truth; issue 23 item 5; tests/orbit_dataset/evaluation/test_independent_gt.py).
+INDEPENDENT_CHECK_CLIPS = {"overpass": "overpass-orbit", "alcatraz": "alcatraz-forward"}
+
+#: Clips whose view is set, not drawn: clip id -> base face, HFOV (degrees) and why. ``alcatraz-forward``
+#: is the clip the independent check of the walk's ground truth runs on (issue 23 item 5,
+#: tests/orbit_dataset/evaluation/test_independent_gt.py). Plain COLMAP on one perspective view of the
+#: walk is best conditioned looking *along* it: there the camera's translation flows radially from the
+#: focus of expansion, unlike any rotation, while in the side views (right, left: the faces that passed
+#: cross-validation) translation past the near cell walls flows like a yaw and is confused with it (the
+#: bas-relief ambiguity). Measured with fixed OpenCV crops of the source, plain pycolmap, 150 frames of
+#: 300 (docs/benchmarks.md): the front view passes the check on 3 of the walk's 4 quarters, the side
+#: views on none, whatever the HFOV (100-120 deg) or size. The front face is not one of the paper's
+#: three cross-validated crops (the paper bootstraps from it; ``orbit annotate`` does not), so this clip
+#: is checked by the independent check itself.
+FIXED_VIEWS = {
+    "alcatraz-forward": {"base_face": "front", "hfov_deg": 100.0,
+                         "why": "the independent check's clip of alcatraz: a view along the walk, where plain "
+                                "COLMAP's rotations are best conditioned (see orbit_builder.authoring.wild."
+                                "FIXED_VIEWS and docs/wild.md)"},
+}
 
 #: Each clip's challenge tags, set by looking at its rendered frames (docs/wild.md shows them), and why.
 CLIP_TAGS = {
@@ -147,12 +172,17 @@ CLIP_TAGS = {
     "alcatraz-roll": (("light",),
                       "light: a dim, low-contrast view of the cell walls and upper tiers (one person passes at the "
                       "end, not a crowd; no hand in view)"),
+    "alcatraz-forward": (("crowd",),
+                         "crowd: the tour group walks ahead down the corridor in the middle of the view through the "
+                         "whole clip, moving with the camera (the holder's blurred thumb only touches the lower-left "
+                         "corner at times: too little for ego; the corridor is lit by its skylights: not light)"),
 }
 
 DESCRIPTION = (
     "ORBIT wild: clips of two real 360° videos with a moving camera (a car on a freeway, a hand-held walk "
     "among a tour group), with ground truth from rig SfM on the whole 360° video (orbit annotate), "
-    "cross-validated per face with the paper's thresholds; clips only from faces that passed."
+    "cross-validated per face with the paper's thresholds; clips only from faces that passed, but one view "
+    "along the walk that plain COLMAP confirms independently."
 )
 
 
@@ -216,9 +246,12 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
                 continue
             start = float(traj.timestamps[first])  # the GT frame `first` of the annotated segment
             count = min(n, len(traj.timestamps) - first)
-            base = stream(MASTER_SEED, f"wild/base-face/{cid}").choice(faces) if len(faces) > 1 else faces[0]
+            fixed = FIXED_VIEWS.get(cid, {})
+            base = fixed.get("base_face") or (
+                stream(MASTER_SEED, f"wild/base-face/{cid}").choice(faces) if len(faces) > 1 else faces[0])
             clips.append(ClipRequest(id=cid, source_id=sid, start_s=start, n_frames=count, mode=mode, noise=noise,
-                                     frame_format=fmt, base_face=base, tags=CLIP_TAGS[cid][0],
+                                     frame_format=fmt, base_face=base, hfov_deg=fixed.get("hfov_deg"),
+                                     tags=CLIP_TAGS[cid][0],
                                      failed_faces=tuple(f for f in CROSS_VALIDATED_FACES if f not in faces)))
     provenance = {"recipe": "orbit_builder.authoring.wild",
                   "annotations": {s.id: {"command": ANNOTATE_COMMANDS[s.id],
@@ -229,8 +262,10 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
                   "clip_tags": {cid: {"tags": list(t), "why": why} for cid, (t, why) in CLIP_TAGS.items()},
                   "unstable_faces": UNSTABLE_FACES,
                   "excluded_sources": excluded,
-                  "clip_base_faces": "a passing face (cross-validated), drawn from the master seed; see "
-                                     "orbit_builder.authoring.wild"}
+                  "clip_base_faces": "a passing face (cross-validated), drawn from the master seed, except the "
+                                     "clips of fixed_views; see orbit_builder.authoring.wild",
+                  "fixed_views": FIXED_VIEWS,
+                  "independent_check_clips": INDEPENDENT_CHECK_CLIPS}
     return Recipe(name=NAME, master_seed=MASTER_SEED, sources=sources, clips=clips, version=VERSION,
                   description=DESCRIPTION, provenance=provenance, scale_methods=scale_methods)
 

@@ -46,6 +46,12 @@ def test_sources_are_the_pinned_real_videos_as_stored(release):
 def test_clips_start_only_from_faces_that_passed_cross_validation(release):
     assert {c.id for c in release.clips} == {c[0] for c in wild.CLIPS}
     for clip in release.clips:
+        if clip.id in wild.FIXED_VIEWS:  # set, not drawn: checked by the independent check instead
+            fixed = wild.FIXED_VIEWS[clip.id]
+            assert (clip.base_face, clip.hfov_deg) == (fixed["base_face"], fixed["hfov_deg"])
+            assert release.provenance["fixed_views"][clip.id]["why"] == fixed["why"]
+            assert clip.id in wild.INDEPENDENT_CHECK_CLIPS.values()
+            continue
         # read straight from the committed annotation report: the base face's crop passed there...
         crop = wild.annotation(clip.source_id)["segments"][0]["cross_validation"][clip.base_face]
         assert crop["passed"] is True and crop["ate"] < 2 * crop["tau"]
@@ -53,6 +59,14 @@ def test_clips_start_only_from_faces_that_passed_cross_validation(release):
         assert clip.base_face not in wild.UNSTABLE_FACES.get(clip.source_id, {})
         assert set(clip.tags) == set(wild.CLIP_TAGS[clip.id][0]) and release.provenance["clip_tags"][clip.id]["why"]
     assert release.provenance["unscaled_ground_truth"] == ["overpass"]  # no ground plane under the car
+
+
+def test_each_source_has_a_clip_for_the_independent_check(release):
+    clips = {c.id: c for c in release.clips}
+    assert sorted(wild.INDEPENDENT_CHECK_CLIPS) == sorted(release.sources)
+    for source_id, clip_id in wild.INDEPENDENT_CHECK_CLIPS.items():
+        assert clips[clip_id].source_id == source_id
+    assert release.provenance["independent_check_clips"] == wild.INDEPENDENT_CHECK_CLIPS
 
 
 @pytest.fixture(scope="module")

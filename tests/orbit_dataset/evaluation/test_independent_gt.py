@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from orbit_builder.assemble.runner import build
+from orbit_builder.authoring import wild
 from orbit_dataset.evaluation.relative_rotation import ISSUE_THRESHOLDS, PASS
-from orbit_dataset.release.io import embedded_releases
 from tests.support.independent_gt import SEEDS, clip_evidence, write_frames
 from tests.support.paths import REAL360
 
@@ -73,28 +73,28 @@ def test_frames_are_the_clips_own_pixels_and_ground_truth(built, tmp_path):
     np.testing.assert_array_equal(frames.K, np.asarray(row["K"]))
 
 
-#: The wild clips the check holds on. Measured on every wild clip (benchmarks/independent_gt.py, stride 2,
-#: seeds 0-2; docs/benchmarks.md): ``overpass-orbit`` passes (0.116 / 0.235 deg at gaps 10 / 30, the
-#: shifted control 3.2 / 2.6 deg). No ``alcatraz`` clip passes the 0.25 deg bound: the best,
-#: ``alcatraz-scan``, is fully registered by plain COLMAP but at 0.45 / 0.50 deg (control 6.7 / 14.9 deg),
-#: and OpenCV's two-view essential matrices on the same pairs disagree with the ground truth by 1.07 deg
-#: (median): on a 640-px sphere viewed 3x upsampled neither independent estimator resolves 0.25 deg. The
-#: issue stays open on that point; the test keeps the clip that holds, so a regression there shows.
-WILD = ["overpass-orbit"] if "wild" in embedded_releases() else [None]
+#: The wild clips the check holds on, one per source (orbit_builder.authoring.wild.INDEPENDENT_CHECK_CLIPS).
+#: Measured on every wild clip (benchmarks/independent_gt.py, stride 2, seeds 0-2; docs/benchmarks.md):
+#: ``overpass-orbit`` passes (0.116 / 0.235 deg at gaps 10 / 30, the shifted control 3.2 / 2.6 deg);
+#: ``alcatraz-forward``, the walk seen along its direction, passes on every seed (0.14 / 0.17 deg, control
+#: 3.2 / 4.4 deg), while the walk's side views do not (``alcatraz-scan`` 0.45 / 0.50 deg): there the
+#: camera's translation past the near walls is confused with rotation (docs/wild.md).
+WILD = sorted(wild.INDEPENDENT_CHECK_CLIPS.values())
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("clip_id", WILD)
 def test_plain_pycolmap_confirms_the_real_ground_truth(clip_id, tmp_path):
-    """The same check on the real release, built from the shared files; runs once ``wild`` is embedded
-    (stride 2: every other frame; measured on a local preview of overpass-orbit, 17 s)."""
-    if clip_id is None:
-        pytest.skip("the wild release is not embedded yet (orbit_dataset/releases/wild)")
+    """The same check on the real release, built from the shared files (stride 2: every other frame;
+    measured: overpass-orbit 17 s, alcatraz-forward 50 s, the build included)."""
     out = tmp_path / "orbit"
     report = build("wild", out, clip_ids=[clip_id], local_dir=REAL360, workers=1)
     assert report.ok, [(r.clip_id, r.status, r.error) for r in report.results]
     ev = clip_evidence(out, clip_id, stride=2, seeds=SEEDS, work=tmp_path / "work")
     assert ev.passed, [(r.seed, r.n_models, r.evidence and r.evidence.to_dict()) for r in ev.runs]
     run = next(r for r in ev.runs if r.seed == ev.passing_seed)
-    ctl = run.evidence.control
-    assert ctl.median(10) >= ISSUE_THRESHOLDS.max_median_deg and ctl.median(30) >= ISSUE_THRESHOLDS.max_median_deg
+    chk, ctl = run.evidence.check, run.evidence.control
+    assert chk.coverage >= ISSUE_THRESHOLDS.min_coverage
+    assert chk.median(10) < ISSUE_THRESHOLDS.max_median_deg and chk.median(30) < ISSUE_THRESHOLDS.max_median_deg
+    # the shifted control fails by a wide margin (measured: 2.6-4.4 deg), not at the edge of the bound
+    assert ctl.median(10) > 4 * ISSUE_THRESHOLDS.max_median_deg and ctl.median(30) > 4 * ISSUE_THRESHOLDS.max_median_deg
