@@ -43,7 +43,7 @@ def test_sources_are_the_pinned_real_videos_as_stored(release):
             assert (src.width, src.height) == (st.codec_context.width, st.codec_context.height)
 
 
-def test_clips_start_only_from_faces_that_passed_cross_validation(release):
+def test_clips_start_from_passing_faces_or_from_a_set_view_the_independent_check_runs_on(release):
     assert {c.id for c in release.clips} == {c[0] for c in wild.CLIPS}
     for clip in release.clips:
         if clip.id in wild.FIXED_VIEWS:  # set, not drawn: checked by the independent check instead
