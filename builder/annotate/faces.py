@@ -30,6 +30,8 @@ from orbit_dataset.sfm.specs import import_pycolmap
 
 #: Yaw of each cross-validated face (the paper avoids the front, which initialises the rig).
 CROP_YAWS = {"right": 90.0, "back": 180.0, "left": 270.0}
+#: Every crop a cross-validation can be run on (:mod:`.recheck` adds the front to an existing annotation).
+ALL_CROP_YAWS = {"front": 0.0, **CROP_YAWS}
 #: Side of the grey thumbnail kept per frame for the refusal checks (width; height is half).
 THUMB_W = 64
 
@@ -96,7 +98,8 @@ def _write(path: Path, image: np.ndarray) -> None:
 
 def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_dir: Path, *, face_size: int,
               crop_size: int | None = None, crop_hfov_deg: float = 90.0, color: bool = False,
-              progress: Callable[[int], None] | None = None) -> CutFrames:
+              progress: Callable[[int], None] | None = None, crop_yaws: dict | None = None,
+              rig_faces: bool = True) -> CutFrames:
     """Write the rig faces and cross-validation crops of every frame; returns :class:`CutFrames`.
 
     Args:
@@ -108,16 +111,18 @@ def cut_faces(frames: Iterable[tuple[float, np.ndarray]], image_dir: Path, crop_
             all SIFT and the tracker read, at a third of the PNG cost: converted as COLMAP converts
             RGB (:func:`grey_like_colmap`), so its features are the same. Crops are always grey.
         progress: called with the number of frames done.
+        crop_yaws: crop name -> yaw (degrees) of the cross-validation crops (default :data:`CROP_YAWS`).
+        rig_faces: write the rig faces' images (False: only the crops; ``faces`` still lists them).
 
     The sampling maps of each face are computed once (the faces are fixed in the rig); the PNG files
     are compressed on a writer thread while the next frame is decoded and projected.
     """
     faces = cube_faces()
-    crops = [CubeFace(name, yaw, 0.0, 0.0, hfov_deg=crop_hfov_deg) for name, yaw in CROP_YAWS.items()]
+    crops = [CubeFace(name, yaw, 0.0, 0.0, hfov_deg=crop_hfov_deg) for name, yaw in (crop_yaws or CROP_YAWS).items()]
     crop_size = crop_size or face_size
     # one Projector per view: each keeps its own plan (maps) and sampling buffers
     views = [(Path(image_dir) / f.name, Projector(f.intrinsics(face_size), face_size, face_size), f, color)
-             for f in faces]
+             for f in faces] if rig_faces else []
     views += [(Path(crop_dir) / c.name, Projector(c.intrinsics(crop_size), crop_size, crop_size), c, False)
               for c in crops]
     for folder, *_ in views:

@@ -23,6 +23,10 @@ aspect; MP4 or WebM); VR180, stereo pairs and cropped panoramas are refused, by 
 metadata or else by a test on its frames (--projection equirectangular declares it instead).
 Refuses a static camera, a cut between shots, a range too short or too dark. See docs/annotation.md.
 
+With --more-crops CROP... on a finished annotation in DIR: cross-validate it on more crops (the front,
+which the paper leaves out, or any other) against its committed ground truth, with the settings its
+report.json records and without running the SfM again; writes DIR/cross_validation_more.json.
+
 With --catalog CATALOG instead of VIDEO: every video of a CSV or JSON catalogue (one row per video:
 video, sha256, start, end, license, attribution, camera_height or scale, mask, tags, name; every
 row checked before any work), each cut into chunks of at most --chunk-frames frames that do not
@@ -43,6 +47,7 @@ examples:
   orbit annotate "synthetic://street?seed=7&w=1024&h=512&fps=6&frames=60&tags=none" --out gt/street \\
       --face-size 256 --camera-height 1.6
   orbit release author --recipe gt/walk/recipe.json --out releases/walk
+  orbit annotate walk.mp4 --out gt/walk --more-crops front
   orbit annotate --catalog videos.csv --out gt/all --plan
   orbit annotate --catalog videos.csv --out gt/all --jobs 8 --workers 1 --face-size 512
   orbit annotate --catalog videos.csv --out /shared/gt --engine ray --address head-node:6379 --jobs 64 \\
@@ -90,6 +95,13 @@ def register(subparsers) -> None:
                          "for hard footage). Default: only for faces under 384 px")
     up.add_argument("--no-upsample", dest="upsample", action="store_false",
                     help="SIFT at the faces' own resolution, whatever their size")
+    r = p.add_argument_group("re-check a finished annotation (docs/annotation.md)")
+    r.add_argument("--more-crops", nargs="+", default=None, metavar="CROP",
+                   choices=("front", "right", "back", "left"),
+                   help="cross-validate the annotation already in --out on these crops (e.g. front, which the "
+                        "paper leaves out) against its committed ground truth, with its own settings and without "
+                        "running the SfM again; writes DIR/cross_validation_more.json (give VIDEO and --mask as "
+                        "for the annotation)")
     c = p.add_argument_group("catalogue (many videos, in chunks; docs/catalogue.md)")
     c.add_argument("--catalog", "--catalogue", dest="catalog", default=None, metavar="CATALOG",
                    help="a CSV or JSON file with one row per video, instead of VIDEO")
@@ -135,11 +147,15 @@ def config_from_args(args):
 def run(args) -> int:
     if (args.video is None) == (args.catalog is None):
         return _usage("give VIDEO or --catalog CATALOG (one of them)")
+    if args.catalog is not None and args.more_crops:
+        return _usage("--more-crops re-checks one annotation: give VIDEO, not --catalog")
     if args.catalog is not None:
         return run_catalogue(args)
     given = [k for k, default in _CATALOGUE_ONLY.items() if getattr(args, k) != default]
     if given:
         return _usage("--" + ", --".join(k.replace("_", "-") for k in given) + " need --catalog")
+    if args.more_crops:
+        return run_more_crops(args)
     from orbit_builder.annotate.pipeline import annotate
     from orbit_builder.annotate.progress_adapter import StageProgress
     from orbit_builder.progress import stage_bars
@@ -154,6 +170,29 @@ def run(args) -> int:
 
     sys.stdout.write(summary_text(result.report))
     print(f"recipe: {result.recipe_path}")
+    return 0
+
+
+def run_more_crops(args) -> int:
+    """``--more-crops``: stage 7 again on an existing annotation (:mod:`orbit_builder.annotate.recheck`)."""
+    from orbit_builder.annotate.recheck import MORE_FILE, cross_validate_more
+    from orbit_dataset.errors import InvalidInputError
+
+    try:
+        out = cross_validate_more(args.video, args.out, args.more_crops, mask=args.mask, projection=args.projection)
+    except InvalidInputError as exc:
+        return _usage(str(exc))
+    for seg in out["segments"]:
+        for face in args.more_crops:
+            e = seg["cross_validation"][face]
+            if "ate" in e:
+                parts = [f"{label} {e[key]:.3f} ({'' if e['checks'][key] else 'needs '}< {e['thresholds'][key]:.3f})"
+                         for label, key in (("ATE", "ate"), ("RPE-r", "rpe_r"), ("RPE*-t", "rpe_t"))]
+                verdict = ("pass" if e["passed"] else "FAIL") + " (" + ", ".join(parts) + ")"
+            else:
+                verdict = f"FAIL: {e.get('error')}"
+            print(f"segment {seg['index']}, crop {face}: {verdict}")
+    print(f"wrote {args.out}/{MORE_FILE}")
     return 0
 
 

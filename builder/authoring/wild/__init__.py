@@ -19,9 +19,10 @@ no clip, and a video with no passing face is left out with its reasons, :func:`e
 clip's initial view is one of the passing faces, drawn from the master seed. The paper instead
 starts a clip from a *failed* face (Sec. 3.3: a hard viewing direction); on real footage a failed
 crop may as well mean wrong ground truth in that direction, so ``wild`` keeps to the directions the
-ground truth was checked in. The one exception, :data:`FIXED_VIEWS`: ``alcatraz-forward`` looks along
-the walk from the front face, which is not cross-validated, and is the clip the independent check
-(plain pycolmap against the ground truth) confirms. Clips are shorter than the paper's 150 frames where a source is
+ground truth was checked in. The one exception is not a benchmark clip: ``alcatraz-forward``
+(:data:`FIXED_VIEWS`, split ``check``) looks along the walk from the front face, whose crop fails
+cross-validation on translation; it is the clip on which the independent check (plain pycolmap
+against the ground truth's rotations) runs for the walk. Clips are shorter than the paper's 150 frames where a source is
 (``overpass``: 120 frames).
 
 Regenerate the shipped copy with::
@@ -38,6 +39,7 @@ import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
+from orbit_builder.annotate.recheck import MORE_FILE, read_more
 from orbit_builder.authoring.plan import CROSS_VALIDATED_FACES, ClipRequest, SourceInput
 from orbit_builder.authoring.recipe import Recipe
 from orbit_builder.sources.content import sha256_of
@@ -132,22 +134,25 @@ CLIPS = (
 #: against the clip's ground truth; issue 23 item 5; tests/orbit_dataset/evaluation/test_independent_gt.py).
 INDEPENDENT_CHECK_CLIPS = {"overpass": "overpass-orbit", "alcatraz": "alcatraz-forward"}
 
-#: Clips whose view is set, not drawn: clip id -> base face, HFOV (degrees) and why. ``alcatraz-forward``
-#: is the clip the independent check of the walk's ground truth runs on (issue 23 item 5,
-#: tests/orbit_dataset/evaluation/test_independent_gt.py). Plain COLMAP on one perspective view of the
-#: walk is best conditioned looking *along* it: there the camera's translation flows radially from the
-#: focus of expansion, unlike any rotation, while in the side views (right, left: the faces that passed
-#: cross-validation) translation past the near cell walls flows like a yaw and is confused with it (the
-#: bas-relief ambiguity). Measured with fixed OpenCV crops of the source, plain pycolmap, 150 frames of
-#: 300 (docs/benchmarks.md): the front view passes the check on 3 of the walk's 4 quarters, the side
-#: views on none, whatever the HFOV (100-120 deg) or size. The front face is not one of the paper's
-#: three cross-validated crops (the paper bootstraps from it; ``orbit annotate`` does not), so this clip
-#: is checked by the independent check itself.
+#: Clips whose view is set, not drawn: clip id -> base face, HFOV (degrees), split and why.
+#: ``alcatraz-forward`` is the clip the independent check of the walk's ground truth runs on (issue 23
+#: item 5, tests/orbit_dataset/evaluation/test_independent_gt.py); it is not a benchmark clip (split
+#: ``check``). Plain COLMAP on one perspective view of the walk gets the rotations right only looking
+#: *along* it: there the camera's translation flows radially from the focus of expansion, unlike any
+#: rotation, while in the side views (right, left: the faces that passed cross-validation) translation
+#: past the near cell walls flows like a yaw and is confused with it (the bas-relief ambiguity).
+#: Measured with fixed OpenCV crops of the source, plain pycolmap, 150 frames of 300 (docs/benchmarks.md):
+#: the views along the walk pass the check on 7 of 8 quarters, the side views on none. Looking along the
+#: walk is also where single-view SfM is weak on *translation* (its scale drifts): the front crop fails the
+#: paper's cross-validation on ATE while its rotations agree (:data:`MORE_CROPS`), so no benchmark clip
+#: starts there. A relative-rotation angle is the same for every view fixed on the rig, so this clip checks
+#: the very rotations the walk's benchmark clips inherit.
 FIXED_VIEWS = {
-    "alcatraz-forward": {"base_face": "front", "hfov_deg": 100.0,
-                         "why": "the independent check's clip of alcatraz: a view along the walk, where plain "
-                                "COLMAP's rotations are best conditioned (see orbit_builder.authoring.wild."
-                                "FIXED_VIEWS and docs/wild.md)"},
+    "alcatraz-forward": {"base_face": "front", "hfov_deg": 100.0, "split": "check",
+                         "why": "the independent check's clip of alcatraz, not a benchmark clip: a view along the "
+                                "walk, where plain COLMAP's rotations are best conditioned; the front crop fails "
+                                "cross-validation on translation (ATE), not on rotation (see "
+                                "orbit_builder.authoring.wild.FIXED_VIEWS and docs/wild.md)"},
 }
 
 #: Each clip's challenge tags, set by looking at its rendered frames (docs/wild.md shows them), and why.
@@ -181,8 +186,8 @@ CLIP_TAGS = {
 DESCRIPTION = (
     "ORBIT wild: clips of two real 360° videos with a moving camera (a car on a freeway, a hand-held walk "
     "among a tour group), with ground truth from rig SfM on the whole 360° video (orbit annotate), "
-    "cross-validated per face with the paper's thresholds; clips only from faces that passed, but one view "
-    "along the walk that plain COLMAP confirms independently."
+    "cross-validated per face with the paper's thresholds; benchmark clips (split test) only from faces that "
+    "passed; split check holds the view along the walk on which plain COLMAP confirms the walk's rotations."
 )
 
 
@@ -204,11 +209,43 @@ UNSTABLE_FACES = {
 }
 
 
-def passing_faces(segment: dict, source_id: str | None = None) -> list[str]:
-    """The cross-validated faces whose crop passed in a report segment (less :data:`UNSTABLE_FACES`)."""
+#: Crops cross-validated after the annotation, on its committed ground truth (``orbit annotate --more-crops``,
+#: orbit_builder.annotate.recheck; the verdicts in ``annotations/<id>/cross_validation_more.json``). The
+#: paper leaves the front out because its ORB-SLAM2 bootstrap starts there; annotate has no such bootstrap.
+MORE_CROPS = {"alcatraz": ("front",)}
+MORE_COMMANDS = {
+    sid: (f"orbit annotate ../shared/data/real360/{s.shared_name} --out builder/authoring/wild/annotations/{sid} "
+          f"--mask builder/authoring/wild/{s.mask} --more-crops {' '.join(faces)}")
+    for sid, faces in MORE_CROPS.items() for s in SOURCES if s.id == sid}
+
+
+def more_cross_validation(source_id: str, root: Path = ANNOTATIONS) -> dict:
+    """Face -> verdict of the crops in :data:`MORE_CROPS` for ``source_id`` (segment 0); {} when none."""
+    if source_id not in MORE_CROPS:
+        return {}
+    more = read_more(Path(root) / source_id)
+    segs = [s for s in more.get("segments", []) if s["index"] == 0]
+    got = segs[0]["cross_validation"] if segs else {}
+    missing = [f for f in MORE_CROPS[source_id] if f not in got]
+    if missing:
+        raise InvalidInputError(f"wild: no verdict of the crop(s) {missing} of {source_id!r} in "
+                                f"{Path(root) / source_id / MORE_FILE}: run `{MORE_COMMANDS[source_id]}`")
+    return {f: got[f] for f in MORE_CROPS[source_id]}
+
+
+def passing_faces(segment: dict, source_id: str | None = None, more: dict | None = None) -> list[str]:
+    """The cross-validated faces whose crop passed in a report segment (less :data:`UNSTABLE_FACES`), then
+    those of ``more`` (:func:`more_cross_validation`) that passed."""
     cv = segment.get("cross_validation") or {}
     unstable = UNSTABLE_FACES.get(source_id, {})
-    return [f for f in CROSS_VALIDATED_FACES if (cv.get(f) or {}).get("passed") and f not in unstable]
+    paper = [f for f in CROSS_VALIDATED_FACES if (cv.get(f) or {}).get("passed") and f not in unstable]
+    return paper + [f for f, e in (more or {}).items() if e.get("passed") and f not in unstable]
+
+
+def failed_faces(segment: dict, source_id: str | None = None, more: dict | None = None) -> list[str]:
+    """Every checked face (the paper's three and ``more``'s) that did not pass (or is unstable)."""
+    ok = set(passing_faces(segment, source_id, more))
+    return [f for f in (*CROSS_VALIDATED_FACES, *(more or {})) if f not in ok]
 
 
 def exclusions(root: Path = ANNOTATIONS) -> dict[str, list[str]]:
@@ -216,7 +253,7 @@ def exclusions(root: Path = ANNOTATIONS) -> dict[str, list[str]]:
     out = {}
     for s in SOURCES:
         seg = annotation(s.id, root)["segments"][0]
-        if not passing_faces(seg, s.id):
+        if not passing_faces(seg, s.id, more_cross_validation(s.id, root)):
             out[s.id] = [f"{f}: {(seg.get('cross_validation') or {}).get(f, {}).get('error') or 'failed'}"
                          for f in CROSS_VALIDATED_FACES]
     return out
@@ -228,7 +265,8 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
     for s in SOURCES:
         rep = annotation(s.id, root)
         seg = rep["segments"][0]
-        faces = passing_faces(seg, s.id)
+        more = more_cross_validation(s.id, root)
+        faces = passing_faces(seg, s.id, more)
         if not faces:
             excluded[s.id] = "no face passed cross-validation"
             continue
@@ -247,17 +285,27 @@ def wild_recipe(root: Path = ANNOTATIONS) -> Recipe:
             start = float(traj.timestamps[first])  # the GT frame `first` of the annotated segment
             count = min(n, len(traj.timestamps) - first)
             fixed = FIXED_VIEWS.get(cid, {})
+            split = fixed.get("split", "test")
             base = fixed.get("base_face") or (
                 stream(MASTER_SEED, f"wild/base-face/{cid}").choice(faces) if len(faces) > 1 else faces[0])
+            if base not in faces and split == "test":
+                raise InvalidInputError(f"wild: benchmark clip {cid!r} starts from the {base} face of {sid!r}, whose "
+                                        f"crop did not pass cross-validation (passing: {faces}): choose one of "
+                                        "those, or put the clip in another split than 'test'")
             clips.append(ClipRequest(id=cid, source_id=sid, start_s=start, n_frames=count, mode=mode, noise=noise,
                                      frame_format=fmt, base_face=base, hfov_deg=fixed.get("hfov_deg"),
-                                     tags=CLIP_TAGS[cid][0],
-                                     failed_faces=tuple(f for f in CROSS_VALIDATED_FACES if f not in faces)))
+                                     tags=CLIP_TAGS[cid][0], split=split,
+                                     failed_faces=tuple(failed_faces(seg, s.id, more))))
     provenance = {"recipe": "orbit_builder.authoring.wild",
                   "annotations": {s.id: {"command": ANNOTATE_COMMANDS[s.id],
                                          "camera_height_m": s.camera_height_m, "why": s.camera_height_why,
                                          "tags": list(s.tags), "tags_why": s.tags_why, "mask": s.mask,
-                                         "mask_sha256": sha256_of(HERE / s.mask)}
+                                         "mask_sha256": sha256_of(HERE / s.mask),
+                                         "more_crops_command": MORE_COMMANDS.get(s.id),
+                                         "more_cross_validation": {
+                                             f: {k: e.get(k) for k in ("passed", "ate", "rpe_r", "rpe_t", "tau",
+                                                                       "thresholds", "checks", "error")}
+                                             for f, e in more_cross_validation(s.id, root).items()}}
                                   for s in SOURCES},
                   "clip_tags": {cid: {"tags": list(t), "why": why} for cid, (t, why) in CLIP_TAGS.items()},
                   "unstable_faces": UNSTABLE_FACES,

@@ -4,8 +4,8 @@
 
 ``DIR`` is a folder ``orbit build wild`` wrote. Writes ``<clip id>.jpg`` (the clip's middle frame,
 its tags, and the top view: camera centres of ``world_from_camera`` seen from above, the world's
-``-y`` up, so x to the right and z up the picture; the frame's position marked) for every clip, and
-``wild.jpg``, all of them in one picture (the README's).
+``-y`` up, so x to the right and z up the picture; the frame's position marked) for every clip of
+every split, and ``wild.jpg``, the benchmark's (split ``test``) in one picture (the README's).
 """
 
 from __future__ import annotations
@@ -58,9 +58,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("docs/images/wild"))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    ds = load("wild", root=str(args.data), build=False)
+    splits = load("wild", root=str(args.data), build=False, split=None)
     panels = []
-    for row in ds:
+    for split, row in ((name, row) for name, ds in sorted(splits.items()) for row in ds):
         frames = row["frames"]
         mid = len(frames) // 2
         poses = np.asarray(row["world_from_camera"], dtype=np.float64)
@@ -68,11 +68,13 @@ def main(argv=None) -> int:
         title = f"{row['clip_id']}  [{', '.join(tags)}]  frame {mid} of {len(frames)}"
         panel = clip_panel(np.asarray(frames[mid]), poses[:, :3, 3], mid, title)
         write_image(args.out / f"{row['clip_id']}.jpg", panel)
-        panels.append(panel)
+        if split == "test":
+            panels.append(panel)
     width = max(p.shape[1] for p in panels)
     padded = [np.pad(p, ((0, 0), (0, width - p.shape[1]), (0, 0)), constant_values=255) for p in panels]
     write_image(args.out.parent / "wild.jpg", np.concatenate(padded, axis=0))
-    print(f"wrote {len(panels)} clip pictures to {args.out} and {args.out.parent / 'wild.jpg'}")
+    n = sum(len(ds) for ds in splits.values())
+    print(f"wrote {n} clip pictures to {args.out} and {args.out.parent / 'wild.jpg'} ({len(panels)} test clips)")
     return 0
 
 

@@ -17,6 +17,7 @@ import pytest
 
 from orbit_builder.authoring import wild
 from orbit_dataset.cli import main
+from orbit_dataset.errors import InvalidInputError
 from orbit_dataset.release.io import load_release, write_release
 from tests.support.loopback import LoopbackServer
 from tests.support.paths import REAL360
@@ -43,12 +44,12 @@ def test_sources_are_the_pinned_real_videos_as_stored(release):
             assert (src.width, src.height) == (st.codec_context.width, st.codec_context.height)
 
 
-def test_clips_start_from_passing_faces_or_from_a_set_view_the_independent_check_runs_on(release):
+def test_benchmark_clips_start_only_from_faces_that_passed_cross_validation(release):
     assert {c.id for c in release.clips} == {c[0] for c in wild.CLIPS}
     for clip in release.clips:
-        if clip.id in wild.FIXED_VIEWS:  # set, not drawn: checked by the independent check instead
+        if clip.split != "test":  # not a benchmark clip: the view the independent check runs on
             fixed = wild.FIXED_VIEWS[clip.id]
-            assert (clip.base_face, clip.hfov_deg) == (fixed["base_face"], fixed["hfov_deg"])
+            assert (clip.split, clip.base_face, clip.hfov_deg) == (fixed["split"], fixed["base_face"], fixed["hfov_deg"])
             assert release.provenance["fixed_views"][clip.id]["why"] == fixed["why"]
             assert clip.id in wild.INDEPENDENT_CHECK_CLIPS.values()
             continue
@@ -59,6 +60,26 @@ def test_clips_start_from_passing_faces_or_from_a_set_view_the_independent_check
         assert clip.base_face not in wild.UNSTABLE_FACES.get(clip.source_id, {})
         assert set(clip.tags) == set(wild.CLIP_TAGS[clip.id][0]) and release.provenance["clip_tags"][clip.id]["why"]
     assert release.provenance["unscaled_ground_truth"] == ["overpass"]  # no ground plane under the car
+
+
+def test_the_front_crop_checked_after_annotation_fails_on_translation_not_rotation(release):
+    # read straight from the file `orbit annotate --more-crops front` wrote beside the committed report
+    more = json.loads((wild.ANNOTATIONS / "alcatraz" / "cross_validation_more.json").read_text())
+    front = more["segments"][0]["cross_validation"]["front"]
+    assert front["passed"] is False and front["checks"] == {"ate": False, "rpe_r": True, "rpe_t": False}
+    assert front["n_frames"] == wild.annotation("alcatraz")["n_keyframes"]
+    assert release.provenance["annotations"]["alcatraz"]["more_cross_validation"]["front"]["passed"] is False
+    benchmark = [c for c in release.clips if c.source_id == "alcatraz" and c.split == "test"]
+    assert benchmark and all(c.base_face in ("right", "left") for c in benchmark)
+
+
+def test_a_benchmark_clip_from_a_failed_face_is_refused(monkeypatch):
+    fixed = {cid: {**v, "split": "test"} for cid, v in wild.FIXED_VIEWS.items()}
+    monkeypatch.setattr(wild, "FIXED_VIEWS", fixed)
+    with pytest.raises(InvalidInputError, match="benchmark clip 'alcatraz-forward' starts from the front face"):
+        wild.wild_recipe()
+    monkeypatch.setattr(wild, "FIXED_VIEWS", {cid: {**v, "split": "check"} for cid, v in fixed.items()})
+    assert {c.id: c.split for c in wild.wild_recipe().clips}["alcatraz-forward"] == "check"  # the control
 
 
 def test_each_source_has_a_clip_for_the_independent_check(release):
