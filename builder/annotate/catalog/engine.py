@@ -3,7 +3,11 @@
 * ``local`` (:func:`run_local`): ``jobs`` worker processes at once on this machine, one per chunk
   (``spawn``ed: a fresh interpreter, so a crash, a leak or pycolmap's threads stay in it). A
   worker that dies (killed, out of memory) gives its chunk the status ``crashed``; the others
-  go on, and the next run redoes it.
+  go on, and the next run redoes it. The workers do not outlive the driver: when it stops on an
+  error, Ctrl-C or SIGTERM (``orbit annotate`` turns SIGTERM into ``SystemExit``) it terminates
+  them, and on Linux the kernel sends each worker SIGTERM if the driver dies any other way (even
+  SIGKILL; ``PR_SET_PDEATHSIG``). A stopped chunk leaves only its hidden ``.partial`` folder, so
+  the next run redoes it and no two processes ever write one chunk.
 * ``ray`` (:func:`run_ray`): one Ray Core task per chunk through :mod:`orbit_builder.ray_tasks`
   (the module ``orbit build --engine ray`` uses: init or join, at most ``jobs`` tasks in flight by
   ``ray.wait``, a dead worker's task re-run ``max_retries`` times). The output folder must be
@@ -16,6 +20,9 @@ driver alone writes the catalogue files from those records.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import signal
+import sys
 from collections.abc import Callable
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -36,8 +43,37 @@ def lost_record(task: dict, status: ChunkStatus, cause: ChunkCause) -> dict:
             "cause": cause.to_dict(), "frames": task["chunk"]["n_frames"]}
 
 
-def _child(task: dict) -> None:
-    run_chunk(task)
+#: Seconds a terminated worker gets to exit before it is killed.
+TERMINATE_GRACE_S = 10.0
+
+
+def die_with_parent(parent_pid: int) -> bool:
+    """Ask the kernel (Linux) to send this process SIGTERM when its parent dies; False when the parent
+    ``parent_pid`` is already gone (the request came too late: do not start the work). Elsewhere only
+    the check is made."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    return os.getppid() == parent_pid
+
+
+def _child(task: dict, parent_pid: int) -> None:
+    if die_with_parent(parent_pid):
+        run_chunk(task)
+
+
+def _stop(procs) -> None:
+    """Terminate the workers still running (SIGTERM, then SIGKILL after :data:`TERMINATE_GRACE_S`)."""
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(TERMINATE_GRACE_S)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
 
 
 def run_local(tasks: list[dict], jobs: int, on_record: OnRecord,
@@ -46,21 +82,25 @@ def run_local(tasks: list[dict], jobs: int, on_record: OnRecord,
     ctx = multiprocessing.get_context("spawn")
     queue = list(reversed(tasks))
     running: dict = {}
-    while queue or running:
-        while queue and len(running) < max(1, int(jobs)):
-            task = queue.pop()
-            if on_start is not None:
-                on_start(task)
-            proc = ctx.Process(target=_child, args=(task,), name=f"orbit-annotate {task['key']}", daemon=False)
-            proc.start()
-            running[proc.sentinel] = (proc, task)
-        for sentinel in wait(list(running)):
-            proc, task = running.pop(sentinel)
-            proc.join()
-            record = read_record(chunk_dir(Path(task["out"]), task["key"]))
-            if proc.exitcode != 0 or record is None or record.get("worker_pid") != proc.pid:
-                record = lost_record(task, ChunkStatus.CRASHED, ChunkCause.worker_died(proc.exitcode))
-            on_record(task, record)
+    try:
+        while queue or running:
+            while queue and len(running) < max(1, int(jobs)):
+                task = queue.pop()
+                if on_start is not None:
+                    on_start(task)
+                proc = ctx.Process(target=_child, args=(task, os.getpid()), name=f"orbit-annotate {task['key']}",
+                                   daemon=False)
+                proc.start()
+                running[proc.sentinel] = (proc, task)
+            for sentinel in wait(list(running)):
+                proc, task = running.pop(sentinel)
+                proc.join()
+                record = read_record(chunk_dir(Path(task["out"]), task["key"]))
+                if proc.exitcode != 0 or record is None or record.get("worker_pid") != proc.pid:
+                    record = lost_record(task, ChunkStatus.CRASHED, ChunkCause.worker_died(proc.exitcode))
+                on_record(task, record)
+    finally:  # the driver stops (done, an error, Ctrl-C, SIGTERM as SystemExit): no worker outlives it
+        _stop([proc for proc, _task in running.values()])
 
 
 def run_ray(tasks: list[dict], jobs: int, on_record: OnRecord, on_start: Callable[[dict], None] | None = None, *,
