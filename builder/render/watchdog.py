@@ -51,10 +51,13 @@ def track(proc):
             _CHILDREN.discard(proc)
 
 
-def die_with_parent() -> None:
+def die_with_parent(parent_pid: int | None = None) -> None:
     """End this worker when the build process dies (even by ``kill -9``): Linux
-    ``PR_SET_PDEATHSIG``, plus a watchdog thread where that is not available."""
-    ppid = os.getppid()
+    ``PR_SET_PDEATHSIG``, plus a watchdog thread where that is not available. ``parent_pid``: the
+    parent's pid as the parent saw it (default: ``os.getppid()`` now); a worker whose parent is
+    already gone ends at once (it died before the request was made). Used by ``orbit build``'s
+    render workers and ``orbit annotate --catalog``'s local workers."""
+    ppid = os.getppid() if parent_pid is None else int(parent_pid)
     try:
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):

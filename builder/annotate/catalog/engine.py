@@ -5,9 +5,10 @@
   worker that dies (killed, out of memory) gives its chunk the status ``crashed``; the others
   go on, and the next run redoes it. The workers do not outlive the driver: when it stops on an
   error, Ctrl-C or SIGTERM (``orbit annotate`` turns SIGTERM into ``SystemExit``) it terminates
-  them, and on Linux the kernel sends each worker SIGTERM if the driver dies any other way (even
-  SIGKILL; ``PR_SET_PDEATHSIG``). A stopped chunk leaves only its hidden ``.partial`` folder, so
-  the next run redoes it and no two processes ever write one chunk.
+  them, and each worker ends itself if the driver dies any other way, even by SIGKILL
+  (:func:`orbit_builder.render.watchdog.die_with_parent`, the render workers' own). A stopped
+  chunk leaves only its hidden ``.partial`` folder, so the next run redoes it and no two processes
+  ever write one chunk.
 * ``ray`` (:func:`run_ray`): one Ray Core task per chunk through :mod:`orbit_builder.ray_tasks`
   (the module ``orbit build --engine ray`` uses: init or join, at most ``jobs`` tasks in flight by
   ``ray.wait``, a dead worker's task re-run ``max_retries`` times). The output folder must be
@@ -21,8 +22,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
-import sys
 from collections.abc import Callable
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -31,6 +30,7 @@ from orbit_builder import ray_tasks
 from orbit_builder.annotate.catalog.outcome import ChunkCause, ChunkStatus
 from orbit_builder.annotate.catalog.state import chunk_dir, read_record
 from orbit_builder.annotate.catalog.worker import run_chunk
+from orbit_builder.render.watchdog import die_with_parent
 
 ENGINES = ("local", "ray")
 OnRecord = Callable[[dict, dict], None]
@@ -47,21 +47,9 @@ def lost_record(task: dict, status: ChunkStatus, cause: ChunkCause) -> dict:
 TERMINATE_GRACE_S = 10.0
 
 
-def die_with_parent(parent_pid: int) -> bool:
-    """Ask the kernel (Linux) to send this process SIGTERM when its parent dies; False when the parent
-    ``parent_pid`` is already gone (the request came too late: do not start the work). Elsewhere only
-    the check is made."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        pr_set_pdeathsig = 1
-        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
-    return os.getppid() == parent_pid
-
-
 def _child(task: dict, parent_pid: int) -> None:
-    if die_with_parent(parent_pid):
-        run_chunk(task)
+    die_with_parent(parent_pid)  # a worker never outlives the driver, even one killed by SIGKILL
+    run_chunk(task)
 
 
 def _stop(procs) -> None:

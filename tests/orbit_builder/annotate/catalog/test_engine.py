@@ -4,7 +4,7 @@ Evidence the code did not produce: the kernel's process table (/proc) and signal
 starts ``orbit annotate --catalog`` in a child interpreter on one synthetic video of 120 frames (one chunk
 that takes ~13 s), waits until the worker's hidden partial folder names its pid, signals the *driver*
 only, and then asks /proc whether the worker still runs. Without the engine's clean-up (SIGTERM) or its
-``PR_SET_PDEATHSIG`` request (SIGKILL) the worker runs on, orphaned, and finishes its chunk.
+``die_with_parent`` (SIGKILL) the worker runs on, orphaned, and finishes its chunk.
 """
 
 from __future__ import annotations
@@ -86,11 +86,11 @@ def test_a_signalled_driver_takes_its_worker_with_it_and_the_chunk_is_redone(sig
     assert (out / "street" / "k00" / "chunk.json").is_file()
 
 
-def test_die_with_parent_asks_the_kernel_and_refuses_when_the_parent_is_already_gone():
+def test_a_worker_whose_driver_is_already_gone_does_not_start():
     # in a child interpreter: the request would otherwise apply to this test process
-    code = ("import ctypes, os, signal; from orbit_builder.annotate.catalog.engine import die_with_parent; "
-            "libc = ctypes.CDLL(None); v = ctypes.c_int(0); "
-            "ok = die_with_parent(os.getppid()); libc.prctl(2, ctypes.byref(v), 0, 0, 0); "  # PR_GET_PDEATHSIG
-            "print(ok, v.value == signal.SIGTERM, die_with_parent(os.getppid() + 10**7))")
+    code = ("import ctypes, os, signal; from orbit_builder.render.watchdog import die_with_parent; "
+            "libc = ctypes.CDLL(None); v = ctypes.c_int(0); die_with_parent(os.getppid()); "
+            "libc.prctl(2, ctypes.byref(v), 0, 0, 0); print('asked', v.value == signal.SIGKILL, flush=True); "  # PR_GET_PDEATHSIG
+            "die_with_parent(os.getppid() + 10**7); print('started')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert out.stdout.split() == ["True", "True", "False"], out.stderr
+    assert (out.returncode, out.stdout.split()) == (1, ["asked", "True"]), out.stderr
