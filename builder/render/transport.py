@@ -25,9 +25,10 @@ from typing import Callable
 from orbit_builder.progress import BuildEvent
 from orbit_builder.render.group import GroupTask, render_group
 from orbit_builder.render.outcome import Cause, GroupOutcome, crashed_group, outcome_from_json, outcome_to_json
-from orbit_builder.render.watchdog import die_with_parent, track
+from orbit_builder.render.watchdog import track
 from orbit_builder.sources.options import FetchOptions, dict_from_options, options_from_dict
 from orbit_dataset.dataset.render_keys import RenderSettings
+from orbit_dataset.processes import die_with_parent
 from orbit_dataset.release.io import load_release
 
 #: The program a worker runs (``python -c``).

@@ -3,17 +3,14 @@
 The parent side keeps the set of worker processes running now (:func:`track`), so that Ctrl-C
 or an error stops them at once (:func:`stop_workers`), including any a pool thread starts
 afterwards; the worker side ends itself when the build process dies, even by ``kill -9``
-(:func:`die_with_parent`), so that no orphan keeps writing into a folder whose lock is gone.
+(:func:`orbit_dataset.processes.die_with_parent`), so that no orphan keeps writing into a folder
+whose lock is gone.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import os
-import signal
 import threading
-import time
 
 _CHILDREN: set = set()
 _CHILDREN_LOCK = threading.Lock()
@@ -49,25 +46,3 @@ def track(proc):
     finally:
         with _CHILDREN_LOCK:
             _CHILDREN.discard(proc)
-
-
-def die_with_parent(parent_pid: int | None = None) -> None:
-    """End this worker when the build process dies (even by ``kill -9``): Linux
-    ``PR_SET_PDEATHSIG``, plus a watchdog thread where that is not available. ``parent_pid``: the
-    parent's pid as the parent saw it (default: ``os.getppid()`` now); a worker whose parent is
-    already gone ends at once (it died before the request was made). Used by ``orbit build``'s
-    render workers and ``orbit annotate --catalog``'s local workers."""
-    ppid = os.getppid() if parent_pid is None else int(parent_pid)
-    try:
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != ppid:
-        os._exit(1)
-
-    def watch():
-        while os.getppid() == ppid:
-            time.sleep(0.2)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="orbit-parent-watch", daemon=True).start()

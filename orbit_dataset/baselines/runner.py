@@ -44,6 +44,7 @@ from orbit_dataset.dataset.layout import FRAME_NAME, built_rows
 from orbit_dataset.errors import InvalidInputError, NotABuildError
 from orbit_dataset.files import atomic_write_text
 from orbit_dataset.media.images import write_image
+from orbit_dataset.processes import die_with_parent
 from orbit_dataset.trajectories.container import Trajectory
 from orbit_dataset.trajectories.files import write_tum
 
@@ -115,9 +116,11 @@ def prepare_frames(root: Path, row: dict, stride: int, folder: Path) -> ClipFram
 # --------------------------------------------------------------------------- one clip, in a child process
 
 
-def _clip_worker(method, root: str, row: dict, stride: int, work: str, timeout: float | None) -> None:
+def _clip_worker(method, root: str, row: dict, stride: int, work: str, timeout: float | None,
+                 parent_pid: int | None = None) -> None:
     """Child process: prepare frames, run the method, write ``result.json`` (+ ``poses.npy``) in ``work``."""
     os.setsid()  # own process group: the parent kills the method and everything it started
+    die_with_parent(parent_pid, group=True)  # ... and so does the parent's death, however it dies
     work_dir = Path(work)
     out: dict = {}
     t0 = time.perf_counter()
@@ -303,7 +306,7 @@ def run_baseline(root, method, out, *, config: str | None = None, clip_ids: Iter
                 work = run_dir / WORK_DIR / row["clip_id"]
                 shutil.rmtree(work, ignore_errors=True)
                 work.mkdir(parents=True)
-                proc = ctx.Process(target=_clip_worker, args=(method, str(root), row, stride, str(work), timeout),
+                proc = ctx.Process(target=_clip_worker, args=(method, str(root), row, stride, str(work), timeout, os.getpid()),
                                    daemon=True)
                 proc.start()
                 running[row["clip_id"]] = (proc, row, work, time.monotonic())

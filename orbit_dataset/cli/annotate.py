@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
-import signal
 import sys
-import threading
+
+from orbit_dataset.cli.signals import sigterm_as_exit
 
 HELP = "make validated ground truth for a 360° video (rig SfM on cube faces) and a release recipe"
 
@@ -199,25 +198,6 @@ def run_more_crops(args) -> int:
     return 0
 
 
-@contextlib.contextmanager
-def _sigterm_as_exit():
-    """SIGTERM raises ``SystemExit(143)`` meanwhile, so the engines' clean-up runs (the local workers are
-    terminated, a Ray cluster this run started is shut down) instead of the process vanishing with its
-    workers left running. Only in the main thread, where Python handles signals."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, _frame):
-        raise SystemExit(128 + signum)
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 def run_catalogue(args) -> int:
     from orbit_builder.annotate.catalog.chunks import DEFAULT_CHUNK_FRAMES
     from orbit_dataset.errors import InvalidInputError
@@ -241,7 +221,7 @@ def run_catalogue(args) -> int:
 
     progress = None if args.quiet else catalogue_progress()
     try:
-        with _sigterm_as_exit():
+        with sigterm_as_exit():
             result = annotate_catalogue(args.catalog, args.out, config, chunk_frames=chunk_frames,
                                         engine=args.engine, jobs=args.jobs, address=args.address,
                                         cache_dir=args.cache_dir, force=args.force, progress=progress)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from orbit_dataset.cli.signals import sigterm_as_exit
+
 HELP = "run a baseline (colmap, glomap, cmd:'...') over built clips; predictions for `orbit eval`"
 
 DESCRIPTION = """\
@@ -98,9 +100,10 @@ def run(args) -> int:
             bar.update(done - bar.n)
             bar.set_postfix_str(f"{cid}: {status}")
 
-    res = run_baseline(args.dir, method, args.out, config=args.config, clip_ids=args.clips,
-                       challenges=args.challenges, stride=args.stride, workers=args.workers, timeout=args.timeout,
-                       force=args.force, run_name=args.name, progress=progress)
+    with sigterm_as_exit():  # a SIGTERMed run stops its clip workers (and their programs) too
+        res = run_baseline(args.dir, method, args.out, config=args.config, clip_ids=args.clips,
+                           challenges=args.challenges, stride=args.stride, workers=args.workers,
+                           timeout=args.timeout, force=args.force, run_name=args.name, progress=progress)
     if state.get("bar") is not None:
         state["bar"].close()
     for cid, rec in sorted(res.records.items()):

@@ -6,7 +6,7 @@
   go on, and the next run redoes it. The workers do not outlive the driver: when it stops on an
   error, Ctrl-C or SIGTERM (``orbit annotate`` turns SIGTERM into ``SystemExit``) it terminates
   them, and each worker ends itself if the driver dies any other way, even by SIGKILL
-  (:func:`orbit_builder.render.watchdog.die_with_parent`, the render workers' own). A stopped
+  (:func:`orbit_dataset.processes.die_with_parent`, as the render workers do). A stopped
   chunk leaves only its hidden ``.partial`` folder, so the next run redoes it and no two processes
   ever write one chunk.
 * ``ray`` (:func:`run_ray`): one Ray Core task per chunk through :mod:`orbit_builder.ray_tasks`
@@ -30,7 +30,7 @@ from orbit_builder import ray_tasks
 from orbit_builder.annotate.catalog.outcome import ChunkCause, ChunkStatus
 from orbit_builder.annotate.catalog.state import chunk_dir, read_record
 from orbit_builder.annotate.catalog.worker import run_chunk
-from orbit_builder.render.watchdog import die_with_parent
+from orbit_dataset.processes import die_with_parent
 
 ENGINES = ("local", "ray")
 OnRecord = Callable[[dict, dict], None]

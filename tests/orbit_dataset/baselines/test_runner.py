@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pycolmap
@@ -114,6 +117,62 @@ def test_resume_skips_force_redoes_and_variants_stay_apart(runs, capsys):
     assert main(["baseline", "colmap", str(root), "--out", str(pred), "--name", "colmap", "--matcher",
                  "sequential", "--no-progress"]) == 1
     assert "other settings" in capsys.readouterr().err
+
+
+def _stat(pid: int):
+    """(state, ppid, session) of a process from /proc, or None when it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return fields[0], int(fields[1]), int(fields[3])
+
+
+def _session_of_child(driver_pid: int) -> list[int]:
+    """The live processes of the session a child of ``driver_pid`` leads (a clip worker after os.setsid)."""
+    procs = {int(d): _stat(int(d)) for d in os.listdir("/proc") if d.isdigit()}
+    procs = {pid: st for pid, st in procs.items() if st is not None and st[0] != "Z"}
+    leaders = [pid for pid, st in procs.items() if st[1] == driver_pid and st[2] == pid]
+    return [pid for pid, st in procs.items() if leaders and st[2] == leaders[0]]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_a_signalled_run_takes_its_clip_worker_and_the_methods_program_with_it(data, sig, tmp_path):
+    """The driver alone is signalled; the clip worker leads its own session (so Ctrl-C does not reach it) and
+    its method's program (`sh -c "sleep 60; ..."`) runs in it. Without die_with_parent (SIGKILL) or the CLI's
+    SIGTERM handling they run on, orphaned."""
+    _, root = data
+    driver = subprocess.Popen([sys.executable, "-m", "orbit_dataset", "baseline", "cmd:sleep 60; echo never > {out}",
+                               str(root), "--out", str(tmp_path), "--name", "slow", "--clips", "plain", "--timeout",
+                               "300", "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    group: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and driver.poll() is None:
+            group = _session_of_child(driver.pid)
+            if any(Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"sleep\x0060") for pid in group
+                   if Path(f"/proc/{pid}").exists()):
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail(f"the method's program was never seen running: {driver.communicate()[1].decode()[-2000:]}")
+        assert len(group) >= 3  # the worker, the shell, sleep
+        driver.send_signal(sig)
+        assert driver.wait(30) == (143 if sig == signal.SIGTERM else -signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_stat(p) and _stat(p)[0] != "Z" for p in group):
+            time.sleep(0.05)
+        left = [p for p in group if _stat(p) and _stat(p)[0] != "Z"]
+        assert not left, f"still running after the driver got {sig.name}: {left}"
+    finally:
+        for pid in group:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        if driver.poll() is None:
+            driver.kill()
 
 
 def test_timeout_kills_the_clip_and_records_it(data, tmp_path):

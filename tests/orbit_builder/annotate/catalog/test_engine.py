@@ -88,7 +88,7 @@ def test_a_signalled_driver_takes_its_worker_with_it_and_the_chunk_is_redone(sig
 
 def test_a_worker_whose_driver_is_already_gone_does_not_start():
     # in a child interpreter: the request would otherwise apply to this test process
-    code = ("import ctypes, os, signal; from orbit_builder.render.watchdog import die_with_parent; "
+    code = ("import ctypes, os, signal; from orbit_dataset.processes import die_with_parent; "
             "libc = ctypes.CDLL(None); v = ctypes.c_int(0); die_with_parent(os.getppid()); "
             "libc.prctl(2, ctypes.byref(v), 0, 0, 0); print('asked', v.value == signal.SIGKILL, flush=True); "  # PR_GET_PDEATHSIG
             "die_with_parent(os.getppid() + 10**7); print('started')")
