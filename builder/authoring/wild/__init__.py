@@ -22,8 +22,8 @@ crop may as well mean wrong ground truth in that direction, so ``wild`` keeps to
 ground truth was checked in. The one exception is not a benchmark clip: ``alcatraz-forward``
 (:data:`FIXED_VIEWS`, split ``check``) looks along the walk from the front face, whose crop fails
 cross-validation on translation; it is the clip on which the independent check (plain pycolmap
-against the ground truth's rotations) runs for the walk. Clips are shorter than the paper's 150 frames where a source is
-(``overpass``: 120 frames).
+against the ground truth's rotations) runs for the walk. Clips are shorter than the paper's 150
+frames where a source is (``overpass``: 120 frames).
 
 Regenerate the shipped copy with::
     orbit release author --recipe wild --source-dir ../shared/data/real360 --accept-unscaled \
