@@ -63,6 +63,23 @@ def _sfm_options(recorded: dict) -> SfmOptions:
     return SfmOptions(**{k: v for k, v in recorded.items() if k in names})
 
 
+def _frame_indices(frame_times: np.ndarray, times, tum: Path, video: str) -> list[int]:
+    """The index of the decoded frame at each trajectory time (both increasing), or the refusal naming
+    the first time no frame matches within :data:`TIME_TOLERANCE_S`."""
+    times = np.asarray(times, dtype=np.float64)
+    if not len(frame_times):
+        raise InvalidInputError(f"{video}: no frame was decoded in the annotation's range")
+    right = np.clip(np.searchsorted(frame_times, times), 1, len(frame_times) - 1) if len(frame_times) > 1 \
+        else np.zeros(len(times), dtype=int)
+    left = np.maximum(right - 1, 0)
+    ks = np.where(np.abs(frame_times[left] - times) <= np.abs(frame_times[right] - times), left, right)
+    bad = np.flatnonzero(np.abs(frame_times[ks] - times) > TIME_TOLERANCE_S)
+    if bad.size:
+        raise InvalidInputError(f"{tum}: no decoded frame of {video} at t = {times[bad[0]]:.4f} s: is this the "
+                                "video the annotation was made from?")
+    return ks.tolist()
+
+
 def cross_validate_more(video: str, annotation_dir, faces: Sequence[str], *, mask=None,
                         projection: str | None = None, work_dir=None,
                         progress: Callable[[str, int, int | None], None] | None = None) -> dict:
@@ -118,14 +135,9 @@ def cross_validate_more(video: str, annotation_dir, faces: Sequence[str], *, mas
         for seg in rep["segments"]:
             traj = read_trajectory(annotation_dir / seg["tum"], "tum")
             interpolated = {int(e["index"]) for e in seg.get("interpolated_frames") or []}
-            kf = {}
-            for t, pose in zip(traj.timestamps, np.asarray(traj.poses, dtype=np.float64)):
-                k = int(np.abs(cut.times - t).argmin()) if len(cut.times) else -1
-                if k < 0 or abs(cut.times[k] - t) > TIME_TOLERANCE_S:
-                    raise InvalidInputError(f"{annotation_dir / seg['tum']}: no decoded frame of {video} at "
-                                            f"t = {t:.4f} s: is this the video the annotation was made from?")
-                if cut.names[k] in keyframes and k not in interpolated:
-                    kf[cut.names[k]] = pose
+            ks = _frame_indices(cut.times, traj.timestamps, annotation_dir / seg["tum"], video)
+            kf = {cut.names[k]: pose for k, pose in zip(ks, np.asarray(traj.poses, dtype=np.float64))
+                  if cut.names[k] in keyframes and k not in interpolated}
             cv = crossval.cross_validate_faces(cut, sorted(kf), kf, work / "crossval" / f"{seg['index']:02d}",
                                                options, progress=lambda k: say("cross-validation", k, len(faces)))
             segments.append({"index": seg["index"], "tum": seg["tum"], "cross_validation": cv})
